@@ -1,0 +1,66 @@
+cmake_minimum_required(VERSION 3.25)
+project(lapsph VERSION 0.1.0 LANGUAGES CXX)
+
+# Release is the default; -DLAPSPH_SANITIZE=ON (or the "asan" preset) gives an ASan+UBSan build.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+option(LAPSPH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(LAPSPH_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(LAPSPH_BUILD_BENCH "Build the Google Benchmark programs" ON)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+# The dependency set is settled here, before every library is used (see README, "Dependencies").
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.9 REQUIRED)
+find_package(assimp REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
+find_package(Bullet REQUIRED)
+find_package(Threads REQUIRED)
+
+add_compile_options(-Wall -Wextra)
+if(LAPSPH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+configure_file(include/lapsph/version.h.in ${CMAKE_BINARY_DIR}/generated/lapsph/version.h @ONLY)
+
+add_library(lapsph_core STATIC
+  src/build_model.cpp
+  src/constraints.cpp
+  src/controls.cpp
+  src/error.cpp
+  src/external_forces.cpp
+  src/integrate.cpp
+  src/loop.cpp
+  src/output_files.cpp
+  src/output_probes.cpp
+  src/output_summary.cpp
+  src/output_vtk.cpp
+  src/report.cpp
+  src/sampling.cpp
+  src/scene_json.cpp
+  src/state.cpp
+  src/step.cpp
+  src/threads.cpp
+)
+target_include_directories(lapsph_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
+
+add_executable(lapsph src/main.cpp)
+target_link_libraries(lapsph PRIVATE lapsph_core)
+
+if(LAPSPH_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(LAPSPH_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,18 @@
+// Controls: the inputs applied between ticks. A tick reads them and never writes them; a scripted
+// scenario (or, later, a haptic device or a recording) produces one Controls per tick.
+#pragma once
+
+#include <vector>
+
+#include "lapsph/model.h"
+
+namespace lapsph {
+
+struct Controls {
+  std::vector<double> load_factor;   // (loads) scale of each distributed load, 0..1
+};
+
+// The scene's own script: each load's factor from its start and ramp times, at time t (s).
+Controls scripted_controls(const Model& model, double t);
+
+}  // namespace lapsph

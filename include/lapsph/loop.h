@@ -1,0 +1,72 @@
+// The fixed-rate loop: ticks of 1/haptic_rate s, outputs every Model::ticks_per_frame ticks, as fast
+// as possible or paced against a clock. The clock is an interface so that pacing can be tested
+// without measuring wall time.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lapsph/controls.h"
+#include "lapsph/scratch.h"
+#include "lapsph/state.h"
+#include "lapsph/threads.h"
+
+namespace lapsph {
+
+class Clock {
+ public:
+  virtual ~Clock() = default;
+  virtual double now() = 0;                   // s, monotonic
+  virtual void sleep_until(double t) = 0;     // s, on the same scale as now()
+};
+
+// std::chrono::steady_clock.
+class SteadyClock final : public Clock {
+ public:
+  double now() override;
+  void sleep_until(double t) override;
+};
+
+// Receives the run as it goes; the output writers implement it, and tests count calls with it.
+class RunObserver {
+ public:
+  virtual ~RunObserver() = default;
+  virtual Status on_tick(const Model&, const State&) { return Ok{}; }   // after every tick
+  virtual Status on_frame(const Model&, const State&) { return Ok{}; }  // tick 0, then every k ticks
+};
+
+struct PacingReport {
+  bool realtime = false;
+  double wall_seconds = 0.0;          // whole loop
+  double simulated_seconds = 0.0;
+  double target_tick_rate = 0.0;      // Hz
+  double achieved_tick_rate = 0.0;    // ticks / wall second
+  double target_frame_rate = 0.0;     // Hz
+  double achieved_frame_rate = 0.0;   // frames / wall second
+  std::int64_t deadlines_missed = 0;  // realtime: ticks that ended after their wall-clock deadline
+  double worst_lateness = 0.0;        // s, largest amount a tick ended past its deadline
+};
+
+struct RunReport {
+  bool completed = false;
+  std::string failure;                // why the run stopped early ("" when completed)
+  std::int64_t ticks = 0;
+  std::int64_t frames = 0;
+  std::int64_t substeps = 0;
+  std::uint64_t final_hash = 0;
+  PacingReport pacing;
+  StageTimers timers;
+};
+
+struct LoopOptions {
+  std::int64_t ticks = 0;             // how many ticks to run
+  bool realtime = false;
+};
+
+// Runs `options.ticks` ticks from `state`. An observer error stops the run (completed = false).
+// A non-finite position or velocity stops it before that tick's output is written.
+RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPool& pool,
+                   const LoopOptions& options, Clock& clock, std::vector<RunObserver*> observers);
+
+}  // namespace lapsph

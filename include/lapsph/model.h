@@ -1,0 +1,92 @@
+// Model: everything that is constant once a scene is built (see ../shared/STYLE.md, after MuJoCo's
+// mjModel). Particle data is stored as flat arrays over all bodies; body b owns the particle range
+// [bodies[b].first, bodies[b].first + bodies[b].count).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lapsph/scene.h"
+
+namespace lapsph {
+
+struct BodyModel {
+  std::string name;
+  int material = -1;             // index into Model::materials
+  std::int32_t first = 0;        // first particle
+  std::int32_t count = 0;        // number of particles
+  double spacing = 0.0;          // lattice spacing, m
+  double shape_volume = 0.0;     // analytic volume of the primitive, m^3
+  double sampled_volume = 0.0;   // sum of particle volumes, m^3
+  double mass = 0.0;             // kg
+  std::string shape;             // human-readable description of the primitive
+};
+
+// A distributed load: particle k of the load gets weight[k] * factor(t) * total_force.
+struct LoadModel {
+  std::vector<std::int32_t> particles;
+  std::vector<double> weight;    // V_i / sum V, sums to 1
+  Vec3 total_force = Vec3::Zero();  // N
+  double start = 0.0, ramp = 0.0;   // s (the script that drives Controls::load_factor)
+};
+
+struct ProbeModel {
+  std::string name;
+  std::int32_t particle = -1;    // nearest rest particle of the probed body
+  double distance = 0.0;         // from the requested point to that particle, m
+};
+
+// One pipeline stage and whether this scene builds it.
+struct Stage {
+  std::string name;
+  bool built = false;
+  std::string reason;            // why built or why not
+};
+
+struct Model {
+  std::string scene_file;
+  std::string scene_name;
+
+  // time
+  double tick_dt = 1e-3;          // s, 1/haptic_rate
+  int substeps_per_tick = 1;
+  double substep_dt = 1e-3;       // s, tick_dt / substeps_per_tick
+  std::int64_t ticks_total = 0;   // duration * haptic_rate, rounded
+  std::int64_t ticks_per_frame = 1;
+  IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
+  Vec3 gravity = Vec3::Zero();    // m/s^2
+
+  // particles (n = rest_position.size())
+  std::vector<Vec3> rest_position;      // (n) X, m
+  std::vector<double> volume;           // (n) V, m^3
+  std::vector<double> mass;             // (n) m, kg
+  std::vector<double> inverse_mass;     // (n) 1/m, 0 for clamped particles
+  std::vector<std::int32_t> body_of;    // (n) owning body
+  std::vector<std::uint8_t> clamped;    // (n) 1 when inside a fixed region
+
+  std::vector<BodyModel> bodies;
+  std::vector<MaterialDesc> materials;
+  std::vector<LoadModel> loads;
+  std::vector<ProbeModel> probes;
+  std::vector<Stage> stages;
+  OutputDesc outputs;
+  std::vector<std::string> warnings;    // found while building; copied to the run summary
+
+  std::int32_t particle_count() const { return static_cast<std::int32_t>(rest_position.size()); }
+  bool stage_built(const std::string& name) const;
+};
+
+// Limits checked before any particle is allocated.
+struct BuildLimits {
+  std::uint64_t memory_budget_bytes = 0;  // 0 = ask the system (80 % of available memory)
+};
+
+// Bytes the built model, state and scratch need per particle (used by the memory estimate).
+std::uint64_t bytes_per_particle();
+
+// Builds the Model from a checked scene: samples bodies, selects regions, finds probes, plans
+// stages. Refuses (with the estimate) a scene whose particles would not fit in memory.
+Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits = {});
+
+}  // namespace lapsph

@@ -1,0 +1,61 @@
+// The run's outputs, in the folder given by --out:
+//   probes.csv               time and displacement of every probe, one row per tick
+//   particles.pvd            ParaView collection of the frames below, with their times
+//   particles_NNNNNN.vtu     VTK XML unstructured grid: particles as vertices, with point data
+//   summary.json             counts, rates, stage timings, warnings, final state hash; written
+//                            last and atomically, so a folder without it is not a finished run
+#pragma once
+
+#include <fstream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "lapsph/loop.h"
+
+namespace lapsph {
+
+// Prepares `dir` (creating it, removing a previous run's summary and frames) and checks it is
+// writable. Nothing is written when the scene is invalid, since this runs after the build.
+Status prepare_output_dir(const std::string& dir);
+
+class ProbeCsvWriter final : public RunObserver {
+ public:
+  static Expected<std::unique_ptr<ProbeCsvWriter>> open(const Model& model, const std::string& path);
+  Status on_tick(const Model& model, const State& state) override;
+  Status on_frame(const Model& model, const State& state) override;  // writes the tick-0 row
+
+ private:
+  Status write_row(const Model& model, const State& state);
+  std::ofstream out_;
+  std::string path_;
+  std::int64_t last_tick_ = -1;
+};
+
+class VtkSeriesWriter final : public RunObserver {
+ public:
+  VtkSeriesWriter(std::string dir, std::string stem) : dir_(std::move(dir)), stem_(std::move(stem)) {}
+  Status on_frame(const Model& model, const State& state) override;
+  Status finish();  // writes the .pvd collection for the frames written so far
+  const std::vector<std::string>& files() const { return files_; }
+
+ private:
+  std::string dir_, stem_;
+  std::vector<std::string> files_;
+  std::vector<double> times_;
+};
+
+// One .vtu with particle positions and point data (displacement, velocity, body, clamped).
+Status write_vtu(const std::string& path, const Model& model, const State& state);
+
+struct SummaryInfo {
+  std::string version;
+  int threads = 1;
+  std::vector<std::string> outputs;   // files written, relative to the folder
+};
+
+// summary.json, written to a temporary file and renamed into place.
+Status write_summary(const std::string& path, const Model& model, const RunReport& report,
+                     const SummaryInfo& info);
+
+}  // namespace lapsph

@@ -1,0 +1,32 @@
+// One tick of the fixed-rate loop (src/step.cpp): the order of the stages is written there once.
+#pragma once
+
+#include "lapsph/controls.h"
+#include "lapsph/scratch.h"
+#include "lapsph/state.h"
+#include "lapsph/threads.h"
+
+namespace lapsph {
+
+// Advances `state` by one tick (Model::tick_dt) in Model::substeps_per_tick physics substeps.
+// (model, controls, state) => (state, scratch)
+void step_tick(const Model& model, const Controls& controls, State& state, Scratch& scratch,
+               ThreadPool& pool);
+
+// Stage functions, one file each; each comment says what it reads and what it writes.
+
+// (model, controls, state.position) => (scratch.force): gravity and distributed loads.
+void accumulate_external_forces(const Model& model, const Controls& controls, const State& state,
+                                Scratch& scratch, ThreadPool& pool);
+
+// Integrator halves. Velocity Verlet: kick(dt/2), drift(dt), forces, kick(dt/2).
+// Symplectic Euler: kick(dt), drift(dt). Clamped particles (inverse mass 0) do not move.
+// (scratch.force) => (state.velocity)
+void kick(const Model& model, const Scratch& scratch, double dt, State& state, ThreadPool& pool);
+// (state.velocity) => (state.position)
+void drift(const Model& model, double dt, State& state, ThreadPool& pool);
+
+// (model.clamped) => (state.position, state.velocity): clamped particles held at rest.
+void apply_constraints(const Model& model, State& state, ThreadPool& pool);
+
+}  // namespace lapsph

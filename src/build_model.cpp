@@ -1,0 +1,231 @@
+// Scene description -> Model: estimate memory, sample bodies, select regions, find probes, plan stages.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "lapsph/model.h"
+#include "lapsph/report.h"
+#include "lapsph/sampling.h"
+
+namespace lapsph {
+namespace {
+
+std::string bytes_text(double b) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"};
+  int u = 0;
+  while (b >= 1024.0 && u < 6) b /= 1024.0, ++u;
+  std::ostringstream s;
+  s.precision(3);
+  s << b << " " << units[u];
+  return s.str();
+}
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(4);
+  s << v;
+  return s.str();
+}
+
+std::uint64_t memory_budget(const BuildLimits& limits) {
+  if (limits.memory_budget_bytes) return limits.memory_budget_bytes;
+  const std::uint64_t available = available_memory_bytes();
+  return available ? available / 5 * 4 : (std::uint64_t{4} << 30);
+}
+
+// Refuses a scene whose particles would not fit, before any are allocated.
+Status check_memory(const SceneDesc& scene, const BuildLimits& limits) {
+  double total = 0.0, worst = -1.0;
+  std::size_t worst_body = 0;
+  for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
+    const BodyDesc& d = scene.bodies[b];
+    const double dx = d.spacing;
+    const double expected = d.shape.volume() / (dx * dx * dx);
+    total += expected;
+    if (expected > worst) worst = expected, worst_body = b;
+    // the sampler visits every lattice point of the bounding box: bound that work too
+    if (lattice_count_bound(d.shape, dx) > 4e9)
+      return bad_input(scene.file, d.json_path + ".spacing",
+                       "spacing " + num(dx) + " m is too fine for the " + d.shape.describe() + ": its lattice has " +
+                           num(lattice_count_bound(d.shape, dx)) + " points (limit 4e9)");
+  }
+  const double need = total * static_cast<double>(bytes_per_particle());
+  const double budget = static_cast<double>(memory_budget(limits));
+  const BodyDesc& d = scene.bodies[worst_body];
+  if (total > static_cast<double>(std::numeric_limits<std::int32_t>::max()) || need > budget)
+    return bad_input(scene.file, d.json_path + ".spacing",
+                     "spacing " + num(d.spacing) + " m would make about " + num(total) + " particles in all, needing about " +
+                         bytes_text(need) + ", but only " + bytes_text(budget) +
+                         " may be used (80 % of available memory); choose a larger spacing");
+  return Ok{};
+}
+
+std::vector<std::int32_t> select_region(const Model& m, const RegionSelection& r, int body) {
+  std::vector<std::int32_t> out;
+  for (std::int32_t i = 0; i < m.particle_count(); ++i)
+    if ((body < 0 || m.body_of[i] == body) && r.region.contains(m.rest_position[i])) out.push_back(i);
+  return out;
+}
+
+int body_index(const Model& m, const std::string& name) {
+  for (std::size_t b = 0; b < m.bodies.size(); ++b)
+    if (m.bodies[b].name == name) return static_cast<int>(b);
+  return -1;
+}
+
+Status select_or_fail(const SceneDesc& scene, const Model& m, const RegionSelection& r,
+                      std::vector<std::int32_t>& out) {
+  out = select_region(m, r, r.body.empty() ? -1 : body_index(m, r.body));
+  if (out.empty())
+    return bad_input(scene.file, r.json_path + ".region",
+                     "the " + r.region.describe() + " at (" + num(r.region.center.x()) + ", " + num(r.region.center.y()) +
+                         ", " + num(r.region.center.z()) + ") selects no particles: it lies outside " +
+                         (r.body.empty() ? std::string("every body") : "body \"" + r.body + "\""));
+  return Ok{};
+}
+
+void plan_stages(const SceneDesc& scene, Model& m) {
+  auto add = [&](std::string name, bool built, std::string reason) { m.stages.push_back({std::move(name), built, std::move(reason)}); };
+  const bool gravity = m.gravity.squaredNorm() > 0.0;
+  add("external_forces", gravity || !m.loads.empty(),
+      gravity || !m.loads.empty() ? std::string(gravity ? "gravity" : "") + (gravity && !m.loads.empty() ? " + " : "") +
+                                        (m.loads.empty() ? "" : std::to_string(m.loads.size()) + " distributed load(s)")
+                                  : "no gravity and no loads");
+  add("elasticity", false, "the SPH elasticity solver is not in this build yet: particles move freely under gravity and loads");
+  add("integrate", true, scene.simulation.integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet" : "symplectic Euler");
+  add("constraints", !scene.fixed.empty(),
+      scene.fixed.empty() ? "no fixed regions" : std::to_string(scene.fixed.size()) + " fixed region(s)");
+  // bodies that can touch need the contact grid; clamped-only bodies cannot move into each other
+  int movable = 0;
+  for (const BodyModel& b : m.bodies) {
+    bool all_clamped = true;
+    for (std::int32_t i = b.first; i < b.first + b.count && all_clamped; ++i) all_clamped = m.clamped[i] != 0;
+    movable += all_clamped ? 0 : 1;
+  }
+  if (m.bodies.size() < 2 || movable == 0) {
+    add("contact_grid", false, m.bodies.size() < 2 ? "one body and no instrument" : "no body can move");
+  } else {
+    add("contact_grid", false, "needed (" + std::to_string(m.bodies.size()) + " bodies can touch) but contact is not in this build yet");
+    m.warnings.push_back("bodies can touch but contact handling is not in this build yet: they pass through each other");
+  }
+  add("renderer", false, "no image outputs");
+  add("probe_output", !m.probes.empty() && m.outputs.probes_csv,
+      m.probes.empty() ? "no probes" : (m.outputs.probes_csv ? "probes.csv every tick" : "outputs.probes_csv is false"));
+  add("particle_output", m.outputs.particles_vtk, m.outputs.particles_vtk ? "VTK series every frame" : "outputs.particles_vtk is false");
+}
+
+}  // namespace
+
+bool Model::stage_built(const std::string& name) const {
+  for (const Stage& s : stages)
+    if (s.name == name) return s.built;
+  return false;
+}
+
+std::uint64_t bytes_per_particle() {
+  // model: X, V, m, 1/m, body, clamped; state: x, v; scratch: f; sampling buffer: X;
+  // doubled for vector growth and output buffers
+  const std::uint64_t model = 3 * 8 + 8 + 8 + 8 + 4 + 1, state = 2 * 3 * 8, scratch = 3 * 8, sampling = 3 * 8;
+  return 2 * (model + state + scratch + sampling);
+}
+
+Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
+  if (Status s = check_memory(scene, limits); !s) return s.error();
+
+  Model m;
+  m.scene_file = scene.file;
+  m.scene_name = scene.name;
+  m.materials = scene.materials;
+  m.outputs = scene.outputs;
+  m.gravity = scene.simulation.gravity;
+  m.integrator = scene.simulation.integrator;
+
+  // time: a tick is 1/haptic_rate; substeps keep the physics dt at or below max_substep
+  m.tick_dt = 1.0 / scene.simulation.haptic_rate;
+  m.substeps_per_tick = scene.simulation.max_substep
+                            ? static_cast<int>(std::ceil(m.tick_dt / *scene.simulation.max_substep - 1e-9))
+                            : 1;
+  m.substeps_per_tick = std::max(1, m.substeps_per_tick);
+  m.substep_dt = m.tick_dt / m.substeps_per_tick;
+  m.ticks_total = std::max<std::int64_t>(1, std::llround(scene.simulation.duration * scene.simulation.haptic_rate));
+  m.ticks_per_frame = std::max<std::int64_t>(1, std::llround(scene.simulation.haptic_rate / scene.outputs.frame_rate));
+
+  // bodies: lattice particles with the cell volume dx^3
+  for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
+    const BodyDesc& d = scene.bodies[b];
+    const MaterialDesc& mat = scene.materials[static_cast<std::size_t>(d.material_index)];
+    std::vector<Vec3> points = sample_lattice(d.shape, d.spacing);
+    const double cell = d.spacing * d.spacing * d.spacing;
+    BodyModel body;
+    body.name = d.name;
+    body.material = d.material_index;
+    body.first = m.particle_count();
+    body.count = static_cast<std::int32_t>(points.size());
+    body.spacing = d.spacing;
+    body.shape_volume = d.shape.volume();
+    body.sampled_volume = cell * static_cast<double>(points.size());
+    body.mass = mat.density * body.sampled_volume;
+    body.shape = d.shape.describe();
+    for (const Vec3& p : points) {
+      m.rest_position.push_back(p);
+      m.volume.push_back(cell);
+      m.mass.push_back(mat.density * cell);
+      m.inverse_mass.push_back(1.0 / (mat.density * cell));
+      m.body_of.push_back(static_cast<std::int32_t>(b));
+      m.clamped.push_back(0);
+    }
+    const double rel = (body.sampled_volume - body.shape_volume) / body.shape_volume;
+    if (std::abs(rel) > 0.01)
+      m.warnings.push_back(d.json_path + ": sampled volume " + num(body.sampled_volume) + " m^3 differs from the shape's " +
+                           num(body.shape_volume) + " m^3 by " + num(100.0 * rel) +
+                           " %; a spacing that divides the shape's dimensions samples it more closely");
+    m.bodies.push_back(body);
+  }
+
+  // fixed regions clamp their particles: inverse mass 0, held at rest by the constraints stage
+  for (const FixedDesc& f : scene.fixed) {
+    std::vector<std::int32_t> sel;
+    if (Status s = select_or_fail(scene, m, f, sel); !s) return s.error();
+    for (std::int32_t i : sel) m.clamped[i] = 1, m.inverse_mass[i] = 0.0;
+  }
+
+  // loads: the total force spread over the selected particles in proportion to volume
+  for (const LoadDesc& l : scene.loads) {
+    LoadModel load;
+    if (Status s = select_or_fail(scene, m, l, load.particles); !s) return s.error();
+    double total_volume = 0.0;
+    bool any_free = false;
+    for (std::int32_t i : load.particles) total_volume += m.volume[i], any_free |= !m.clamped[i];
+    for (std::int32_t i : load.particles) load.weight.push_back(m.volume[i] / total_volume);
+    load.total_force = l.force;
+    load.start = l.start;
+    load.ramp = l.ramp;
+    if (!any_free) m.warnings.push_back(l.json_path + ": every particle it selects is clamped, so the load does nothing");
+    m.loads.push_back(std::move(load));
+  }
+
+  // probes: the rest particle nearest to the point, which must lie inside the body
+  for (const ProbeDesc& p : scene.probes) {
+    const int b = body_index(m, p.body);
+    const BodyModel& body = m.bodies[static_cast<std::size_t>(b)];
+    ProbeModel probe;
+    probe.name = p.name;
+    double best = std::numeric_limits<double>::infinity();
+    for (std::int32_t i = body.first; i < body.first + body.count; ++i) {
+      const double d2 = (m.rest_position[i] - p.point).squaredNorm();
+      if (d2 < best) best = d2, probe.particle = i;
+    }
+    probe.distance = std::sqrt(best);
+    if (probe.distance > body.spacing)
+      return bad_input(scene.file, p.json_path + ".point",
+                       "expected a point inside body \"" + p.body + "\", found (" + num(p.point.x()) + ", " + num(p.point.y()) +
+                           ", " + num(p.point.z()) + "), " + num(probe.distance) + " m from its nearest particle");
+    m.probes.push_back(probe);
+  }
+
+  plan_stages(scene, m);
+  return m;
+}
+
+}  // namespace lapsph

@@ -1,0 +1,108 @@
+// The fixed-rate loop (see include/lapsph/loop.h).
+#include "lapsph/loop.h"
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+#include <thread>
+
+#include "lapsph/step.h"
+
+namespace lapsph {
+
+double SteadyClock::now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void SteadyClock::sleep_until(double t) {
+  const double wait = t - now();
+  if (wait > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(wait));
+}
+
+namespace {
+
+// First particle whose position or velocity is not finite, or -1.
+std::int64_t first_non_finite(const State& s) {
+  for (std::size_t i = 0; i < s.position.size(); ++i)
+    if (!s.position[i].allFinite() || !s.velocity[i].allFinite()) return static_cast<std::int64_t>(i);
+  return -1;
+}
+
+Status notify(std::vector<RunObserver*>& observers, const Model& m, const State& s, bool frame) {
+  for (RunObserver* o : observers) {
+    Status st = frame ? o->on_frame(m, s) : o->on_tick(m, s);
+    if (!st) return st;
+  }
+  return Ok{};
+}
+
+}  // namespace
+
+RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPool& pool,
+                   const LoopOptions& options, Clock& clock, std::vector<RunObserver*> observers) {
+  RunReport r;
+  r.pacing.realtime = options.realtime;
+  r.pacing.target_tick_rate = 1.0 / model.tick_dt;
+  r.pacing.target_frame_rate = 1.0 / (model.tick_dt * static_cast<double>(model.ticks_per_frame));
+  const double t_start = clock.now();
+  const std::int64_t first_tick = state.tick;
+
+  auto output = [&](bool frame) {
+    const auto t0 = std::chrono::steady_clock::now();
+    Status st = notify(observers, model, state, frame);
+    scratch.timers.seconds[static_cast<int>(StageId::kOutput)] +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ++scratch.timers.calls[static_cast<int>(StageId::kOutput)];
+    return st;
+  };
+
+  if (state.tick % model.ticks_per_frame == 0) {
+    if (Status st = output(true); !st) r.failure = st.error().what();
+    else ++r.frames;
+  }
+  for (std::int64_t k = 0; k < options.ticks && r.failure.empty(); ++k) {
+    const Controls controls = scripted_controls(model, state_time(model, state));
+    step_tick(model, controls, state, scratch, pool);
+    ++r.ticks;
+    r.substeps += model.substeps_per_tick;
+
+    // never write a non-finite number: stop before this tick's outputs
+    if (std::int64_t bad = first_non_finite(state); bad >= 0) {
+      std::ostringstream msg;
+      msg << "tick " << state.tick << ": particle " << bad << " has a non-finite "
+          << (state.position[bad].allFinite() ? "velocity" : "position") << "; the run stopped before writing it";
+      r.failure = msg.str();
+      break;
+    }
+    if (Status st = output(false); !st) { r.failure = st.error().what(); break; }
+    if (state.tick % model.ticks_per_frame == 0) {
+      if (Status st = output(true); !st) { r.failure = st.error().what(); break; }
+      ++r.frames;
+    }
+
+    if (options.realtime) {
+      // tick k is due at t_start + (k + 1) * tick_dt of wall time
+      const double deadline = t_start + static_cast<double>(state.tick - first_tick) * model.tick_dt;
+      const double now = clock.now();
+      if (now > deadline) {
+        ++r.pacing.deadlines_missed;
+        r.pacing.worst_lateness = std::max(r.pacing.worst_lateness, now - deadline);
+      } else {
+        clock.sleep_until(deadline);
+      }
+    }
+  }
+
+  r.completed = r.failure.empty();
+  r.pacing.wall_seconds = clock.now() - t_start;
+  r.pacing.simulated_seconds = static_cast<double>(r.ticks) * model.tick_dt;
+  if (r.pacing.wall_seconds > 0.0) {
+    r.pacing.achieved_tick_rate = static_cast<double>(r.ticks) / r.pacing.wall_seconds;
+    r.pacing.achieved_frame_rate = static_cast<double>(r.frames) / r.pacing.wall_seconds;
+  }
+  r.final_hash = state_hash(state);
+  r.timers = scratch.timers;
+  return r;
+}
+
+}  // namespace lapsph

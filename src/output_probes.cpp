@@ -1,0 +1,37 @@
+// probes.csv: time, tick, then ux, uy, uz of every probe (displacement from rest, m), one row per tick.
+#include "lapsph/output.h"
+#include "output_files.h"
+
+namespace lapsph {
+
+Expected<std::unique_ptr<ProbeCsvWriter>> ProbeCsvWriter::open(const Model& model, const std::string& path) {
+  auto w = std::unique_ptr<ProbeCsvWriter>(new ProbeCsvWriter());
+  w->path_ = path;
+  w->out_.open(path, std::ios::trunc);
+  if (!w->out_) return internal_error(path, "cannot open for writing");
+  w->out_ << "time,tick";
+  for (const ProbeModel& p : model.probes) w->out_ << ',' << p.name << "_ux," << p.name << "_uy," << p.name << "_uz";
+  w->out_ << '\n';
+  return w;
+}
+
+Status ProbeCsvWriter::write_row(const Model& model, const State& state) {
+  if (state.tick == last_tick_) return Ok{};
+  last_tick_ = state.tick;
+  std::string row;
+  append_number(row, state_time(model, state));
+  row += ',' + std::to_string(state.tick);
+  for (const ProbeModel& p : model.probes) {
+    const Vec3 u = state.position[p.particle] - model.rest_position[p.particle];
+    for (int c = 0; c < 3; ++c) row += ',', append_number(row, u[c]);
+  }
+  row += '\n';
+  out_ << row;
+  if (!out_) return internal_error(path_, "write failed (disk full?)");
+  return Ok{};
+}
+
+Status ProbeCsvWriter::on_tick(const Model& model, const State& state) { return write_row(model, state); }
+Status ProbeCsvWriter::on_frame(const Model& model, const State& state) { return write_row(model, state); }
+
+}  // namespace lapsph

@@ -1,0 +1,97 @@
+// summary.json: the run's record, written last (atomically) so its presence means the run ended.
+#include <cmath>
+#include <cstdio>
+
+#include "lapsph/output.h"
+#include "output_files.h"
+
+namespace lapsph {
+namespace {
+
+std::string quote(const std::string& text) {
+  std::string s = "\"";
+  for (char c : text) {
+    switch (c) {
+      case '"': s += "\\\""; break;
+      case '\\': s += "\\\\"; break;
+      case '\n': s += "\\n"; break;
+      case '\t': s += "\\t"; break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          s += buf;
+        } else {
+          s += c;
+        }
+    }
+  }
+  return s + "\"";
+}
+
+std::string number(double v) {
+  if (!std::isfinite(v)) return "null";
+  std::string s;
+  append_number(s, v);
+  return s;
+}
+
+}  // namespace
+
+Status write_summary(const std::string& path, const Model& model, const RunReport& r, const SummaryInfo& info) {
+  char hash[32];
+  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(r.final_hash));
+  std::string s = "{\n";
+  s += "  \"lapsph_version\": " + quote(info.version) + ",\n";
+  s += "  \"scene\": " + quote(model.scene_file) + ",\n";
+  s += "  \"scene_name\": " + quote(model.scene_name) + ",\n";
+  s += "  \"status\": " + quote(r.completed ? "completed" : "failed") + ",\n";
+  s += "  \"failure\": " + quote(r.failure) + ",\n";
+  s += "  \"threads\": " + std::to_string(info.threads) + ",\n";
+  s += "  \"particles\": " + std::to_string(model.particle_count()) + ",\n";
+  s += "  \"bodies\": [";
+  for (std::size_t b = 0; b < model.bodies.size(); ++b) {
+    const BodyModel& body = model.bodies[b];
+    s += std::string(b ? "," : "") + "\n    {\"name\": " + quote(body.name) + ", \"particles\": " + std::to_string(body.count) +
+         ", \"spacing\": " + number(body.spacing) + ", \"volume\": " + number(body.sampled_volume) +
+         ", \"shape_volume\": " + number(body.shape_volume) + ", \"mass\": " + number(body.mass) + "}";
+  }
+  s += "\n  ],\n";
+  s += "  \"ticks\": " + std::to_string(r.ticks) + ",\n";
+  s += "  \"frames\": " + std::to_string(r.frames) + ",\n";
+  s += "  \"substeps\": " + std::to_string(r.substeps) + ",\n";
+  s += "  \"tick_dt\": " + number(model.tick_dt) + ",\n";
+  s += "  \"substep_dt\": " + number(model.substep_dt) + ",\n";
+  s += "  \"simulated_seconds\": " + number(r.pacing.simulated_seconds) + ",\n";
+  s += "  \"final_state_hash\": " + quote(hash) + ",\n";
+  const PacingReport& p = r.pacing;
+  s += "  \"pacing\": {\"mode\": " + quote(p.realtime ? "realtime" : "as_fast_as_possible") +
+       ", \"wall_seconds\": " + number(p.wall_seconds) + ", \"target_tick_rate\": " + number(p.target_tick_rate) +
+       ", \"achieved_tick_rate\": " + number(p.achieved_tick_rate) + ", \"target_frame_rate\": " + number(p.target_frame_rate) +
+       ", \"achieved_frame_rate\": " + number(p.achieved_frame_rate) + ", \"deadlines_missed\": " +
+       std::to_string(p.deadlines_missed) + ", \"worst_lateness\": " + number(p.worst_lateness) + "},\n";
+  s += "  \"stages\": [";
+  for (std::size_t k = 0; k < model.stages.size(); ++k) {
+    const Stage& st = model.stages[k];
+    s += std::string(k ? "," : "") + "\n    {\"name\": " + quote(st.name) + ", \"built\": " + (st.built ? "true" : "false") +
+         ", \"reason\": " + quote(st.reason) + "}";
+  }
+  s += "\n  ],\n";
+  s += "  \"timings\": {";
+  for (int k = 0; k < static_cast<int>(StageId::kCount); ++k) {
+    const double sec = r.timers.seconds[k];
+    const auto calls = r.timers.calls[k];
+    s += std::string(k ? "," : "") + "\n    " + quote(stage_name(static_cast<StageId>(k))) + ": {\"seconds\": " + number(sec) +
+         ", \"calls\": " + std::to_string(calls) + ", \"ms_per_call\": " + number(calls ? 1e3 * sec / static_cast<double>(calls) : 0.0) + "}";
+  }
+  s += "\n  },\n";
+  s += "  \"warnings\": [";
+  for (std::size_t k = 0; k < model.warnings.size(); ++k) s += std::string(k ? ", " : "") + quote(model.warnings[k]);
+  s += "],\n";
+  s += "  \"outputs\": [";
+  for (std::size_t k = 0; k < info.outputs.size(); ++k) s += std::string(k ? ", " : "") + quote(info.outputs[k]);
+  s += "]\n}\n";
+  return write_file_atomically(path, s);
+}
+
+}  // namespace lapsph

@@ -1,0 +1,418 @@
+// Scene files: JSON with comments, strict. nlohmann::json is used here and nowhere else.
+//
+// Every value is read through Obj, which records the keys it was asked for; a key in the file that
+// nobody asked for is an error that lists the keys that are allowed there. Errors carry the file, the
+// JSON path ("bodies[1].shape.radius") and what was expected versus what was found.
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "lapsph/scene.h"
+
+namespace lapsph {
+namespace {
+
+using json = nlohmann::json;
+
+// Thrown inside this file only; parse_scene turns it back into an Error value.
+struct SceneFailure {
+  Error error;
+};
+
+[[noreturn]] void fail(const std::string& file, const std::string& path, const std::string& msg) {
+  throw SceneFailure{bad_input(file, path, msg)};
+}
+
+std::string join(const std::string& path, const std::string& key) {
+  return path.empty() ? key : path + "." + key;
+}
+
+std::string index_path(const std::string& path, std::size_t i) {
+  return path + "[" + std::to_string(i) + "]";
+}
+
+// "string \"abc\"", "number -2", "object", ...
+std::string found(const json& j) {
+  std::string text;
+  if (j.is_object()) return "an object";
+  if (j.is_array()) return "an array of " + std::to_string(j.size());
+  text = j.dump();
+  if (text.size() > 40) text = text.substr(0, 37) + "...";
+  return std::string(j.type_name()) + " " + text;
+}
+
+std::string fmt(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+class Obj {
+ public:
+  Obj(const std::string& file, const json& j, std::string path, std::string what = "")
+      : file_(file), j_(j), path_(std::move(path)), what_(std::move(what)) {
+    if (!j_.is_object()) fail(file_, path_.empty() ? "(top level)" : path_, "expected an object, found " + found(j_));
+  }
+
+  const std::string& path() const { return path_; }
+  void describe_as(std::string what) { what_ = std::move(what); }
+  const std::string& file() const { return file_; }
+  std::string at(const std::string& key) const { return join(path_, key); }
+
+  const json* get(const std::string& key) {
+    known_.push_back(key);
+    auto it = j_.find(key);
+    return it == j_.end() ? nullptr : &*it;
+  }
+
+  const json& require(const std::string& key) {
+    const json* v = get(key);
+    if (!v) fail(file_, at(key), "missing; this key is required");
+    return *v;
+  }
+
+  double number(const std::string& key, std::optional<double> fallback = std::nullopt) {
+    const json* v = fallback ? get(key) : &require(key);
+    if (!v) return *fallback;
+    if (!v->is_number()) fail(file_, at(key), "expected a number, found " + found(*v));
+    return v->get<double>();
+  }
+
+  // A number > 0 (and finite); `unit` goes into the message.
+  double positive(const std::string& key, const std::string& unit, std::optional<double> fallback = std::nullopt) {
+    double x = number(key, fallback);
+    if (!(x > 0.0) || !std::isfinite(x))
+      fail(file_, at(key), "expected a positive " + unit + ", found " + fmt(x));
+    return x;
+  }
+
+  double non_negative(const std::string& key, const std::string& unit, double fallback) {
+    double x = number(key, fallback);
+    if (!(x >= 0.0) || !std::isfinite(x))
+      fail(file_, at(key), "expected a non-negative " + unit + ", found " + fmt(x));
+    return x;
+  }
+
+  std::string string(const std::string& key, std::optional<std::string> fallback = std::nullopt) {
+    const json* v = fallback ? get(key) : &require(key);
+    if (!v) return *fallback;
+    if (!v->is_string()) fail(file_, at(key), "expected a string, found " + found(*v));
+    return v->get<std::string>();
+  }
+
+  bool boolean(const std::string& key, bool fallback) {
+    const json* v = get(key);
+    if (!v) return fallback;
+    if (!v->is_boolean()) fail(file_, at(key), "expected true or false, found " + found(*v));
+    return v->get<bool>();
+  }
+
+  Vec3 vec3(const std::string& key, std::optional<Vec3> fallback = std::nullopt) {
+    const json* v = fallback ? get(key) : &require(key);
+    if (!v) return *fallback;
+    if (!v->is_array() || v->size() != 3)
+      fail(file_, at(key), "expected an array of 3 numbers [x, y, z], found " + found(*v));
+    Vec3 r;
+    for (int i = 0; i < 3; ++i) {
+      if (!(*v)[i].is_number()) fail(file_, index_path(at(key), i), "expected a number, found " + found((*v)[i]));
+      r[i] = (*v)[i].get<double>();
+    }
+    return r;
+  }
+
+  // One of `choices`; returns its index.
+  int choice(const std::string& key, const std::vector<std::string>& choices, std::optional<int> fallback = std::nullopt) {
+    std::string s = string(key, fallback ? std::optional<std::string>(choices[*fallback]) : std::nullopt);
+    for (std::size_t i = 0; i < choices.size(); ++i)
+      if (s == choices[i]) return static_cast<int>(i);
+    fail(file_, at(key), "expected one of " + list(choices) + ", found \"" + s + "\"");
+  }
+
+  // Every key present must have been asked for.
+  void done() const {
+    for (auto it = j_.begin(); it != j_.end(); ++it) {
+      if (std::find(known_.begin(), known_.end(), it.key()) == known_.end())
+        fail(file_, at(it.key()), "unknown key" + (what_.empty() ? "" : " for " + what_) + "; expected one of " + list(known_));
+    }
+  }
+
+  static std::string list(const std::vector<std::string>& names) {
+    std::string s;
+    for (std::size_t i = 0; i < names.size(); ++i) s += (i ? ", " : "") + ("\"" + names[i] + "\"");
+    return s;
+  }
+
+ private:
+  const std::string& file_;
+  const json& j_;
+  std::string path_;
+  std::string what_;
+  std::vector<std::string> known_;
+};
+
+const json& array_at(Obj& o, const std::string& key, bool required) {
+  static const json kEmpty = json::array();
+  const json* v = required ? &o.require(key) : o.get(key);
+  if (!v) return kEmpty;
+  if (!v->is_array()) fail(o.file(), o.at(key), "expected an array, found " + found(*v));
+  return *v;
+}
+
+Shape read_shape(const std::string& file, const json& j, const std::string& path) {
+  Obj o(file, j, path);
+  Shape s;
+  int type = o.choice("type", {"box", "sphere", "cylinder"});
+  o.describe_as(std::vector<std::string>{"a box", "a sphere", "a cylinder"}[type]);
+  Obj& typed = o;
+  s.center = typed.vec3("center");
+  switch (type) {
+    case 0: {
+      s.type = Shape::Type::kBox;
+      s.size = typed.vec3("size");
+      for (int i = 0; i < 3; ++i)
+        if (!(s.size[i] > 0.0))
+          fail(file, index_path(typed.at("size"), i), "expected a positive edge length in m, found " + fmt(s.size[i]));
+      break;
+    }
+    case 1:
+      s.type = Shape::Type::kSphere;
+      s.radius = typed.positive("radius", "radius in m");
+      break;
+    default: {
+      s.type = Shape::Type::kCylinder;
+      s.radius = typed.positive("radius", "radius in m");
+      s.length = typed.positive("length", "length in m");
+      Vec3 axis = typed.vec3("axis", Vec3::UnitZ());
+      if (!(axis.norm() > 0.0)) fail(file, typed.at("axis"), "expected a non-zero direction, found [0, 0, 0]");
+      s.axis = axis.normalized();
+      break;
+    }
+  }
+  typed.done();
+  return s;
+}
+
+SimulationDesc read_simulation(const std::string& file, const json* j) {
+  SimulationDesc d;
+  if (!j) return d;
+  Obj o(file, *j, "simulation");
+  d.duration = o.positive("duration", "duration in s", d.duration);
+  d.haptic_rate = o.positive("haptic_rate", "rate in Hz", d.haptic_rate);
+  if (d.haptic_rate > 100000.0) fail(file, o.at("haptic_rate"), "expected at most 100000 Hz, found " + fmt(d.haptic_rate));
+  if (o.get("max_substep")) {
+    double dt = o.positive("max_substep", "time step in s");
+    if (dt > 1.0 / d.haptic_rate)
+      fail(file, o.at("max_substep"), "expected at most one tick (" + fmt(1.0 / d.haptic_rate) + " s), found " + fmt(dt));
+    d.max_substep = dt;
+  }
+  d.integrator = static_cast<IntegratorKind>(o.choice("integrator", {"velocity_verlet", "symplectic_euler"}, 0));
+  d.gravity = o.vec3("gravity", d.gravity);
+  o.done();
+  return d;
+}
+
+std::vector<MaterialDesc> read_materials(const std::string& file, const json& j) {
+  if (!j.is_object()) fail(file, "materials", "expected an object of named materials, found " + found(j));
+  std::vector<MaterialDesc> out;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    Obj o(file, it.value(), join("materials", it.key()));
+    MaterialDesc m;
+    m.name = it.key();
+    o.choice("model", {"hookean"}, 0);
+    m.model = MaterialDesc::Model::kHookean;
+    m.youngs_modulus = o.positive("youngs_modulus", "Young's modulus in Pa");
+    m.poisson_ratio = o.number("poisson_ratio");
+    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5))
+      fail(file, o.at("poisson_ratio"), "expected a Poisson ratio in (-1, 0.5), found " + fmt(m.poisson_ratio));
+    m.density = o.positive("density", "density in kg/m^3");
+    o.done();
+    out.push_back(m);
+  }
+  return out;
+}
+
+void read_region(Obj& o, RegionSelection& r, const std::set<std::string>& bodies) {
+  r.json_path = o.path();
+  r.body = o.string("body", std::string());
+  if (!r.body.empty() && !bodies.count(r.body))
+    fail(o.file(), o.at("body"), "expected the name of a body, found \"" + r.body + "\"");
+  r.region = read_shape(o.file(), o.require("region"), o.at("region"));
+}
+
+OutputDesc read_outputs(const std::string& file, const json* j, double haptic_rate) {
+  OutputDesc d;
+  if (!j) return d;
+  Obj o(file, *j, "outputs");
+  d.frame_rate = o.positive("frame_rate", "rate in Hz", d.frame_rate);
+  double k = haptic_rate / d.frame_rate;
+  if (k < 1.0 - 1e-9 || std::abs(k - std::round(k)) > 1e-9 * k)
+    fail(file, o.at("frame_rate"), "expected a rate that divides simulation.haptic_rate (" + fmt(haptic_rate) +
+                                       " Hz) into a whole number of ticks, found " + fmt(d.frame_rate) + " Hz (" + fmt(k) + " ticks)");
+  d.probes_csv = o.boolean("probes_csv", d.probes_csv);
+  d.particles_vtk = o.boolean("particles_vtk", d.particles_vtk);
+  o.done();
+  return d;
+}
+
+// Tracks the path of every object and array while parsing, to report duplicate keys by path.
+class DuplicateKeyCheck {
+ public:
+  explicit DuplicateKeyCheck(std::string* first) : first_(first) {}
+  bool operator()(int, json::parse_event_t e, json& value) {
+    using E = json::parse_event_t;
+    if (e == E::object_start || e == E::array_start) {
+      std::string path = child_path();
+      stack_.push_back({e == E::object_start, path, {}, -1, ""});
+    } else if (e == E::object_end || e == E::array_end) {
+      if (!stack_.empty()) stack_.pop_back();
+    } else if (e == E::key) {
+      Frame& top = stack_.back();
+      std::string key = value.get<std::string>();
+      if (!top.keys.insert(key).second && first_->empty()) *first_ = join(top.path, key);
+      top.last_key = key;
+    } else if (e == E::value) {
+      if (!stack_.empty() && !stack_.back().is_object) ++stack_.back().index;
+    }
+    return true;
+  }
+
+ private:
+  struct Frame {
+    bool is_object;
+    std::string path;
+    std::set<std::string> keys;
+    long index;
+    std::string last_key;
+  };
+  std::string child_path() {
+    if (stack_.empty()) return "";
+    Frame& p = stack_.back();
+    if (p.is_object) return join(p.path, p.last_key);
+    return index_path(p.path, static_cast<std::size_t>(++p.index));
+  }
+  std::vector<Frame> stack_;
+  std::string* first_;
+};
+
+SceneDesc read_scene(const std::string& text, const std::string& file) {
+  std::string duplicate;
+  json root;
+  try {
+    root = json::parse(text, DuplicateKeyCheck(&duplicate), /*allow_exceptions=*/true, /*ignore_comments=*/true);
+  } catch (const json::parse_error& e) {
+    std::string what = e.what();
+    auto at = what.find("parse error");
+    what = at == std::string::npos ? what : what.substr(at);
+    fail(file, "", "malformed JSON: " + what);
+  }
+  if (!duplicate.empty()) fail(file, duplicate, "duplicate key; each key may appear once in an object");
+
+  SceneDesc s;
+  s.file = file;
+  s.directory = std::filesystem::path(file).parent_path().string();
+  Obj o(file, root, "");
+  std::string format = o.string("format");
+  if (format != kSceneFormat) fail(file, "format", std::string("expected \"") + kSceneFormat + "\", found \"" + format + "\"");
+  double version = o.number("version");
+  if (version != kSceneVersion)
+    fail(file, "version", "expected " + std::to_string(kSceneVersion) + " (the version this lapsph reads), found " + fmt(version));
+  s.version = kSceneVersion;
+  s.name = o.string("name", std::filesystem::path(file).stem().string());
+  s.simulation = read_simulation(file, o.get("simulation"));
+  s.materials = read_materials(file, o.require("materials"));
+
+  std::set<std::string> body_names;
+  const json& bodies = array_at(o, "bodies", true);
+  if (bodies.empty()) fail(file, "bodies", "expected at least one body, found an empty array");
+  for (std::size_t i = 0; i < bodies.size(); ++i) {
+    Obj b(file, bodies[i], index_path("bodies", i));
+    BodyDesc d;
+    d.json_path = b.path();
+    d.name = b.string("name");
+    if (d.name.empty()) fail(file, b.at("name"), "expected a non-empty name, found \"\"");
+    if (!body_names.insert(d.name).second) fail(file, b.at("name"), "expected a unique body name, found \"" + d.name + "\" twice");
+    d.material = b.string("material");
+    for (std::size_t m = 0; m < s.materials.size(); ++m)
+      if (s.materials[m].name == d.material) d.material_index = static_cast<int>(m);
+    if (d.material_index < 0) {
+      std::vector<std::string> names;
+      for (auto& m : s.materials) names.push_back(m.name);
+      fail(file, b.at("material"), "expected one of the materials " + Obj::list(names) + ", found \"" + d.material + "\"");
+    }
+    d.spacing = b.positive("spacing", "particle spacing in m");
+    d.shape = read_shape(file, b.require("shape"), b.at("shape"));
+    d.velocity = b.vec3("velocity", Vec3::Zero());
+    b.done();
+    s.bodies.push_back(d);
+  }
+
+  const json& fixed = array_at(o, "fixed", false);
+  for (std::size_t i = 0; i < fixed.size(); ++i) {
+    Obj f(file, fixed[i], index_path("fixed", i));
+    FixedDesc d;
+    read_region(f, d, body_names);
+    f.done();
+    s.fixed.push_back(d);
+  }
+
+  const json& loads = array_at(o, "loads", false);
+  for (std::size_t i = 0; i < loads.size(); ++i) {
+    Obj l(file, loads[i], index_path("loads", i));
+    LoadDesc d;
+    read_region(l, d, body_names);
+    d.force = l.vec3("force");
+    d.start = l.non_negative("start", "time in s", 0.0);
+    d.ramp = l.non_negative("ramp", "duration in s", 0.0);
+    l.done();
+    s.loads.push_back(d);
+  }
+
+  std::set<std::string> probe_names;
+  const json& probes = array_at(o, "probes", false);
+  for (std::size_t i = 0; i < probes.size(); ++i) {
+    Obj p(file, probes[i], index_path("probes", i));
+    ProbeDesc d;
+    d.json_path = p.path();
+    d.name = p.string("name");
+    if (d.name.empty() || d.name.find_first_of(", \"\n") != std::string::npos)
+      fail(file, p.at("name"), "expected a non-empty name without commas, quotes or spaces, found \"" + d.name + "\"");
+    if (!probe_names.insert(d.name).second) fail(file, p.at("name"), "expected a unique probe name, found \"" + d.name + "\" twice");
+    d.body = p.string("body");
+    if (!body_names.count(d.body)) fail(file, p.at("body"), "expected the name of a body, found \"" + d.body + "\"");
+    d.point = p.vec3("point");
+    p.done();
+    s.probes.push_back(d);
+  }
+
+  s.outputs = read_outputs(file, o.get("outputs"), s.simulation.haptic_rate);
+  o.done();
+  return s;
+}
+
+}  // namespace
+
+Expected<SceneDesc> parse_scene(const std::string& text, const std::string& file) {
+  try {
+    return read_scene(text, file);
+  } catch (const SceneFailure& f) {
+    return f.error;
+  }
+}
+
+Expected<SceneDesc> load_scene(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) return bad_input(path, "", "no such file");
+  if (std::filesystem::is_directory(path, ec)) return bad_input(path, "", "expected a scene file, found a directory");
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return bad_input(path, "", "cannot be opened for reading");
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) return bad_input(path, "", "read failed");
+  return parse_scene(text.str(), path);
+}
+
+}  // namespace lapsph
