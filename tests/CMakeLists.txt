@@ -1,1 +1,23 @@
-# tests added below
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(LAPSPH_TESTS
+  test_scene_parse
+  test_sampling
+  test_build_model
+  test_loop
+  test_free_motion
+  test_determinism
+  test_output
+  test_cli
+)
+foreach(t ${LAPSPH_TESTS})
+  add_executable(${t} ${t}.cpp)
+  target_link_libraries(${t} PRIVATE lapsph_core GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${t} PRIVATE
+    LAPSPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    LAPSPH_EXE="$<TARGET_FILE:lapsph>")
+  gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+endforeach()
+add_dependencies(test_cli lapsph)

@@ -1,0 +1,145 @@
+// Building the Model: region selection, probes, the memory estimate, time stepping and the stage plan.
+#include <gtest/gtest.h>
+
+#include "lapsph/model.h"
+#include "test_scenes.h"
+
+using namespace lapsph;
+using lapsph::test::edit;
+using lapsph::test::kBeamScene;
+
+namespace {
+
+Expected<Model> build(const std::string& text, BuildLimits limits = {}) {
+  auto scene = parse_scene(text, "scenes/t.json");
+  if (!scene) return scene.error();
+  return build_model(*scene, limits);
+}
+
+const Stage& stage(const Model& m, const std::string& name) {
+  for (const Stage& s : m.stages)
+    if (s.name == name) return s;
+  static Stage missing{"missing", false, ""};
+  ADD_FAILURE() << "no stage " << name;
+  return missing;
+}
+
+const std::string kSecondBody =
+    "\"bodies\": [{\"name\": \"ball\", \"material\": \"soft\", \"spacing\": 0.01, "
+    "\"shape\": {\"type\": \"sphere\", \"center\": [0, 0, 0.2], \"radius\": 0.03}},";
+
+}  // namespace
+
+TEST(BuildModel, BeamParticlesRegionsAndProbe) {
+  auto m = build(kBeamScene);
+  ASSERT_TRUE(m.ok()) << m.error().what();
+  EXPECT_EQ(m->particle_count(), 10 * 4 * 4);
+  int clamped = 0;
+  for (auto c : m->clamped) clamped += c;
+  EXPECT_EQ(clamped, 16) << "the fixed box selects one end layer";
+  for (std::int32_t i = 0; i < m->particle_count(); ++i)
+    EXPECT_EQ(m->inverse_mass[i] == 0.0, m->clamped[i] == 1);
+  ASSERT_EQ(m->loads.size(), 1u);
+  double w = 0;
+  for (double x : m->loads[0].weight) w += x;
+  EXPECT_NEAR(w, 1.0, 1e-14) << "load weights distribute the whole force";
+  ASSERT_EQ(m->probes.size(), 1u);
+  EXPECT_NEAR(m->probes[0].distance, 0.0, 1e-12);
+  EXPECT_NEAR(m->rest_position[m->probes[0].particle].x(), 0.045, 1e-12);
+  EXPECT_NEAR(m->bodies[0].mass, 1000 * 0.1 * 0.04 * 0.04, 1e-12);
+}
+
+TEST(BuildModel, TimeStepping) {
+  auto m = build(kBeamScene);
+  ASSERT_TRUE(m.ok());
+  EXPECT_DOUBLE_EQ(m->tick_dt, 1e-3);
+  EXPECT_EQ(m->substeps_per_tick, 2) << "max_substep 0.5 ms in a 1 ms tick";
+  EXPECT_DOUBLE_EQ(m->substep_dt, 5e-4);
+  EXPECT_EQ(m->ticks_total, 10);
+  EXPECT_EQ(m->ticks_per_frame, 5);
+  auto odd = build(edit(kBeamScene, "\"max_substep\": 0.0005", "\"max_substep\": 0.0003"));
+  ASSERT_TRUE(odd.ok());
+  EXPECT_EQ(odd->substeps_per_tick, 4) << "ceil(1 / 0.3)";
+  EXPECT_LE(odd->substep_dt, 3e-4);
+}
+
+TEST(BuildModel, RegionOutsideEveryBody) {
+  auto m = build(edit(kBeamScene, "\"center\": [-0.045, 0, 0]", "\"center\": [1, 1, 1]"));
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().file, "scenes/t.json");
+  EXPECT_EQ(m.error().path, "fixed[0].region");
+  EXPECT_NE(m.error().message.find("selects no particles"), std::string::npos) << m.error().message;
+  EXPECT_NE(m.error().message.find("outside body \"beam\""), std::string::npos) << m.error().message;
+}
+
+TEST(BuildModel, RegionWithoutBodyLooksAtEveryBody) {
+  auto m = build(edit(edit(kBeamScene, "\"fixed\": [{\"body\": \"beam\", ", "\"fixed\": [{"), "\"center\": [-0.045, 0, 0]",
+                      "\"center\": [1, 1, 1]"));
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.error().message.find("outside every body"), std::string::npos) << m.error().message;
+}
+
+TEST(BuildModel, ProbeOutsideItsBody) {
+  auto m = build(edit(kBeamScene, "\"point\": [0.045, 0.005, 0.005]", "\"point\": [0.2, 0, 0]"));
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().path, "probes[0].point");
+  EXPECT_NE(m.error().message.find("expected a point inside body \"beam\""), std::string::npos) << m.error().message;
+}
+
+TEST(BuildModel, SpacingTooFineForMemoryIsRefusedWithTheEstimate) {
+  // 0.1 mm over the 0.1 x 0.04 x 0.04 m beam is 1.6e8 particles: more than a 1 GiB budget, refused before allocating
+  BuildLimits small;
+  small.memory_budget_bytes = std::uint64_t{1} << 30;
+  auto m = build(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0.0001"), small);
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().path, "bodies[0].spacing");
+  EXPECT_NE(m.error().message.find("would make about 1.6e+08 particles"), std::string::npos) << m.error().message;
+  EXPECT_NE(m.error().message.find("GiB"), std::string::npos) << m.error().message;
+  EXPECT_NE(m.error().message.find("choose a larger spacing"), std::string::npos);
+}
+
+TEST(BuildModel, AbsurdSpacingIsRefusedOnAnyMachine) {
+  auto m = build(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": 1e-7"));
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().path, "bodies[0].spacing");
+  EXPECT_NE(m.error().message.find("too fine"), std::string::npos) << m.error().message;
+}
+
+TEST(BuildModel, VolumeMismatchIsAWarning) {
+  auto m = build(edit(kBeamScene, "\"size\": [0.1, 0.04, 0.04]", "\"size\": [0.1, 0.04, 0.045]"));
+  ASSERT_TRUE(m.ok()) << m.error().what();
+  ASSERT_FALSE(m->warnings.empty());
+  EXPECT_NE(m->warnings[0].find("sampled volume"), std::string::npos) << m->warnings[0];
+}
+
+TEST(StagePlan, OneBodyNoInstrumentBuildsNoContactGridAndNoRenderer) {
+  auto m = build(kBeamScene);
+  ASSERT_TRUE(m.ok());
+  EXPECT_FALSE(stage(*m, "contact_grid").built);
+  EXPECT_EQ(stage(*m, "contact_grid").reason, "one body and no instrument");
+  EXPECT_FALSE(stage(*m, "renderer").built);
+  EXPECT_EQ(stage(*m, "renderer").reason, "no image outputs");
+  EXPECT_TRUE(stage(*m, "external_forces").built);
+  EXPECT_TRUE(stage(*m, "constraints").built);
+  EXPECT_TRUE(stage(*m, "probe_output").built);
+}
+
+TEST(StagePlan, StagesFollowTheScene) {
+  std::string text = edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, 0]");
+  text = edit(text, "\"probes_csv\": true, \"particles_vtk\": true", "\"probes_csv\": false, \"particles_vtk\": false");
+  auto m = build(text);
+  ASSERT_TRUE(m.ok());
+  EXPECT_TRUE(stage(*m, "external_forces").built) << "the load remains";
+  EXPECT_FALSE(stage(*m, "probe_output").built);
+  EXPECT_FALSE(stage(*m, "particle_output").built);
+}
+
+TEST(StagePlan, TwoMovableBodiesNeedContactAndSayItIsMissing) {
+  auto m = build(edit(kBeamScene, "\"bodies\": [", kSecondBody));
+  ASSERT_TRUE(m.ok()) << m.error().what();
+  EXPECT_FALSE(stage(*m, "contact_grid").built);
+  EXPECT_NE(stage(*m, "contact_grid").reason.find("needed"), std::string::npos);
+  bool warned = false;
+  for (auto& w : m->warnings) warned |= w.find("pass through each other") != std::string::npos;
+  EXPECT_TRUE(warned);
+}

@@ -1,0 +1,170 @@
+// The lapsph executable end to end: exit codes, one-line errors, the default scene, the README's
+// examples, and that a failed run never leaves a folder that looks finished.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Result {
+  int code = -1;
+  std::string output;  // stdout and stderr together
+};
+
+Result lapsph(const std::string& args) {
+  Result r;
+  const std::string cmd = std::string(LAPSPH_EXE) + " " + args + " 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf{};
+  while (std::size_t n = std::fread(buf.data(), 1, buf.size(), p)) r.output.append(buf.data(), n);
+  const int status = ::pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+fs::path fresh_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("lapsph-cli-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+const std::string kDefault = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/default.json";
+
+}  // namespace
+
+TEST(Cli, VersionAndHelp) {
+  Result v = lapsph("--version");
+  EXPECT_EQ(v.code, 0);
+  EXPECT_NE(v.output.find("lapsph 0."), std::string::npos);
+  Result h = lapsph("--help");
+  EXPECT_EQ(h.code, 0);
+  for (const char* s : {"run SCENE", "--out DIR", "--duration S", "--threads N", "--realtime", "validate SCENE"})
+    EXPECT_NE(h.output.find(s), std::string::npos) << s;
+}
+
+TEST(Cli, UsageErrorsExitTwo) {
+  EXPECT_EQ(lapsph("").code, 2);
+  EXPECT_EQ(lapsph("simulate x.json").code, 2);
+  Result t = lapsph("run " + kDefault + " --threads zero");
+  EXPECT_EQ(t.code, 2);
+  EXPECT_NE(t.output.find("--threads: expected an integer from 1 to 256, found 'zero'"), std::string::npos) << t.output;
+  EXPECT_EQ(lapsph("run " + kDefault + " --duration -1").code, 2);
+  EXPECT_EQ(lapsph("validate " + kDefault + " --realtime").code, 2) << "validate takes no run options";
+}
+
+TEST(Cli, MissingSceneFile) {
+  Result r = lapsph("validate no/such.json");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.output, "lapsph: error: no/such.json: no such file\n");
+}
+
+TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
+  fs::path dir = fresh_dir("bad");
+  std::string text = slurp(kDefault);
+  text.replace(text.find("\"spacing\": 0.005"), 16, "\"spacing\": -1");
+  std::ofstream(dir / "bad.json") << text;
+  Result r = lapsph("run " + (dir / "bad.json").string() + " --out " + (dir / "out").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.output, "lapsph: error: " + (dir / "bad.json").string() +
+                          ": bodies[0].spacing: expected a positive particle spacing in m, found -1\n");
+  EXPECT_FALSE(fs::exists(dir / "out")) << "nothing is written for a scene that is refused";
+  fs::remove_all(dir);
+}
+
+TEST(Cli, ValidateDescribesWhatItWouldBuild) {
+  Result r = lapsph("validate " + kDefault);
+  ASSERT_EQ(r.code, 0) << r.output;
+  for (const char* s : {"particles: 5760", "liver_block", "[off]   contact_grid: one body and no instrument",
+                        "[off]   renderer: no image outputs", "[built] constraints", "4 substep(s)"})
+    EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
+}
+
+TEST(Cli, RunDefaultSceneWritesEveryOutputAndTheSummaryLast) {
+  fs::path dir = fresh_dir("default");
+  Result r = lapsph("run " + kDefault + " --duration 0.04 --threads 2 --out " + (dir / "o").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  auto j = nlohmann::json::parse(slurp(dir / "o" / "summary.json"));
+  EXPECT_EQ(j["status"], "completed");
+  EXPECT_EQ(j["ticks"], 40);
+  EXPECT_EQ(j["frames"], 3) << "ticks 0, 20, 40";
+  for (const auto& f : j["outputs"]) EXPECT_TRUE(fs::exists(dir / "o" / f.get<std::string>())) << f;
+  std::istringstream csv(slurp(dir / "o" / "probes.csv"));
+  int lines = 0;
+  for (std::string l; std::getline(csv, l);) ++lines;
+  EXPECT_EQ(lines, 1 + 41) << "header, then ticks 0..40";
+  fs::remove_all(dir);
+}
+
+TEST(Cli, RealtimeRunReportsItsPacing) {
+  fs::path dir = fresh_dir("rt");
+  Result r = lapsph("run " + kDefault + " --duration 0.02 --realtime --out " + (dir / "o").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("real time: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("deadlines missed"), std::string::npos) << r.output;
+  auto j = nlohmann::json::parse(slurp(dir / "o" / "summary.json"));
+  EXPECT_EQ(j["pacing"]["mode"], "realtime");
+  fs::remove_all(dir);
+}
+
+TEST(Cli, FailedRunExitsOneWithAFailedSummaryAndNoNonFiniteNumbers) {
+  fs::path dir = fresh_dir("overflow");
+  std::string text = slurp(kDefault);
+  text.replace(text.find("\"gravity\": [0, 0, -9.81]"), 24, "\"gravity\": [0, 0, -1e308]");
+  text.replace(text.find("\"density\": 1060"), 15, "\"density\": 1e12");
+  std::ofstream(dir / "overflow.json") << text;
+  Result r = lapsph("run " + (dir / "overflow.json").string() + " --out " + (dir / "o").string());
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("non-finite"), std::string::npos) << r.output;
+  auto j = nlohmann::json::parse(slurp(dir / "o" / "summary.json"));
+  EXPECT_EQ(j["status"], "failed");
+  const std::regex non_finite("(^|[^a-z])(nan|inf)([^a-z]|$)", std::regex::icase);
+  for (const auto& e : fs::directory_iterator(dir / "o"))
+    EXPECT_FALSE(std::regex_search(slurp(e.path()), non_finite)) << e.path();
+  fs::remove_all(dir);
+}
+
+TEST(Cli, UnwritableOutputFolder) {
+  fs::path dir = fresh_dir("unwritable");
+  std::ofstream(dir / "file") << "x";
+  Result r = lapsph("run " + kDefault + " --out " + (dir / "file" / "o").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("--out: cannot create the output folder"), std::string::npos) << r.output;
+  fs::remove_all(dir);
+}
+
+// Every ```jsonc block in README.md is a scene: it must validate and run.
+TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
+  const std::string readme = slurp(std::string(LAPSPH_SOURCE_DIR) + "/README.md");
+  std::regex block("```jsonc\n([\\s\\S]*?)```");
+  fs::path dir = fresh_dir("readme");
+  int count = 0;
+  for (auto it = std::sregex_iterator(readme.begin(), readme.end(), block); it != std::sregex_iterator(); ++it, ++count) {
+    const fs::path scene = dir / ("example" + std::to_string(count) + ".json");
+    std::ofstream(scene) << (*it)[1].str();
+    Result v = lapsph("validate " + scene.string());
+    EXPECT_EQ(v.code, 0) << "README example " << count << ":\n" << v.output;
+    Result r = lapsph("run " + scene.string() + " --duration 0.01 --out " + (dir / "o").string());
+    EXPECT_EQ(r.code, 0) << "README example " << count << ":\n" << r.output;
+  }
+  EXPECT_GE(count, 1) << "README.md documents the scene format with an example";
+  fs::remove_all(dir);
+}

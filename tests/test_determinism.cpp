@@ -1,0 +1,83 @@
+// Determinism: the same scene, build and thread count give the same state hash after N ticks, and
+// (our claim, see README) so do different thread counts: every stage writes only its own particles
+// and sums in a fixed order, so results are bit-identical across thread counts.
+#include <gtest/gtest.h>
+
+#include "lapsph/loop.h"
+#include "test_scenes.h"
+
+using namespace lapsph;
+
+namespace {
+
+std::uint64_t run_hash(int threads, std::int64_t ticks) {
+  auto scene = parse_scene(lapsph::test::kBeamScene, "t.json");
+  auto model = build_model(*scene);
+  State s = initial_state(*model, *scene);
+  Scratch w = make_scratch(*model);
+  ThreadPool pool(threads);
+  SteadyClock clock;
+  RunReport r = run_loop(*model, s, w, pool, {ticks, false}, clock, {});
+  EXPECT_EQ(r.final_hash, state_hash(s));
+  return r.final_hash;
+}
+
+}  // namespace
+
+TEST(Determinism, SameThreadCountSameHash) {
+  EXPECT_EQ(run_hash(1, 50), run_hash(1, 50));
+  EXPECT_EQ(run_hash(2, 50), run_hash(2, 50));
+}
+
+TEST(Determinism, HashesAgreeAcrossThreadCounts) {
+  const std::uint64_t one = run_hash(1, 50);
+  EXPECT_EQ(one, run_hash(2, 50));
+  EXPECT_EQ(one, run_hash(3, 50));
+  EXPECT_EQ(one, run_hash(7, 50));
+}
+
+TEST(Determinism, HashSeesEveryTickAndOneUlp) {
+  EXPECT_NE(run_hash(1, 50), run_hash(1, 51));
+  State a;
+  a.position = {Vec3(0.1, 0.2, 0.3)};
+  a.velocity = {Vec3::Zero()};
+  State b = a;
+  b.position[0].y() = std::nextafter(0.2, 1.0);
+  EXPECT_NE(state_hash(a), state_hash(b));
+  State c = a;
+  c.tick = 1;
+  EXPECT_NE(state_hash(a), state_hash(c));
+}
+
+TEST(Determinism, HashOfAKnownStateIsStable) {
+  // FNV-1a over the documented byte layout, computed independently here
+  State s;
+  s.tick = 3;
+  s.position = {Vec3(1.0, -2.0, 0.5)};
+  s.velocity = {Vec3(0.0, 0.25, -1.0)};
+  std::uint64_t h = 14695981039346656037ull;
+  auto mix = [&](const void* p, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) h = (h ^ static_cast<const unsigned char*>(p)[i]) * 1099511628211ull;
+  };
+  const std::int64_t tick = 3;
+  const std::uint64_t n = 1;
+  mix(&tick, 8), mix(&n, 8), mix(s.position[0].data(), 24), mix(s.velocity[0].data(), 24);
+  EXPECT_EQ(state_hash(s), h);
+}
+
+TEST(Determinism, ResumingFromASavedStateIsBitIdentical) {
+  auto scene = parse_scene(lapsph::test::kBeamScene, "t.json");
+  auto model = build_model(*scene);
+  ThreadPool pool(2);
+  SteadyClock clock;
+  State straight = initial_state(*model, *scene);
+  Scratch w1 = make_scratch(*model);
+  run_loop(*model, straight, w1, pool, {40, false}, clock, {});
+  State resumed = initial_state(*model, *scene);
+  Scratch w2 = make_scratch(*model);
+  run_loop(*model, resumed, w2, pool, {17, false}, clock, {});
+  State saved = resumed;  // what a replay stores
+  Scratch w3 = make_scratch(*model);
+  run_loop(*model, saved, w3, pool, {23, false}, clock, {});
+  EXPECT_EQ(state_hash(saved), state_hash(straight));
+}

@@ -1,0 +1,157 @@
+// The fixed-rate loop: tick counts, output cadence, real-time pacing (against a fake clock, so
+// nothing here measures wall time), and the stop on non-finite numbers.
+#include <gtest/gtest.h>
+
+#include "lapsph/loop.h"
+#include "test_scenes.h"
+
+using namespace lapsph;
+using lapsph::test::edit;
+using lapsph::test::kBeamScene;
+
+namespace {
+
+struct Sim {
+  SceneDesc scene;
+  Model model;
+  State state;
+  Scratch scratch;
+};
+
+Sim make(const std::string& text) {
+  auto scene = parse_scene(text, "t.json");
+  EXPECT_TRUE(scene.ok()) << scene.error().what();
+  auto model = build_model(*scene);
+  EXPECT_TRUE(model.ok()) << model.error().what();
+  Sim s{*scene, *model, {}, {}};
+  s.state = initial_state(s.model, s.scene);
+  s.scratch = make_scratch(s.model);
+  return s;
+}
+
+// A clock that only moves when told: compute "costs" the time a CostObserver adds per tick.
+class FakeClock final : public Clock {
+ public:
+  double t = 100.0;
+  int sleeps = 0;
+  double now() override { return t; }
+  void sleep_until(double until) override { ++sleeps, t = std::max(t, until); }
+};
+
+class CostObserver final : public RunObserver {
+ public:
+  CostObserver(FakeClock& c, std::function<double(std::int64_t)> cost) : clock_(c), cost_(std::move(cost)) {}
+  Status on_tick(const Model&, const State& s) override {
+    clock_.t += cost_(s.tick);
+    ++ticks;
+    return Ok{};
+  }
+  Status on_frame(const Model&, const State& s) override {
+    frame_ticks.push_back(s.tick);
+    return Ok{};
+  }
+  int ticks = 0;
+  std::vector<std::int64_t> frame_ticks;
+
+ private:
+  FakeClock& clock_;
+  std::function<double(std::int64_t)> cost_;
+};
+
+}  // namespace
+
+TEST(Loop, TickCountAndOutputCadence) {
+  Sim s = make(kBeamScene);  // 10 ticks, a frame every 5
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t) { return 0.0; });
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, false}, clock, {&obs});
+  EXPECT_TRUE(r.completed) << r.failure;
+  EXPECT_EQ(r.ticks, 10);
+  EXPECT_EQ(s.state.tick, 10);
+  EXPECT_EQ(obs.ticks, 10);
+  EXPECT_EQ(obs.frame_ticks, (std::vector<std::int64_t>{0, 5, 10}));
+  EXPECT_EQ(r.frames, 3);
+  EXPECT_EQ(r.substeps, 20);
+  EXPECT_EQ(r.timers.calls[static_cast<int>(StageId::kConstraints)], 20) << "one constraint pass per substep";
+  EXPECT_EQ(clock.sleeps, 0) << "as fast as possible never sleeps";
+}
+
+TEST(Loop, ContinuingRunKeepsTheFrameCadence) {
+  Sim s = make(kBeamScene);
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t) { return 0.0; });
+  ThreadPool pool(1);
+  run_loop(s.model, s.state, s.scratch, pool, {3, false}, clock, {});
+  run_loop(s.model, s.state, s.scratch, pool, {7, false}, clock, {&obs});
+  EXPECT_EQ(obs.frame_ticks, (std::vector<std::int64_t>{5, 10})) << "frames stay on multiples of ticks_per_frame";
+}
+
+TEST(Loop, RealtimeFastEnoughMissesNothing) {
+  Sim s = make(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.1"));
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t) { return 0.4e-3; });
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, true}, clock, {&obs});
+  EXPECT_EQ(r.ticks, 100);
+  EXPECT_EQ(r.pacing.deadlines_missed, 0);
+  EXPECT_EQ(clock.sleeps, 100);
+  EXPECT_NEAR(r.pacing.wall_seconds, 0.1, 1e-9) << "paced to the simulated time";
+  EXPECT_NEAR(r.pacing.achieved_tick_rate, 1000.0, 1e-6);
+  EXPECT_NEAR(r.pacing.achieved_frame_rate, 21 / 0.1, 1e-6) << "frames at ticks 0, 5, ..., 100";
+}
+
+TEST(Loop, RealtimeTooSlowCountsEveryMissedDeadline) {
+  Sim s = make(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.02"));
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t) { return 1.5e-3; });  // each tick takes 1.5 ms for 1 ms
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, true}, clock, {&obs});
+  EXPECT_EQ(r.pacing.deadlines_missed, 20);
+  EXPECT_NEAR(r.pacing.worst_lateness, 20 * 0.5e-3, 1e-9) << "0.5 ms later each tick";
+  EXPECT_NEAR(r.pacing.achieved_tick_rate, 1.0 / 1.5e-3, 1e-6);
+}
+
+TEST(Loop, RealtimeCatchesUpAfterASlowTick) {
+  // every 10th tick costs 2.5 ms, the others 0.4 ms: a slow tick ends 1.5 ms late, the next two
+  // 0.9 and 0.3 ms late, the one after that is on time again; the slow tick 100 is the last tick
+  Sim s = make(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.1"));
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t tick) { return tick % 10 == 0 ? 2.5e-3 : 0.4e-3; });
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, true}, clock, {&obs});
+  EXPECT_EQ(r.pacing.deadlines_missed, 9 * 3 + 1);
+  EXPECT_NEAR(r.pacing.worst_lateness, 1.5e-3, 1e-9);
+}
+
+TEST(Loop, ObserverErrorStopsTheRun) {
+  struct Failing final : RunObserver {
+    Status on_tick(const Model&, const State& s) override {
+      if (s.tick == 4) return internal_error("probes.csv", "write failed (disk full?)");
+      return Ok{};
+    }
+  } failing;
+  Sim s = make(kBeamScene);
+  FakeClock clock;
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, false}, clock, {&failing});
+  EXPECT_FALSE(r.completed);
+  EXPECT_EQ(r.ticks, 4);
+  EXPECT_NE(r.failure.find("disk full"), std::string::npos);
+}
+
+TEST(Loop, NonFiniteStateStopsBeforeItIsWritten) {
+  // a force that overflows a double: m g = 1e4 kg * 1e308 m/s^2
+  std::string text = edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -1e308]");
+  text = edit(text, "\"density\": 1000", "\"density\": 1e10");
+  Sim s = make(text);
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t) { return 0.0; });
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, false}, clock, {&obs});
+  EXPECT_FALSE(r.completed);
+  EXPECT_EQ(r.ticks, 1);
+  EXPECT_EQ(obs.ticks, 0) << "the non-finite tick reached no writer";
+  EXPECT_NE(r.failure.find("tick 1: particle"), std::string::npos) << r.failure;
+  EXPECT_NE(r.failure.find("non-finite"), std::string::npos) << r.failure;
+}

@@ -1,0 +1,183 @@
+// Outputs read back: the VTK series (structure that ParaView needs), probes.csv, summary.json.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+
+#include "lapsph/output.h"
+#include "test_scenes.h"
+
+namespace fs = std::filesystem;
+using namespace lapsph;
+
+namespace {
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+fs::path fresh_dir(const std::string& name) {
+  fs::path d = fs::temp_directory_path() / ("lapsph-test-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(d);
+  return d;
+}
+
+// The whitespace-separated values of the DataArray called `name`.
+std::vector<std::string> data_array(const std::string& xml, const std::string& name, std::string* attributes = nullptr) {
+  std::smatch m;
+  std::regex re("<DataArray([^>]*Name=\"" + name + "\"[^>]*)>([^<]*)</DataArray>");
+  if (!std::regex_search(xml, m, re)) return {};
+  if (attributes) *attributes = m[1];
+  std::istringstream in(m[2].str());
+  std::vector<std::string> v;
+  for (std::string t; in >> t;) v.push_back(t);
+  return v;
+}
+
+struct Built {
+  SceneDesc scene;
+  Model model;
+};
+
+Built beam() {
+  auto scene = parse_scene(lapsph::test::kBeamScene, "t.json");
+  auto model = build_model(*scene);
+  return {*scene, *model};
+}
+
+}  // namespace
+
+TEST(VtkOutput, VtuHasPointsCellsAndPointDataThatReadBack) {
+  Built b = beam();
+  State s = initial_state(b.model, b.scene);
+  s.position[7] += Vec3(0.001, -0.002, 0.125);
+  const fs::path dir = fresh_dir("vtu");
+  fs::create_directories(dir);
+  ASSERT_TRUE(write_vtu((dir / "f.vtu").string(), b.model, s).ok());
+  const std::string xml = slurp(dir / "f.vtu");
+  const std::size_t n = 160;
+  EXPECT_NE(xml.find("<VTKFile type=\"UnstructuredGrid\""), std::string::npos);
+  EXPECT_NE(xml.find("NumberOfPoints=\"160\" NumberOfCells=\"160\""), std::string::npos);
+  std::string attrs;
+  auto pos = data_array(xml, "position", &attrs);
+  EXPECT_NE(attrs.find("NumberOfComponents=\"3\""), std::string::npos);
+  ASSERT_EQ(pos.size(), 3 * n);
+  EXPECT_EQ(std::stod(pos[3 * 7 + 2]), s.position[7].z()) << "numbers round-trip exactly";
+  auto disp = data_array(xml, "displacement");
+  ASSERT_EQ(disp.size(), 3 * n);
+  EXPECT_EQ(std::stod(disp[3 * 7 + 1]), s.position[7].y() - b.model.rest_position[7].y());
+  EXPECT_EQ(data_array(xml, "velocity").size(), 3 * n);
+  EXPECT_EQ(data_array(xml, "body").size(), n);
+  auto clamped = data_array(xml, "clamped");
+  ASSERT_EQ(clamped.size(), n);
+  EXPECT_EQ(std::count(clamped.begin(), clamped.end(), "1"), 16);
+  auto conn = data_array(xml, "connectivity"), off = data_array(xml, "offsets"), types = data_array(xml, "types");
+  ASSERT_EQ(conn.size(), n);
+  ASSERT_EQ(off.size(), n);
+  EXPECT_EQ(off.back(), "160");
+  EXPECT_EQ(std::count(types.begin(), types.end(), "1"), static_cast<long>(n)) << "VTK_VERTEX cells";
+  EXPECT_FALSE(fs::exists(dir / "f.vtu.partial"));
+  fs::remove_all(dir);
+}
+
+TEST(VtkOutput, SeriesCollectionListsEveryFrameWithItsTime) {
+  Built b = beam();
+  const fs::path dir = fresh_dir("pvd");
+  fs::create_directories(dir);
+  VtkSeriesWriter w(dir.string(), "particles");
+  State s = initial_state(b.model, b.scene);
+  for (int f = 0; f < 3; ++f) {
+    s.tick = 5 * f;
+    ASSERT_TRUE(w.on_frame(b.model, s).ok());
+  }
+  ASSERT_TRUE(w.finish().ok());
+  const std::string pvd = slurp(dir / "particles.pvd");
+  EXPECT_NE(pvd.find("type=\"Collection\""), std::string::npos);
+  std::regex re("timestep=\"([^\"]+)\"[^>]*file=\"([^\"]+)\"");
+  std::vector<double> times;
+  for (auto it = std::sregex_iterator(pvd.begin(), pvd.end(), re); it != std::sregex_iterator(); ++it) {
+    times.push_back(std::stod((*it)[1]));
+    EXPECT_TRUE(fs::exists(dir / (*it)[2].str())) << (*it)[2];
+  }
+  EXPECT_EQ(times, (std::vector<double>{0.0, 0.005, 0.01}));
+  fs::remove_all(dir);
+}
+
+TEST(ProbeOutput, OneRowPerTickWithDisplacement) {
+  Built b = beam();
+  const fs::path dir = fresh_dir("csv");
+  fs::create_directories(dir);
+  {
+    auto w = ProbeCsvWriter::open(b.model, (dir / "probes.csv").string());
+    ASSERT_TRUE(w.ok());
+    State s = initial_state(b.model, b.scene);
+    ASSERT_TRUE((*w)->on_frame(b.model, s).ok());
+    s.tick = 1;
+    s.position[b.model.probes[0].particle].z() -= 0.003;
+    ASSERT_TRUE((*w)->on_tick(b.model, s).ok());
+    ASSERT_TRUE((*w)->on_frame(b.model, s).ok()) << "a frame on the same tick writes no second row";
+  }
+  std::istringstream in(slurp(dir / "probes.csv"));
+  std::vector<std::string> lines;
+  for (std::string l; std::getline(in, l);) lines.push_back(l);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[0], "time,tick,tip_ux,tip_uy,tip_uz");
+  EXPECT_EQ(lines[1], "0,0,0,0,0");
+  EXPECT_EQ(lines[2].substr(0, 10), "0.001,1,0,");
+  EXPECT_NEAR(std::stod(lines[2].substr(lines[2].rfind(',') + 1)), -0.003, 1e-15);
+  fs::remove_all(dir);
+}
+
+TEST(Summary, WrittenAtomicallyAsValidJson) {
+  Built b = beam();
+  const fs::path dir = fresh_dir("summary");
+  fs::create_directories(dir);
+  RunReport r;
+  r.completed = false;
+  r.failure = "tick 3: particle 9 has a non-finite \"position\"";
+  r.ticks = 3;
+  r.final_hash = 0xabcdef0123456789ull;
+  SummaryInfo info{"9.9", 2, {"probes.csv"}};
+  ASSERT_TRUE(write_summary((dir / "summary.json").string(), b.model, r, info).ok());
+  auto j = nlohmann::json::parse(slurp(dir / "summary.json"));
+  EXPECT_EQ(j["status"], "failed");
+  EXPECT_EQ(j["failure"], r.failure) << "quotes are escaped";
+  EXPECT_EQ(j["final_state_hash"], "abcdef0123456789");
+  EXPECT_EQ(j["particles"], 160);
+  EXPECT_EQ(j["threads"], 2);
+  EXPECT_EQ(j["stages"].size(), b.model.stages.size());
+  EXPECT_TRUE(j["timings"].contains("integrate"));
+  EXPECT_TRUE(j["pacing"].contains("deadlines_missed"));
+  EXPECT_FALSE(fs::exists(dir / "summary.json.partial"));
+  fs::remove_all(dir);
+}
+
+TEST(OutputDir, PreviousRunLooksUnfinishedUntilTheNewSummary) {
+  const fs::path dir = fresh_dir("prepare");
+  fs::create_directories(dir);
+  for (const char* f : {"summary.json", "probes.csv", "particles.pvd", "particles_000003.vtu", "notes.txt"})
+    std::ofstream(dir / f) << "old";
+  ASSERT_TRUE(prepare_output_dir(dir.string()).ok());
+  EXPECT_FALSE(fs::exists(dir / "summary.json"));
+  EXPECT_FALSE(fs::exists(dir / "particles_000003.vtu"));
+  EXPECT_TRUE(fs::exists(dir / "notes.txt")) << "files that are not ours are left alone";
+  fs::remove_all(dir);
+}
+
+TEST(OutputDir, UnwritableFolderIsBadInput) {
+  const fs::path dir = fresh_dir("blocked");
+  fs::create_directories(dir);
+  std::ofstream(dir / "file") << "x";
+  auto st = prepare_output_dir((dir / "file" / "sub").string());
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.error().kind, ErrorKind::kBadInput);
+  EXPECT_EQ(st.error().path, "--out");
+  fs::remove_all(dir);
+}

@@ -1,0 +1,196 @@
+// Scene parsing: valid scenes, and bad input checked for its message (file, JSON path, reason).
+#include <gtest/gtest.h>
+
+#include "lapsph/scene.h"
+#include "test_scenes.h"
+
+using namespace lapsph;
+using lapsph::test::edit;
+using lapsph::test::kBeamScene;
+
+namespace {
+
+Error parse_error(const std::string& text) {
+  auto s = parse_scene(text, "scenes/bad.json");
+  EXPECT_FALSE(s.ok()) << "expected the scene to be refused";
+  return s.ok() ? Error{} : s.error();
+}
+
+// The error names the file and the path, and its message contains `reason`.
+void expect_error(const std::string& text, const std::string& path, const std::string& reason) {
+  Error e = parse_error(text);
+  EXPECT_EQ(e.kind, ErrorKind::kBadInput);
+  EXPECT_EQ(e.file, "scenes/bad.json");
+  EXPECT_EQ(e.path, path) << e.what();
+  EXPECT_NE(e.message.find(reason), std::string::npos) << "message: " << e.message << "\nwanted: " << reason;
+  EXPECT_EQ(e.what().find('\n'), std::string::npos) << "errors are one line";
+}
+
+}  // namespace
+
+TEST(SceneParse, ValidSceneWithCommentsReadsEveryField) {
+  auto s = parse_scene(kBeamScene, "dir/beam.json");
+  ASSERT_TRUE(s.ok()) << s.error().what();
+  EXPECT_EQ(s->name, "beam");
+  EXPECT_EQ(s->directory, "dir");
+  EXPECT_DOUBLE_EQ(s->simulation.duration, 0.01);
+  ASSERT_TRUE(s->simulation.max_substep.has_value());
+  EXPECT_DOUBLE_EQ(*s->simulation.max_substep, 0.0005);
+  EXPECT_EQ(s->simulation.gravity, Vec3(0, 0, -9.81));
+  ASSERT_EQ(s->materials.size(), 1u);
+  EXPECT_DOUBLE_EQ(s->materials[0].youngs_modulus, 10000);
+  ASSERT_EQ(s->bodies.size(), 1u);
+  EXPECT_EQ(s->bodies[0].shape.type, Shape::Type::kBox);
+  EXPECT_EQ(s->bodies[0].shape.size, Vec3(0.1, 0.04, 0.04));
+  EXPECT_EQ(s->bodies[0].material_index, 0);
+  ASSERT_EQ(s->loads.size(), 1u);
+  EXPECT_DOUBLE_EQ(s->loads[0].ramp, 0.005);
+  EXPECT_EQ(s->loads[0].region.type, Shape::Type::kSphere);
+  EXPECT_EQ(s->probes[0].name, "tip");
+  EXPECT_DOUBLE_EQ(s->outputs.frame_rate, 200);
+}
+
+TEST(SceneParse, DefaultsApplyWhenOptionalSectionsAreAbsent) {
+  auto s = parse_scene(R"({"format": "lapsph-scene", "version": 1,
+    "materials": {"m": {"youngs_modulus": 1000, "poisson_ratio": 0.3, "density": 1000}},
+    "bodies": [{"name": "b", "material": "m", "spacing": 0.01,
+                "shape": {"type": "cylinder", "center": [0,0,0], "radius": 0.02, "length": 0.05, "axis": [0, 2, 0]}}]})",
+                       "x/min.json");
+  ASSERT_TRUE(s.ok()) << s.error().what();
+  EXPECT_EQ(s->name, "min");
+  EXPECT_DOUBLE_EQ(s->simulation.haptic_rate, 1000);
+  EXPECT_FALSE(s->simulation.max_substep.has_value());
+  EXPECT_EQ(s->simulation.integrator, IntegratorKind::kVelocityVerlet);
+  EXPECT_NEAR(s->bodies[0].shape.axis.y(), 1.0, 1e-15) << "axis is normalised";
+  EXPECT_TRUE(s->fixed.empty());
+}
+
+TEST(SceneParse, MissingFile) {
+  auto s = load_scene("no/such/scene.json");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error().file, "no/such/scene.json");
+  EXPECT_NE(s.error().message.find("no such file"), std::string::npos);
+}
+
+TEST(SceneParse, MalformedJsonGivesLineAndColumn) {
+  Error e = parse_error("{\n  \"format\": \"lapsph-scene\",\n  \"version\": 1,,\n}");
+  EXPECT_NE(e.message.find("malformed JSON"), std::string::npos) << e.message;
+  EXPECT_NE(e.message.find("line 3"), std::string::npos) << e.message;
+}
+
+TEST(SceneParse, TruncatedJson) {
+  Error e = parse_error(kBeamScene.substr(0, kBeamScene.size() / 2));
+  EXPECT_NE(e.message.find("malformed JSON"), std::string::npos) << e.message;
+}
+
+TEST(SceneParse, WrongType) {
+  expect_error(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": \"fine\""), "bodies[0].spacing",
+               "expected a number, found string \"fine\"");
+}
+
+TEST(SceneParse, NegativeSpacing) {
+  expect_error(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": -0.002"), "bodies[0].spacing",
+               "expected a positive particle spacing in m, found -0.002");
+}
+
+TEST(SceneParse, ZeroSpacing) {
+  expect_error(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0"), "bodies[0].spacing",
+               "expected a positive particle spacing in m, found 0");
+}
+
+TEST(SceneParse, UnknownTopLevelKey) {
+  expect_error(edit(kBeamScene, "\"name\": \"beam\",", "\"name\": \"beam\", \"gravity\": [0,0,0],"), "gravity",
+               "unknown key; expected one of");
+}
+
+TEST(SceneParse, KeyOfAnotherShapeIsUnknown) {
+  expect_error(edit(kBeamScene, "\"size\": [0.1, 0.04, 0.04]", "\"size\": [0.1, 0.04, 0.04], \"radius\": 0.1"),
+               "bodies[0].shape.radius", "unknown key for a box");
+}
+
+TEST(SceneParse, WrongFormatName) {
+  expect_error(edit(kBeamScene, "\"lapsph-scene\"", "\"sofa-scene\""), "format", "expected \"lapsph-scene\", found \"sofa-scene\"");
+}
+
+TEST(SceneParse, UnsupportedVersion) {
+  expect_error(edit(kBeamScene, "\"version\": 1", "\"version\": 7"), "version", "found 7");
+}
+
+TEST(SceneParse, MissingRequiredKey) {
+  expect_error(edit(kBeamScene, "\"material\": \"soft\", ", ""), "bodies[0].material", "missing; this key is required");
+}
+
+TEST(SceneParse, UnknownMaterial) {
+  expect_error(edit(kBeamScene, "\"material\": \"soft\"", "\"material\": \"liver\""), "bodies[0].material",
+               "expected one of the materials \"soft\", found \"liver\"");
+}
+
+TEST(SceneParse, DuplicateKey) {
+  expect_error(edit(kBeamScene, "\"density\": 1000", "\"density\": 1000, \"density\": 900"), "materials.soft.density",
+               "duplicate key");
+}
+
+TEST(SceneParse, DuplicateBodyName) {
+  std::string two = edit(kBeamScene, "\"bodies\": [",
+                         "\"bodies\": [{\"name\": \"beam\", \"material\": \"soft\", \"spacing\": 0.01, "
+                         "\"shape\": {\"type\": \"sphere\", \"center\": [1, 0, 0], \"radius\": 0.02}},");
+  expect_error(two, "bodies[1].name", "unique body name");
+}
+
+TEST(SceneParse, PoissonRatioOutOfRange) {
+  expect_error(edit(kBeamScene, "\"poisson_ratio\": 0.45", "\"poisson_ratio\": 0.5"), "materials.soft.poisson_ratio",
+               "in (-1, 0.5), found 0.5");
+}
+
+TEST(SceneParse, FrameRateMustDivideHapticRate) {
+  expect_error(edit(kBeamScene, "\"frame_rate\": 200", "\"frame_rate\": 300"), "outputs.frame_rate",
+               "whole number of ticks, found 300 Hz");
+}
+
+TEST(SceneParse, SubstepLongerThanTick) {
+  expect_error(edit(kBeamScene, "\"max_substep\": 0.0005", "\"max_substep\": 0.002"), "simulation.max_substep",
+               "at most one tick");
+}
+
+TEST(SceneParse, VectorOfWrongLength) {
+  expect_error(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, -9.81]"), "simulation.gravity",
+               "expected an array of 3 numbers");
+}
+
+TEST(SceneParse, VectorComponentOfWrongType) {
+  expect_error(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, null, -9.81]"), "simulation.gravity[1]",
+               "expected a number, found null");
+}
+
+TEST(SceneParse, UnknownShapeType) {
+  expect_error(edit(kBeamScene, "\"type\": \"box\", \"center\": [0, 0, 0]", "\"type\": \"torus\", \"center\": [0, 0, 0]"),
+               "bodies[0].shape.type", "expected one of \"box\", \"sphere\", \"cylinder\", found \"torus\"");
+}
+
+TEST(SceneParse, UnknownIntegrator) {
+  expect_error(edit(kBeamScene, "\"max_substep\"", "\"integrator\": \"rk4\", \"max_substep\""), "simulation.integrator",
+               "expected one of \"velocity_verlet\", \"symplectic_euler\"");
+}
+
+TEST(SceneParse, ProbeOnUnknownBody) {
+  expect_error(edit(kBeamScene, "\"name\": \"tip\", \"body\": \"beam\"", "\"name\": \"tip\", \"body\": \"liver\""),
+               "probes[0].body", "expected the name of a body, found \"liver\"");
+}
+
+TEST(SceneParse, EmptyBodies) {
+  std::string text = kBeamScene;
+  const auto a = text.find("\"bodies\": [");
+  const auto b = text.find("],\n  \"fixed\"");
+  text = text.substr(0, a) + "\"bodies\": [" + text.substr(b) ;
+  text = edit(edit(edit(text, "\"fixed\": [{\"body\": \"beam\", ", "\"fixed\": [{"), "\"loads\": [{\"body\": \"beam\", ", "\"loads\": [{"),
+              "\"probes\": [{\"name\": \"tip\", \"body\": \"beam\", \"point\": [0.045, 0.005, 0.005]}]", "\"probes\": []");
+  expect_error(text, "bodies", "expected at least one body");
+}
+
+TEST(SceneParse, TopLevelNotAnObject) {
+  expect_error("[1, 2, 3]", "(top level)", "expected an object, found an array of 3");
+}
+
+TEST(SceneParse, NegativeRampTime) {
+  expect_error(edit(kBeamScene, "\"ramp\": 0.005", "\"ramp\": -1"), "loads[0].ramp", "non-negative duration in s, found -1");
+}

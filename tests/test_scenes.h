@@ -1,0 +1,37 @@
+// Small scenes shared by the tests, as text (tests edit them to make bad input).
+#pragma once
+
+#include <string>
+
+#include "lapsph/model.h"
+
+namespace lapsph::test {
+
+// One free box of 10 x 4 x 4 particles (spacing 1 cm), a fixed end, a load, a probe.
+inline const std::string kBeamScene = R"({
+  // comments are allowed
+  "format": "lapsph-scene",
+  "version": 1,
+  "name": "beam",
+  "simulation": {"duration": 0.01, "haptic_rate": 1000, "max_substep": 0.0005, "gravity": [0, 0, -9.81]},
+  "materials": {"soft": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
+  "bodies": [
+    {"name": "beam", "material": "soft", "spacing": 0.01,
+     "shape": {"type": "box", "center": [0, 0, 0], "size": [0.1, 0.04, 0.04]}}
+  ],
+  "fixed": [{"body": "beam", "region": {"type": "box", "center": [-0.045, 0, 0], "size": [0.011, 0.1, 0.1]}}],
+  "loads": [{"body": "beam", "region": {"type": "sphere", "center": [0.045, 0, 0], "radius": 0.03},
+             "force": [0, 0, -1], "ramp": 0.005}],
+  "probes": [{"name": "tip", "body": "beam", "point": [0.045, 0.005, 0.005]}],
+  /* block comments too */
+  "outputs": {"frame_rate": 200, "probes_csv": true, "particles_vtk": true}
+})";
+
+// Replaces the first occurrence of `from` (which must be present) by `to`.
+inline std::string edit(std::string text, const std::string& from, const std::string& to) {
+  const auto at = text.find(from);
+  if (at == std::string::npos) return "EDIT-FAILED: '" + from + "' not in scene";
+  return text.replace(at, from.size(), to);
+}
+
+}  // namespace lapsph::test
