@@ -1,1 +1,2 @@
-
+add_executable(bench_step bench_step.cpp)
+target_link_libraries(bench_step PRIVATE lapsph_core benchmark::benchmark)

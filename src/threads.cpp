@@ -2,13 +2,33 @@
 
 #include <algorithm>
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define LAPSPH_CPU_RELAX() _mm_pause()
+#else
+#define LAPSPH_CPU_RELAX() std::this_thread::yield()
+#endif
+
 namespace lapsph {
 namespace {
+
+constexpr int kSpinIterations = 20000;  // about 20-50 us of pause instructions before sleeping
+
 // chunk c of `parts` over [0, n): contiguous, sizes differing by at most one
 void chunk(std::int64_t n, int parts, int c, std::int64_t& begin, std::int64_t& end) {
   begin = n * c / parts;
   end = n * (c + 1) / parts;
 }
+
+template <class Pred>
+bool spin_until(Pred done) {
+  for (int i = 0; i < kSpinIterations; ++i) {
+    if (done()) return true;
+    LAPSPH_CPU_RELAX();
+  }
+  return done();
+}
+
 }  // namespace
 
 ThreadPool::ThreadPool(int threads) {
@@ -18,16 +38,16 @@ ThreadPool::ThreadPool(int threads) {
 ThreadPool::~ThreadPool() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    stopping_ = true;
+    stopping_.store(true);
   }
   wake_.notify_all();
   for (std::thread& t : workers_) t.join();
 }
 
-void ThreadPool::parallel_for(std::int64_t n, const RangeFn& fn) {
+void ThreadPool::parallel_for(std::int64_t n, const RangeFn& fn, std::int64_t grain) {
   if (n <= 0) return;
   const int parts = size();
-  if (parts == 1 || n < 2 * parts) {
+  if (parts == 1 || n < std::max<std::int64_t>(2, grain) * parts) {
     fn(0, n);
     return;
   }
@@ -35,37 +55,42 @@ void ThreadPool::parallel_for(std::int64_t n, const RangeFn& fn) {
     std::lock_guard<std::mutex> lock(mutex_);
     job_ = &fn;
     job_n_ = n;
-    pending_ = parts - 1;
-    ++generation_;
+    pending_.store(parts - 1, std::memory_order_relaxed);
+    generation_.fetch_add(1, std::memory_order_release);
   }
   wake_.notify_all();
   std::int64_t begin, end;
   chunk(n, parts, 0, begin, end);
   fn(begin, end);
-  std::unique_lock<std::mutex> lock(mutex_);
-  done_.wait(lock, [this] { return pending_ == 0; });
-  job_ = nullptr;
+  if (!spin_until([this] { return pending_.load(std::memory_order_acquire) == 0; })) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_.wait(lock, [this] { return pending_.load(std::memory_order_acquire) == 0; });
+  }
 }
 
 void ThreadPool::worker_main(int index) {
   std::uint64_t seen = 0;
   for (;;) {
+    auto ready = [&] { return stopping_.load(std::memory_order_acquire) || generation_.load(std::memory_order_acquire) != seen; };
+    if (!spin_until(ready)) {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait(lock, ready);
+    }
+    if (stopping_.load()) return;
     const RangeFn* job;
     std::int64_t n;
     {
-      std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait(lock, [&] { return stopping_ || generation_ != seen; });
-      if (stopping_) return;
-      seen = generation_;
+      std::lock_guard<std::mutex> lock(mutex_);
+      seen = generation_.load();
       job = job_;
       n = job_n_;
     }
     std::int64_t begin, end;
     chunk(n, size(), index, begin, end);
     (*job)(begin, end);
-    {
+    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
       std::lock_guard<std::mutex> lock(mutex_);
-      if (--pending_ == 0) done_.notify_one();
+      done_.notify_one();
     }
   }
 }

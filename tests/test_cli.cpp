@@ -154,16 +154,20 @@ TEST(Cli, UnwritableOutputFolder) {
 // Every ```jsonc block in README.md is a scene: it must validate and run.
 TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
   const std::string readme = slurp(std::string(LAPSPH_SOURCE_DIR) + "/README.md");
-  std::regex block("```jsonc\n([\\s\\S]*?)```");
   fs::path dir = fresh_dir("readme");
   int count = 0;
-  for (auto it = std::sregex_iterator(readme.begin(), readme.end(), block); it != std::sregex_iterator(); ++it, ++count) {
+  const std::string fence = "```jsonc\n";
+  for (std::size_t at = readme.find(fence); at != std::string::npos; at = readme.find(fence, at), ++count) {
+    at += fence.size();
+    const std::size_t end = readme.find("```", at);
+    ASSERT_NE(end, std::string::npos) << "unterminated example";
     const fs::path scene = dir / ("example" + std::to_string(count) + ".json");
-    std::ofstream(scene) << (*it)[1].str();
+    std::ofstream(scene) << readme.substr(at, end - at);
     Result v = lapsph("validate " + scene.string());
     EXPECT_EQ(v.code, 0) << "README example " << count << ":\n" << v.output;
     Result r = lapsph("run " + scene.string() + " --duration 0.01 --out " + (dir / "o").string());
     EXPECT_EQ(r.code, 0) << "README example " << count << ":\n" << r.output;
+    at = end + 3;
   }
   EXPECT_GE(count, 1) << "README.md documents the scene format with an example";
   fs::remove_all(dir);

@@ -3,6 +3,8 @@
 // and sums in a fixed order, so results are bit-identical across thread counts.
 #include <gtest/gtest.h>
 
+#include <mutex>
+
 #include "lapsph/loop.h"
 #include "test_scenes.h"
 
@@ -10,8 +12,12 @@ using namespace lapsph;
 
 namespace {
 
-std::uint64_t run_hash(int threads, std::int64_t ticks) {
-  auto scene = parse_scene(lapsph::test::kBeamScene, "t.json");
+// The beam at 1 mm spacing: 160,000 particles, enough that every stage splits across 2 and 3
+// threads (ThreadPool::kTrivialGrain items per thread at least).
+const std::string kFineBeam = lapsph::test::edit(lapsph::test::kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0.001");
+
+std::uint64_t run_hash(int threads, std::int64_t ticks, const std::string& text = kFineBeam) {
+  auto scene = parse_scene(text, "t.json");
   auto model = build_model(*scene);
   State s = initial_state(*model, *scene);
   Scratch w = make_scratch(*model);
@@ -33,7 +39,27 @@ TEST(Determinism, HashesAgreeAcrossThreadCounts) {
   const std::uint64_t one = run_hash(1, 50);
   EXPECT_EQ(one, run_hash(2, 50));
   EXPECT_EQ(one, run_hash(3, 50));
-  EXPECT_EQ(one, run_hash(7, 50));
+  EXPECT_EQ(run_hash(1, 50, lapsph::test::kBeamScene), run_hash(7, 50, lapsph::test::kBeamScene));
+}
+
+TEST(ThreadPool, EveryIndexExactlyOnceInContiguousChunks) {
+  for (int threads : {1, 2, 3, 5}) {
+    ThreadPool pool(threads);
+    for (std::int64_t n : {0, 1, 7, 100, 1001}) {
+      std::vector<int> hits(static_cast<std::size_t>(n), 0);
+      std::vector<std::pair<std::int64_t, std::int64_t>> chunks;
+      std::mutex m;
+      pool.parallel_for(n, [&](std::int64_t b, std::int64_t e) {
+        for (std::int64_t i = b; i < e; ++i) ++hits[static_cast<std::size_t>(i)];
+        std::lock_guard<std::mutex> lock(m);
+        chunks.emplace_back(b, e);
+      }, /*grain=*/1);
+      for (int h : hits) EXPECT_EQ(h, 1);
+      if (n >= 2 * threads) {
+        EXPECT_EQ(chunks.size(), static_cast<std::size_t>(threads)) << "n " << n;
+      }
+    }
+  }
 }
 
 TEST(Determinism, HashSeesEveryTickAndOneUlp) {

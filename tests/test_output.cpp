@@ -29,13 +29,15 @@ fs::path fresh_dir(const std::string& name) {
   return d;
 }
 
-// The whitespace-separated values of the DataArray called `name`.
+// The whitespace-separated values of the DataArray called `name` (plain string search: std::regex
+// recurses per character and overflows the stack on arrays this long).
 std::vector<std::string> data_array(const std::string& xml, const std::string& name, std::string* attributes = nullptr) {
-  std::smatch m;
-  std::regex re("<DataArray([^>]*Name=\"" + name + "\"[^>]*)>([^<]*)</DataArray>");
-  if (!std::regex_search(xml, m, re)) return {};
-  if (attributes) *attributes = m[1];
-  std::istringstream in(m[2].str());
+  const std::size_t at = xml.find("Name=\"" + name + "\"");
+  if (at == std::string::npos) return {};
+  const std::size_t open = xml.rfind("<DataArray", at), close = xml.find('>', at), end = xml.find("</DataArray>", at);
+  if (open == std::string::npos || close == std::string::npos || end == std::string::npos) return {};
+  if (attributes) *attributes = xml.substr(open, close - open);
+  std::istringstream in(xml.substr(close + 1, end - close - 1));
   std::vector<std::string> v;
   for (std::string t; in >> t;) v.push_back(t);
   return v;

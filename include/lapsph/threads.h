@@ -1,8 +1,13 @@
 // A fixed pool of worker threads owned by the run (no global pool). parallel_for splits [0, n) into
-// size() contiguous chunks, one per thread, always the same way for the same n and size(): work
-// that writes only its own items is therefore bit-identical for any thread count.
+// contiguous chunks, one per thread, always the same way for the same n and size(): work that writes
+// only its own items is therefore bit-identical for any thread count, and for running serially.
+//
+// A 1 kHz tick calls parallel_for a dozen times, so waking the workers must cost microseconds: they
+// spin briefly on an atomic before sleeping on a condition variable. Work too small to repay even
+// that (fewer than `grain` items per thread) runs on the caller's thread.
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <functional>
@@ -23,8 +28,13 @@ class ThreadPool {
 
   int size() const { return static_cast<int>(workers_.size()) + 1; }
 
+  // Items per thread below which a loop is not worth splitting: trivial per-item work (an
+  // integrator update) and heavy work (an SPH sum over neighbours).
+  static constexpr std::int64_t kTrivialGrain = 16384;
+  static constexpr std::int64_t kHeavyGrain = 64;
+
   // Runs fn on each chunk and returns when every chunk is done.
-  void parallel_for(std::int64_t n, const RangeFn& fn);
+  void parallel_for(std::int64_t n, const RangeFn& fn, std::int64_t grain = kTrivialGrain);
 
  private:
   void worker_main(int index);
@@ -34,9 +44,9 @@ class ThreadPool {
   std::condition_variable wake_, done_;
   const RangeFn* job_ = nullptr;
   std::int64_t job_n_ = 0;
-  std::uint64_t generation_ = 0;
-  int pending_ = 0;
-  bool stopping_ = false;
+  std::atomic<std::uint64_t> generation_{0};
+  std::atomic<int> pending_{0};
+  std::atomic<bool> stopping_{false};
 };
 
 }  // namespace lapsph
