@@ -35,10 +35,15 @@ add_library(lapsph_core STATIC
   src/build_model.cpp
   src/constraints.cpp
   src/controls.cpp
+  src/elastic_precompute.cpp
+  src/elasticity.cpp
   src/error.cpp
   src/external_forces.cpp
+  src/hourglass.cpp
   src/integrate.cpp
+  src/kernels.cpp
   src/loop.cpp
+  src/materials.cpp
   src/output_files.cpp
   src/output_probes.cpp
   src/output_summary.cpp
@@ -46,6 +51,7 @@ add_library(lapsph_core STATIC
   src/report.cpp
   src/sampling.cpp
   src/scene_json.cpp
+  src/stability.cpp
   src/state.cpp
   src/step.cpp
   src/threads.cpp

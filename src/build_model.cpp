@@ -4,6 +4,7 @@
 #include <limits>
 #include <sstream>
 
+#include "lapsph/elastic.h"
 #include "lapsph/model.h"
 #include "lapsph/report.h"
 #include "lapsph/sampling.h"
@@ -50,7 +51,7 @@ Status check_memory(const SceneDesc& scene, const BuildLimits& limits) {
                        "spacing " + num(dx) + " m is too fine for the " + d.shape.describe() + ": its lattice has " +
                            num(lattice_count_bound(d.shape, dx)) + " points (limit 4e9)");
   }
-  const double need = total * static_cast<double>(bytes_per_particle());
+  const double need = total * static_cast<double>(bytes_per_particle(scene.elasticity));
   const double budget = static_cast<double>(memory_budget(limits));
   const BodyDesc& d = scene.bodies[worst_body];
   if (total > static_cast<double>(std::numeric_limits<std::int32_t>::max()) || need > budget)
@@ -92,8 +93,23 @@ void plan_stages(const SceneDesc& scene, Model& m) {
       gravity || !m.loads.empty() ? std::string(gravity ? "gravity" : "") + (gravity && !m.loads.empty() ? " + " : "") +
                                         (m.loads.empty() ? "" : std::to_string(m.loads.size()) + " distributed load(s)")
                                   : "no gravity and no loads");
-  add("elasticity", false, "the SPH elasticity solver is not in this build yet: particles move freely under gravity and loads");
-  add("integrate", true, scene.simulation.integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet" : "symplectic Euler");
+  const ElasticityDesc& el = scene.elasticity;
+  if (!el.enabled) {
+    add("elasticity", false, "elasticity.enabled is false: particles move freely under gravity and loads");
+  } else {
+    std::ostringstream r;
+    r << "total-Lagrangian SPH, " << kernel_name(el.kernel) << " kernel, h = " << el.support << " spacings, "
+      << m.elastic.neighbor.size() << " neighbour pairs, " << (el.correction ? "Bonet-Lok corrected" : "uncorrected")
+      << ", " << (el.strain == StrainMeasure::kGreen ? "Green strain" : "the paper's strain as printed")
+      << (el.xsph > 0 ? ", XSPH" : "") << (el.damping > 0 ? ", damped" : "") << "; stable step at rest "
+      << m.rest_stable_dt << " s";
+    add("elasticity", true, r.str());
+  }
+  add("hourglass", el.enabled && el.hourglass > 0.0,
+      el.enabled && el.hourglass > 0.0 ? "Ganzenmueller penalty" : "elasticity.hourglass is 0");
+  add("integrate", true, scene.simulation.integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet"
+                         : scene.simulation.integrator == IntegratorKind::kRK2          ? "RK2 (midpoint)"
+                                                                                        : "symplectic Euler");
   add("constraints", !scene.fixed.empty(),
       scene.fixed.empty() ? "no fixed regions" : std::to_string(scene.fixed.size()) + " fixed region(s)");
   // bodies that can touch need the contact grid; clamped-only bodies cannot move into each other
@@ -123,11 +139,19 @@ bool Model::stage_built(const std::string& name) const {
   return false;
 }
 
-std::uint64_t bytes_per_particle() {
+std::uint64_t bytes_per_particle(const ElasticityDesc& elasticity) {
   // model: X, V, m, 1/m, body, clamped; state: x, v; scratch: f; sampling buffer: X;
   // doubled for vector growth and output buffers
   const std::uint64_t model = 3 * 8 + 8 + 8 + 8 + 4 + 1, state = 2 * 3 * 8, scratch = 3 * 8, sampling = 3 * 8;
-  return 2 * (model + state + scratch + sampling);
+  std::uint64_t bytes = 2 * (model + state + scratch + sampling);
+  if (elasticity.enabled) {
+    // neighbours within the support (4/3 pi s^3 of them), each an index, V grad W and V W, kept twice
+    // while building; per particle B, N, F, P B (3x3 doubles), rank, density, modulus, flag
+    const double s = elasticity.support;
+    const auto neighbours = static_cast<std::uint64_t>(4.0 / 3.0 * 3.14159265 * s * s * s + 1.0);
+    bytes += neighbours * (2 * 4 + 3 * 8 + 8) + 4 * 72 + 1 + 8 + 8 + 1 + 2 * 48;
+  }
+  return bytes;
 }
 
 Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
@@ -223,6 +247,21 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
                            ", " + num(p.point.z()) + "), " + num(probe.distance) + " m from its nearest particle");
     m.probes.push_back(probe);
   }
+
+  // elasticity: rest precompute, then the stability limit at rest
+  m.cfl = scene.simulation.cfl;
+  m.step_policy = scene.simulation.step_policy;
+  precompute_elastic(m, scene);
+  m.rest_stable_dt = rest_stable_substep(m);
+  if (m.step_policy == StepPolicy::kRefuse && m.substep_dt > m.rest_stable_dt)
+    return bad_input(scene.file, "simulation.max_substep",
+                     "the step " + num(m.substep_dt) + " s exceeds the stable limit " + num(m.rest_stable_dt) +
+                         " s at rest (CFL " + num(m.cfl) + ", p-wave speed of the stiffest body); use at most " +
+                         num(m.rest_stable_dt) + " s, or \"step_policy\": \"adapt\" to substep automatically");
+  if (std::isfinite(m.rest_stable_dt) && m.tick_dt / m.rest_stable_dt > 20000)
+    return bad_input(scene.file, "simulation.haptic_rate",
+                     "the stable step at rest, " + num(m.rest_stable_dt) + " s, would need more than 20000 substeps per tick; "
+                     "use a softer material, a coarser spacing or a lower haptic_rate");
 
   plan_stages(scene, m);
   return m;

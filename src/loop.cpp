@@ -63,8 +63,13 @@ RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPoo
   for (std::int64_t k = 0; k < options.ticks && r.failure.empty(); ++k) {
     const Controls controls = scripted_controls(model, state_time(model, state));
     step_tick(model, controls, state, scratch, pool);
-    ++r.ticks;
-    r.substeps += model.substeps_per_tick;
+    r.ticks = state.tick - first_tick;
+    if (scratch.failure.failed) {
+      r.failure = scratch.failure.message;
+      r.failure_is_bad_input = scratch.failure.bad_input;
+      break;
+    }
+    r.substeps += scratch.substeps_last_tick;
 
     // never write a non-finite number: stop before this tick's outputs
     if (std::int64_t bad = first_non_finite(state); bad >= 0) {
@@ -101,6 +106,8 @@ RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPoo
     r.pacing.achieved_frame_rate = static_cast<double>(r.frames) / r.pacing.wall_seconds;
   }
   r.final_hash = state_hash(state);
+  r.min_stable_dt = scratch.min_stable_dt;
+  r.max_substeps = scratch.max_substeps;
   r.timers = scratch.timers;
   return r;
 }

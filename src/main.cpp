@@ -172,7 +172,7 @@ int cmd_run(const RunArgs& args) {
   for (const std::string& w : model.warnings) std::cerr << "lapsph: warning: " << w << "\n";
   if (!report.completed) {
     std::cerr << "lapsph: error: " << model.scene_file << ": " << report.failure << "\n";
-    return kExitInternal;
+    return report.failure_is_bad_input ? kExitBadInput : kExitInternal;
   }
   return kExitOk;
 }

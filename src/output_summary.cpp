@@ -62,6 +62,9 @@ Status write_summary(const std::string& path, const Model& model, const RunRepor
   s += "  \"substeps\": " + std::to_string(r.substeps) + ",\n";
   s += "  \"tick_dt\": " + number(model.tick_dt) + ",\n";
   s += "  \"substep_dt\": " + number(model.substep_dt) + ",\n";
+  s += "  \"rest_stable_dt\": " + number(model.rest_stable_dt) + ",\n";
+  s += "  \"min_stable_dt\": " + number(r.min_stable_dt) + ",\n";
+  s += "  \"max_substeps_per_tick\": " + std::to_string(r.max_substeps) + ",\n";
   s += "  \"simulated_seconds\": " + number(r.pacing.simulated_seconds) + ",\n";
   s += "  \"final_state_hash\": " + quote(hash) + ",\n";
   const PacingReport& p = r.pacing;

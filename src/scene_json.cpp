@@ -11,6 +11,7 @@
 #include <set>
 #include <sstream>
 
+#include "lapsph/materials.h"
 #include "lapsph/scene.h"
 
 namespace lapsph {
@@ -62,6 +63,8 @@ class Obj {
   void describe_as(std::string what) { what_ = std::move(what); }
   const std::string& file() const { return file_; }
   std::string at(const std::string& key) const { return join(path_, key); }
+
+  bool has(const std::string& key) const { return j_.contains(key); }
 
   const json* get(const std::string& key) {
     known_.push_back(key);
@@ -209,10 +212,55 @@ SimulationDesc read_simulation(const std::string& file, const json* j) {
       fail(file, o.at("max_substep"), "expected at most one tick (" + fmt(1.0 / d.haptic_rate) + " s), found " + fmt(dt));
     d.max_substep = dt;
   }
-  d.integrator = static_cast<IntegratorKind>(o.choice("integrator", {"velocity_verlet", "symplectic_euler"}, 0));
+  d.integrator = static_cast<IntegratorKind>(o.choice("integrator", {"velocity_verlet", "symplectic_euler", "rk2"}, 0));
   d.gravity = o.vec3("gravity", d.gravity);
+  d.cfl = o.positive("cfl", "Courant number", d.cfl);
+  if (d.cfl > 1.0) fail(file, o.at("cfl"), "expected a Courant number in (0, 1], found " + fmt(d.cfl));
+  d.step_policy = static_cast<StepPolicy>(o.choice("step_policy", {"adapt", "refuse"}, 0));
   o.done();
   return d;
+}
+
+MaterialDesc read_material(Obj& o, const std::string& name) {
+  const std::string& file = o.file();
+  MaterialDesc m;
+  m.name = name;
+  m.model = static_cast<MaterialModel>(o.choice("model", {"hookean", "organ_paper", "organ_hyperelastic"}, 0));
+  if (m.model == MaterialModel::kHookean) {
+    m.youngs_modulus = o.positive("youngs_modulus", "Young's modulus in Pa");
+    m.poisson_ratio = o.number("poisson_ratio");
+    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5))
+      fail(file, o.at("poisson_ratio"), "expected a Poisson ratio in (-1, 0.5), found " + fmt(m.poisson_ratio));
+    m.density = o.positive("density", "density in kg/m^3");
+    return m;
+  }
+  // organ laws: Table 1 coefficients from a preset, each of which the file may override
+  const OrganPreset* preset = nullptr;
+  if (o.get("preset")) preset = o.choice("preset", {"liver", "kidney"}) == 0 ? &kLiverPreset : &kKidneyPreset;
+  auto coefficient = [&](const char* key, double preset_value) {
+    return preset ? o.number(key, preset_value) : o.number(key);
+  };
+  m.lambda1 = coefficient("lambda1", preset ? preset->lambda1 : 0.0);
+  m.lambda2 = coefficient("lambda2", preset ? preset->lambda2 : 0.0);
+  m.lambda3 = coefficient("lambda3", preset ? preset->lambda3 : 0.0);
+  if (!(m.lambda1 > 0.0)) fail(file, o.at("lambda1"), "expected a positive coefficient in Pa, found " + fmt(m.lambda1));
+  if (!(m.lambda3 > 0.0)) fail(file, o.at("lambda3"), "expected a positive exponent, found " + fmt(m.lambda3));
+  m.density = preset ? o.positive("density", "density in kg/m^3", preset->density) : o.positive("density", "density in kg/m^3");
+  if (m.model == MaterialModel::kOrganHyperelastic) {
+    // default: the bulk modulus of the paper's tensor at rest, eta(0) + 2/3 mu = 4 l1 l3^2 + 8/3 l2
+    const double paper_bulk = 4.0 * m.lambda1 * m.lambda3 * m.lambda3 + 8.0 / 3.0 * m.lambda2;
+    m.bulk_modulus = o.number("bulk_modulus", paper_bulk);
+  }
+  if (auto problem = check_material(material_law(m))) {
+    const bool explicit_key = o.has(problem->parameter);
+    const std::string value = problem->parameter == "bulk_modulus" ? fmt(m.bulk_modulus)
+                              : problem->parameter == "lambda1"    ? fmt(m.lambda1)
+                                                                   : fmt(m.lambda2);
+    if (explicit_key || !preset) fail(file, o.at(problem->parameter), problem->parameter + " = " + value + " " + problem->message);
+    fail(file, o.at("preset"), std::string("preset \"") + preset->name + "\" (" + problem->parameter + " = " + value + ") " +
+                                   problem->message);
+  }
+  return m;
 }
 
 std::vector<MaterialDesc> read_materials(const std::string& file, const json& j) {
@@ -220,19 +268,29 @@ std::vector<MaterialDesc> read_materials(const std::string& file, const json& j)
   std::vector<MaterialDesc> out;
   for (auto it = j.begin(); it != j.end(); ++it) {
     Obj o(file, it.value(), join("materials", it.key()));
-    MaterialDesc m;
-    m.name = it.key();
-    o.choice("model", {"hookean"}, 0);
-    m.model = MaterialDesc::Model::kHookean;
-    m.youngs_modulus = o.positive("youngs_modulus", "Young's modulus in Pa");
-    m.poisson_ratio = o.number("poisson_ratio");
-    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5))
-      fail(file, o.at("poisson_ratio"), "expected a Poisson ratio in (-1, 0.5), found " + fmt(m.poisson_ratio));
-    m.density = o.positive("density", "density in kg/m^3");
+    out.push_back(read_material(o, it.key()));
     o.done();
-    out.push_back(m);
   }
   return out;
+}
+
+ElasticityDesc read_elasticity(const std::string& file, const json* j) {
+  ElasticityDesc d;
+  if (!j) return d;
+  Obj o(file, *j, "elasticity");
+  d.enabled = o.boolean("enabled", d.enabled);
+  d.kernel = static_cast<KernelKind>(o.choice("kernel", {"spiky", "cubic_spline", "wendland_c2"}, 0));
+  d.support = o.positive("support", "ratio of kernel support to spacing", d.support);
+  if (d.support < 1.2 || d.support > 5.0)
+    fail(file, o.at("support"), "expected a support between 1.2 and 5 spacings (a particle needs neighbours, and cost grows as its cube), found " + fmt(d.support));
+  d.correction = o.boolean("correction", d.correction);
+  d.strain = static_cast<StrainMeasure>(o.choice("strain", {"green", "paper"}, 0));
+  d.hourglass = o.non_negative("hourglass", "penalty coefficient", d.hourglass);
+  d.xsph = o.non_negative("xsph", "smoothing factor", d.xsph);
+  if (d.xsph > 1.0) fail(file, o.at("xsph"), "expected an XSPH factor in [0, 1], found " + fmt(d.xsph));
+  d.damping = o.non_negative("damping", "damping rate in 1/s", d.damping);
+  o.done();
+  return d;
 }
 
 void read_region(Obj& o, RegionSelection& r, const std::set<std::string>& bodies) {
@@ -323,6 +381,7 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
   s.version = kSceneVersion;
   s.name = o.string("name", std::filesystem::path(file).stem().string());
   s.simulation = read_simulation(file, o.get("simulation"));
+  s.elasticity = read_elasticity(file, o.get("elasticity"));
   s.materials = read_materials(file, o.require("materials"));
 
   std::set<std::string> body_names;

@@ -53,11 +53,11 @@ TEST(BuildModel, TimeStepping) {
   auto m = build(kBeamScene);
   ASSERT_TRUE(m.ok());
   EXPECT_DOUBLE_EQ(m->tick_dt, 1e-3);
-  EXPECT_EQ(m->substeps_per_tick, 2) << "max_substep 0.5 ms in a 1 ms tick";
-  EXPECT_DOUBLE_EQ(m->substep_dt, 5e-4);
+  EXPECT_EQ(m->substeps_per_tick, 4) << "max_substep 0.25 ms in a 1 ms tick";
+  EXPECT_DOUBLE_EQ(m->substep_dt, 2.5e-4);
   EXPECT_EQ(m->ticks_total, 10);
   EXPECT_EQ(m->ticks_per_frame, 5);
-  auto odd = build(edit(kBeamScene, "\"max_substep\": 0.0005", "\"max_substep\": 0.0003"));
+  auto odd = build(edit(kBeamScene, "\"max_substep\": 0.00025", "\"max_substep\": 0.0003"));
   ASSERT_TRUE(odd.ok());
   EXPECT_EQ(odd->substeps_per_tick, 4) << "ceil(1 / 0.3)";
   EXPECT_LE(odd->substep_dt, 3e-4);

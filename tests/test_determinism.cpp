@@ -12,9 +12,13 @@ using namespace lapsph;
 
 namespace {
 
-// The beam at 1 mm spacing: 160,000 particles, enough that every stage splits across 2 and 3
-// threads (ThreadPool::kTrivialGrain items per thread at least).
-const std::string kFineBeam = lapsph::test::edit(lapsph::test::kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0.001");
+// The beam at 1 mm spacing without elasticity: 160,000 particles, enough that the per-particle
+// stages split across 2 and 3 threads (ThreadPool::kTrivialGrain items per thread at least).
+const std::string kFineBeam = lapsph::test::edit(
+    lapsph::test::edit(lapsph::test::kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0.001"), "\"outputs\"",
+    "\"elasticity\": {\"enabled\": false}, \"outputs\"");
+// The elastic beam at 2.5 mm: 2,560 particles, split by the SPH stages (kHeavyGrain per thread).
+const std::string kElasticBeam = lapsph::test::edit(lapsph::test::kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0.0025");
 
 std::uint64_t run_hash(int threads, std::int64_t ticks, const std::string& text = kFineBeam) {
   auto scene = parse_scene(text, "t.json");
@@ -42,6 +46,13 @@ TEST(Determinism, HashesAgreeAcrossThreadCounts) {
   EXPECT_EQ(run_hash(1, 50, lapsph::test::kBeamScene), run_hash(7, 50, lapsph::test::kBeamScene));
 }
 
+TEST(Determinism, ElasticHashesAgreeAcrossThreadCounts) {
+  const std::uint64_t one = run_hash(1, 10, kElasticBeam);
+  EXPECT_EQ(one, run_hash(1, 10, kElasticBeam));
+  EXPECT_EQ(one, run_hash(2, 10, kElasticBeam));
+  EXPECT_EQ(one, run_hash(3, 10, kElasticBeam));
+}
+
 TEST(ThreadPool, EveryIndexExactlyOnceInContiguousChunks) {
   for (int threads : {1, 2, 3, 5}) {
     ThreadPool pool(threads);
@@ -63,7 +74,7 @@ TEST(ThreadPool, EveryIndexExactlyOnceInContiguousChunks) {
 }
 
 TEST(Determinism, HashSeesEveryTickAndOneUlp) {
-  EXPECT_NE(run_hash(1, 50), run_hash(1, 51));
+  EXPECT_NE(run_hash(1, 5), run_hash(1, 6));
   State a;
   a.position = {Vec3(0.1, 0.2, 0.3)};
   a.velocity = {Vec3::Zero()};

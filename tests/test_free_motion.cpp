@@ -76,8 +76,9 @@ TEST(FreeFall, SymplecticEulerMatchesItsDiscreteSolution) {
 }
 
 TEST(FreeFall, ClampedParticlesStayExactlyAtRest) {
+  // the cube flies off at 1.5 m/s from a clamped layer: without elasticity it tears freely
   Simulated r = run(cube_scene(R"({"duration": 0.1})",
-                         R"(, "fixed": [{"region": {"type": "box", "center": [0.1, 0.2, 0.275], "size": [1, 1, 0.011]}}])"));
+                         R"(, "elasticity": {"enabled": false}, "fixed": [{"region": {"type": "box", "center": [0.1, 0.2, 0.275], "size": [1, 1, 0.011]}}])"));
   int clamped = 0;
   for (std::int32_t i = 0; i < r.model.particle_count(); ++i) {
     if (!r.model.clamped[i]) continue;

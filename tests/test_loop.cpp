@@ -72,8 +72,8 @@ TEST(Loop, TickCountAndOutputCadence) {
   EXPECT_EQ(obs.ticks, 10);
   EXPECT_EQ(obs.frame_ticks, (std::vector<std::int64_t>{0, 5, 10}));
   EXPECT_EQ(r.frames, 3);
-  EXPECT_EQ(r.substeps, 20);
-  EXPECT_EQ(r.timers.calls[static_cast<int>(StageId::kConstraints)], 20) << "one constraint pass per substep";
+  EXPECT_EQ(r.substeps, 40) << "4 substeps per tick: max_substep (0.25 ms) is below the CFL limit (0.49 ms)";
+  EXPECT_EQ(r.timers.calls[static_cast<int>(StageId::kConstraints)], 40) << "one constraint pass per substep";
   EXPECT_EQ(clock.sleeps, 0) << "as fast as possible never sleeps";
 }
 

@@ -35,7 +35,7 @@ TEST(SceneParse, ValidSceneWithCommentsReadsEveryField) {
   EXPECT_EQ(s->directory, "dir");
   EXPECT_DOUBLE_EQ(s->simulation.duration, 0.01);
   ASSERT_TRUE(s->simulation.max_substep.has_value());
-  EXPECT_DOUBLE_EQ(*s->simulation.max_substep, 0.0005);
+  EXPECT_DOUBLE_EQ(*s->simulation.max_substep, 0.00025);
   EXPECT_EQ(s->simulation.gravity, Vec3(0, 0, -9.81));
   ASSERT_EQ(s->materials.size(), 1u);
   EXPECT_DOUBLE_EQ(s->materials[0].youngs_modulus, 10000);
@@ -148,7 +148,7 @@ TEST(SceneParse, FrameRateMustDivideHapticRate) {
 }
 
 TEST(SceneParse, SubstepLongerThanTick) {
-  expect_error(edit(kBeamScene, "\"max_substep\": 0.0005", "\"max_substep\": 0.002"), "simulation.max_substep",
+  expect_error(edit(kBeamScene, "\"max_substep\": 0.00025", "\"max_substep\": 0.002"), "simulation.max_substep",
                "at most one tick");
 }
 

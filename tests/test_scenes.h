@@ -13,7 +13,7 @@ inline const std::string kBeamScene = R"({
   "format": "lapsph-scene",
   "version": 1,
   "name": "beam",
-  "simulation": {"duration": 0.01, "haptic_rate": 1000, "max_substep": 0.0005, "gravity": [0, 0, -9.81]},
+  "simulation": {"duration": 0.01, "haptic_rate": 1000, "max_substep": 0.00025, "gravity": [0, 0, -9.81]},
   "materials": {"soft": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
   "bodies": [
     {"name": "beam", "material": "soft", "spacing": 0.01,

@@ -51,9 +51,12 @@ struct PacingReport {
 struct RunReport {
   bool completed = false;
   std::string failure;                // why the run stopped early ("" when completed)
+  bool failure_is_bad_input = false;  // the scene asked for what failed (exit code 2)
   std::int64_t ticks = 0;
   std::int64_t frames = 0;
   std::int64_t substeps = 0;
+  double min_stable_dt = 0.0;         // s, smallest CFL limit met (0 without elasticity)
+  int max_substeps = 0;               // most substeps one tick needed
   std::uint64_t final_hash = 0;
   PacingReport pacing;
   StageTimers timers;

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "lapsph/kernels.h"
+#include "lapsph/materials.h"
 #include "lapsph/scene.h"
 
 namespace lapsph {
@@ -44,14 +46,36 @@ struct Stage {
   std::string reason;            // why built or why not
 };
 
+// Total-Lagrangian SPH data, all computed once from the rest configuration (paper Sec. 3.1:
+// "the neighbor information and density of each particle is pre-computed"). Neighbours of particle
+// i are neighbor[neighbor_begin[i] .. neighbor_begin[i+1]), in increasing index order, all in i's body.
+struct ElasticModel {
+  bool enabled = false;
+  ElasticityDesc settings;
+  std::vector<MaterialLaw> laws;            // (materials)
+  std::vector<Kernel> kernel;               // (bodies) support h = settings.support * spacing
+  std::vector<std::int32_t> neighbor_begin; // (n + 1)
+  std::vector<std::int32_t> neighbor;       // (nnz) j
+  std::vector<Vec3> vgrad;                  // (nnz) V_j grad W(X_i - X_j), the d_ij of eq. 7
+  std::vector<double> vw;                   // (nnz) V_j W(|X_i - X_j|), for XSPH and hourglass control
+  std::vector<Mat3> correction;             // (n) B_i: Bonet-Lok correction, pseudo-inverse of M_i (I when off)
+                                            //     (a thin neighbourhood's blind directions get F = I)
+  std::vector<std::int8_t> rank;            // (n) rank of M_i (3 in the interior of a solid)
+  std::vector<double> density;              // (n) rest density by kernel summation, kg/m^3 (diagnostic)
+  std::vector<double> youngs_modulus;       // (bodies) small-strain E of the body's law, for hourglass control
+};
+
 struct Model {
   std::string scene_file;
   std::string scene_name;
 
   // time
   double tick_dt = 1e-3;          // s, 1/haptic_rate
-  int substeps_per_tick = 1;
+  int substeps_per_tick = 1;      // at least this many per tick (from max_substep); the CFL guard adds more
   double substep_dt = 1e-3;       // s, tick_dt / substeps_per_tick
+  double cfl = 0.3;
+  StepPolicy step_policy = StepPolicy::kAdapt;
+  double rest_stable_dt = 0.0;    // s, CFL limit at rest (infinity without elasticity)
   std::int64_t ticks_total = 0;   // duration * haptic_rate, rounded
   std::int64_t ticks_per_frame = 1;
   IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
@@ -69,6 +93,7 @@ struct Model {
   std::vector<MaterialDesc> materials;
   std::vector<LoadModel> loads;
   std::vector<ProbeModel> probes;
+  ElasticModel elastic;
   std::vector<Stage> stages;
   OutputDesc outputs;
   std::vector<std::string> warnings;    // found while building; copied to the run summary
@@ -83,7 +108,7 @@ struct BuildLimits {
 };
 
 // Bytes the built model, state and scratch need per particle (used by the memory estimate).
-std::uint64_t bytes_per_particle();
+std::uint64_t bytes_per_particle(const ElasticityDesc& elasticity);
 
 // Builds the Model from a checked scene: samples bodies, selects regions, finds probes, plans
 // stages. Refuses (with the estimate) a scene whose particles would not fit in memory.

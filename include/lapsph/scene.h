@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "lapsph/error.h"
+#include "lapsph/kernels.h"
 
 namespace lapsph {
 
@@ -31,12 +32,20 @@ struct Shape {
   std::string describe() const;                   // "box 0.1 x 0.02 x 0.02 m"
 };
 
+// Constitutive models (see include/lapsph/materials.h and README "Materials").
+enum class MaterialModel {
+  kHookean,           // St.Venant-Kirchhoff from E and nu: S = lambda tr(E) I + 2 mu E
+  kOrganPaper,        // the paper's organ tensor, eqs. 8-10, as printed: S = C(eps) eps
+  kOrganHyperelastic, // energy-consistent form of the same law, stress-free at rest
+};
+
 struct MaterialDesc {
   std::string name;
-  enum class Model { kHookean };
-  Model model = Model::kHookean;
-  double youngs_modulus = 0.0;   // E, Pa
-  double poisson_ratio = 0.0;    // nu, dimensionless, in (-1, 0.5)
+  MaterialModel model = MaterialModel::kHookean;
+  double youngs_modulus = 0.0;   // hookean: E, Pa
+  double poisson_ratio = 0.0;    // hookean: nu, in (-1, 0.5)
+  double lambda1 = 0.0, lambda2 = 0.0, lambda3 = 0.0;  // organ: Table 1 coefficients (Pa, Pa, -)
+  double bulk_modulus = 0.0;     // organ_hyperelastic: K, Pa
   double density = 0.0;          // rho, kg/m^3
 };
 
@@ -73,7 +82,28 @@ struct ProbeDesc {
   std::string json_path;
 };
 
-enum class IntegratorKind { kVelocityVerlet, kSymplecticEuler };
+enum class IntegratorKind { kVelocityVerlet, kSymplecticEuler, kRK2 };
+
+// What happens when the stable time step (CFL) is shorter than the scene's max_substep.
+enum class StepPolicy { kAdapt, kRefuse };
+
+// The strain measure eps that the stress is computed from (paper eq. 5).
+enum class StrainMeasure {
+  kGreen,  // E = 1/2 (F^T F - I): the Green-St.Venant strain
+  kPaper,  // eps = grad u + grad u^T + grad u grad u^T, as printed: about 2 E, so about twice as stiff
+};
+
+// SPH elasticity settings, shared by every body (paper Sec. 3).
+struct ElasticityDesc {
+  bool enabled = true;
+  KernelKind kernel = KernelKind::kSpiky;
+  double support = 2.0;          // kernel support radius h in units of each body's spacing
+  bool correction = true;        // Bonet-Lok kernel-gradient correction
+  StrainMeasure strain = StrainMeasure::kGreen;
+  double hourglass = 0.0;        // zero-energy mode penalty (Ganzenmueller 2015), dimensionless
+  double xsph = 0.0;             // XSPH velocity smoothing epsilon in [0, 1]
+  double damping = 0.0;          // mass-proportional damping rate c, 1/s: f = -c m v
+};
 
 struct SimulationDesc {
   double duration = 1.0;                  // s of simulated time
@@ -81,6 +111,8 @@ struct SimulationDesc {
   std::optional<double> max_substep;      // s: physics dt bound; none = one substep per tick
   IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
   Vec3 gravity = Vec3(0.0, 0.0, -9.81);   // m/s^2
+  double cfl = 0.3;                       // stable dt = cfl * spacing / p-wave speed
+  StepPolicy step_policy = StepPolicy::kAdapt;
 };
 
 struct OutputDesc {
@@ -95,6 +127,7 @@ struct SceneDesc {
   std::string name;
   int version = 1;
   SimulationDesc simulation;
+  ElasticityDesc elasticity;
   std::vector<MaterialDesc> materials;
   std::vector<BodyDesc> bodies;
   std::vector<FixedDesc> fixed;

@@ -15,16 +15,17 @@ void step_tick(const Model& model, const Controls& controls, State& state, Scrat
 
 // Stage functions, one file each; each comment says what it reads and what it writes.
 
-// (model, controls, state.position) => (scratch.force): gravity and distributed loads.
+// (model, controls, state.velocity) => (scratch.force): gravity, distributed loads, damping -c m v.
 void accumulate_external_forces(const Model& model, const Controls& controls, const State& state,
                                 Scratch& scratch, ThreadPool& pool);
 
-// Integrator halves. Velocity Verlet: kick(dt/2), drift(dt), forces, kick(dt/2).
-// Symplectic Euler: kick(dt), drift(dt). Clamped particles (inverse mass 0) do not move.
+// Integrator parts. Velocity Verlet: kick(dt/2), drift(dt), forces, kick(dt/2).
+// Symplectic Euler: kick(dt), drift(dt). RK2 (midpoint): half steps to the midpoint, forces there,
+// then full steps from the start. Clamped particles (inverse mass 0) do not move.
 // (scratch.force) => (state.velocity)
 void kick(const Model& model, const Scratch& scratch, double dt, State& state, ThreadPool& pool);
-// (state.velocity) => (state.position)
-void drift(const Model& model, double dt, State& state, ThreadPool& pool);
+// (state.velocity) => (state.position), through XSPH smoothing when the scene sets elasticity.xsph
+void drift(const Model& model, double dt, State& state, Scratch& scratch, ThreadPool& pool);
 
 // (model.clamped) => (state.position, state.velocity): clamped particles held at rest.
 void apply_constraints(const Model& model, State& state, ThreadPool& pool);

@@ -1,0 +1,32 @@
+// SPH elasticity stages (paper Sec. 3): rest precompute, the elastic force, hourglass control,
+// and the stability (CFL) guard. One file each in src/.
+#pragma once
+
+#include "lapsph/scratch.h"
+#include "lapsph/state.h"
+#include "lapsph/threads.h"
+
+namespace lapsph {
+
+// (scene, model particles) => (model.elastic): neighbours, kernel gradients, densities, correction.
+void precompute_elastic(Model& model, const SceneDesc& scene);
+
+// (model.elastic, state.position) => (scratch.deformation, piola_b, wave_modulus, bad, force +=)
+//   F_i = I + sum_j V_j (u_j - u_i) grad W_ij^T B_i                eq. 4, corrected
+//   S_i = C(eps_i) eps_i (or the hyperelastic law), P_i = F_i S_i   eqs. 3, 5, 8-10
+//   f_i += V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij              eqs. 6-7, gathered
+void accumulate_elastic_forces(const Model& model, const State& state, Scratch& scratch, ThreadPool& pool);
+
+// (model.elastic, state.position, scratch.deformation) => (scratch.force +=)
+// Zero-energy mode penalty after Ganzenmueller (2015): for each pair, the error of the affine
+// prediction F_i X_ij - x_ij along x_ij is resisted with stiffness alpha E V_i V_j W_ij / |X_ij|^2.
+void accumulate_hourglass_forces(const Model& model, const State& state, Scratch& scratch, ThreadPool& pool);
+
+// Stable substep from the current stiffness: dt = cfl * min_i spacing_i / c_p,i with
+// c_p = sqrt(wave_modulus / rho). Infinity when no particle is elastic.
+double stable_substep(const Model& model, const Scratch& scratch);
+
+// The CFL limit at rest, from each material's rest p-wave modulus.
+double rest_stable_substep(const Model& model);
+
+}  // namespace lapsph

@@ -1,0 +1,120 @@
+// Rest-state precompute for total-Lagrangian SPH (paper Sec. 3.1): neighbours within the kernel
+// support, kernel values and gradients, rest densities, and the Bonet-Lok gradient correction.
+//
+// Correction: M_i = sum_j V_j (X_j - X_i) grad W_ij^T is symmetric positive semi-definite for a
+// radial kernel and ~I in a full neighbourhood. B_i = M_i^+ in F_i = I + sum_j V_j (u_j - u_i)
+// grad W_ij^T B_i reproduces any affine field exactly (PHYSICS.md Sec. 3). Thin parts make M_i
+// rank-deficient: eigenvalues below kRankTolerance * the largest are dropped by the pseudo-inverse,
+// so the directions a neighbourhood cannot see keep F = I instead of inventing a strain.
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
+#include "lapsph/elastic.h"
+
+namespace lapsph {
+namespace {
+
+constexpr double kRankTolerance = 1e-2;
+
+// Neighbours of every particle of one body, by a uniform grid of cell size h (counting sort).
+void find_neighbors(const Model& m, const BodyModel& body, double h, std::vector<std::vector<std::int32_t>>& out) {
+  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  for (std::int32_t i = body.first; i < body.first + body.count; ++i)
+    lo = lo.cwiseMin(m.rest_position[i]), hi = hi.cwiseMax(m.rest_position[i]);
+  Eigen::Vector3i dims;
+  for (int a = 0; a < 3; ++a) dims[a] = std::max(1, static_cast<int>(std::floor((hi[a] - lo[a]) / h)) + 1);
+  auto cell_of = [&](const Vec3& x) {
+    Eigen::Vector3i c;
+    for (int a = 0; a < 3; ++a) c[a] = std::clamp(static_cast<int>(std::floor((x[a] - lo[a]) / h)), 0, dims[a] - 1);
+    return c;
+  };
+  auto flat = [&](const Eigen::Vector3i& c) { return (static_cast<std::int64_t>(c.z()) * dims.y() + c.y()) * dims.x() + c.x(); };
+  const std::int64_t cells = static_cast<std::int64_t>(dims.x()) * dims.y() * dims.z();
+  std::vector<std::int32_t> start(static_cast<std::size_t>(cells) + 1, 0), sorted(static_cast<std::size_t>(body.count));
+  for (std::int32_t i = body.first; i < body.first + body.count; ++i) ++start[static_cast<std::size_t>(flat(cell_of(m.rest_position[i])) + 1)];
+  for (std::int64_t c = 0; c < cells; ++c) start[c + 1] += start[c];
+  std::vector<std::int32_t> fill(start.begin(), start.end() - 1);
+  for (std::int32_t i = body.first; i < body.first + body.count; ++i) sorted[fill[flat(cell_of(m.rest_position[i]))]++] = i;
+
+  const double h2 = h * h;
+  for (std::int32_t i = body.first; i < body.first + body.count; ++i) {
+    const Eigen::Vector3i c = cell_of(m.rest_position[i]);
+    std::vector<std::int32_t>& list = out[static_cast<std::size_t>(i)];
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const Eigen::Vector3i n = c + Eigen::Vector3i(dx, dy, dz);
+          if ((n.array() < 0).any() || (n.array() >= dims.array()).any()) continue;
+          const std::int64_t f = flat(n);
+          for (std::int32_t k = start[f]; k < start[f + 1]; ++k) {
+            const std::int32_t j = sorted[k];
+            if (j != i && (m.rest_position[j] - m.rest_position[i]).squaredNorm() < h2) list.push_back(j);
+          }
+        }
+    std::sort(list.begin(), list.end());  // a fixed order: sums over neighbours are reproducible
+  }
+}
+
+}  // namespace
+
+void precompute_elastic(Model& m, const SceneDesc& scene) {
+  ElasticModel& e = m.elastic;
+  e.settings = scene.elasticity;
+  e.enabled = scene.elasticity.enabled;
+  for (const MaterialDesc& d : scene.materials) e.laws.push_back(material_law(d));
+  if (!e.enabled) return;
+
+  const std::int32_t n = m.particle_count();
+  std::vector<std::vector<std::int32_t>> lists(static_cast<std::size_t>(n));
+  for (const BodyModel& body : m.bodies) {
+    Kernel k{e.settings.kernel, e.settings.support * body.spacing};
+    e.kernel.push_back(k);
+    const MaterialLaw& law = e.laws[static_cast<std::size_t>(body.material)];
+    const double G = law.rest_shear_modulus(), K = law.rest_bulk_modulus();
+    e.youngs_modulus.push_back(9.0 * K * G / (3.0 * K + G));
+    find_neighbors(m, body, k.h, lists);
+  }
+
+  e.neighbor_begin.assign(static_cast<std::size_t>(n) + 1, 0);
+  for (std::int32_t i = 0; i < n; ++i) e.neighbor_begin[i + 1] = e.neighbor_begin[i] + static_cast<std::int32_t>(lists[i].size());
+  e.neighbor.resize(static_cast<std::size_t>(e.neighbor_begin[n]));
+  e.vgrad.resize(e.neighbor.size());
+  e.vw.resize(e.neighbor.size());
+  e.correction.assign(static_cast<std::size_t>(n), Mat3::Identity());
+  e.rank.assign(static_cast<std::size_t>(n), 3);
+  e.density.assign(static_cast<std::size_t>(n), 0.0);
+
+  for (std::int32_t i = 0; i < n; ++i) {
+    const Kernel& k = e.kernel[static_cast<std::size_t>(m.body_of[i])];
+    Mat3 M = Mat3::Zero();
+    double rho = m.mass[i] * k.value(0.0);
+    for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+      const std::int32_t j = lists[i][static_cast<std::size_t>(a - e.neighbor_begin[i])];
+      const Vec3 d = m.rest_position[i] - m.rest_position[j];
+      const double r = d.norm();
+      e.neighbor[a] = j;
+      e.vgrad[a] = m.volume[j] * k.derivative(r) / r * d;  // V_j grad_i W(X_i - X_j)
+      e.vw[a] = m.volume[j] * k.value(r);
+      rho += m.mass[j] * k.value(r);
+      M += (-d) * e.vgrad[a].transpose();
+    }
+    e.density[i] = rho;
+    Eigen::SelfAdjointEigenSolver<Mat3> eig(0.5 * (M + M.transpose()));
+    const Vec3 lambda = eig.eigenvalues();
+    const double largest = lambda.cwiseAbs().maxCoeff();
+    Mat3 pinv = Mat3::Zero();
+    int rank = 0;
+    for (int c = 0; c < 3; ++c) {
+      if (largest > 0.0 && lambda[c] > kRankTolerance * largest) {
+        const Vec3 v = eig.eigenvectors().col(c);
+        pinv += v * v.transpose() / lambda[c];
+        ++rank;
+      }
+    }
+    e.rank[i] = static_cast<std::int8_t>(rank);
+    if (e.settings.correction) e.correction[i] = pinv;
+  }
+}
+
+}  // namespace lapsph

@@ -1,0 +1,56 @@
+// Stage: SPH elastic forces, total-Lagrangian (paper Sec. 3.1, eqs. 3-10), in gather form: each
+// particle sums over its own neighbours and writes only its own entries, in a fixed order, so the
+// result is the same bits for any thread count and needs no atomics.
+#include <Eigen/LU>
+#include <cmath>
+
+#include "lapsph/elastic.h"
+
+namespace lapsph {
+namespace {
+
+constexpr double kAbsurdStrain = 100.0;  // |eps| beyond this is a blow-up, not tissue
+
+}  // namespace
+
+void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, ThreadPool& pool) {
+  const ElasticModel& e = m.elastic;
+  const StrainMeasure measure = e.settings.strain;
+
+  // pass 1: deformation gradient (eq. 4), strain (eq. 5), stress (eqs. 3, 8-10) per particle
+  pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t i = begin; i < end; ++i) {
+      // grad u_i = sum_j V_j (u_j - u_i) grad W_ij^T B_i (eq. 4, corrected); displacements, not
+      // positions, so the rest state gives F = I exactly with or without correction
+      const Vec3 ui = s.position[i] - m.rest_position[i];
+      Mat3 G = Mat3::Zero();
+      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+        const std::int32_t j = e.neighbor[a];
+        G.noalias() += (s.position[j] - m.rest_position[j] - ui) * e.vgrad[a].transpose();
+      }
+      const Mat3 F = Mat3::Identity() + G * e.correction[i];
+      const MaterialLaw& law = e.laws[static_cast<std::size_t>(m.bodies[static_cast<std::size_t>(m.body_of[i])].material)];
+      double modulus = 0.0;
+      const Mat3 S = second_piola_stress(law, F, measure, &modulus);
+      const Mat3 P = F * S;
+      w.deformation[i] = F;
+      w.piola_b[i] = P * e.correction[i];
+      w.wave_modulus[i] = modulus;
+      const double J = F.determinant();
+      w.bad[i] = !(P.allFinite() && J > 0.0 && strain(F, StrainMeasure::kGreen).norm() < kAbsurdStrain);
+    }
+  }, ThreadPool::kHeavyGrain);
+
+  // pass 2: forces, f_i = V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij  (eqs. 6-7, -dE/dx_i)
+  pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t i = begin; i < end; ++i) {
+      Vec3 f = Vec3::Zero();
+      const Mat3& PBi = w.piola_b[i];
+      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a)
+        f.noalias() += (PBi + w.piola_b[e.neighbor[a]]) * e.vgrad[a];
+      w.force[i] += m.volume[i] * f;
+    }
+  }, ThreadPool::kHeavyGrain);
+}
+
+}  // namespace lapsph
