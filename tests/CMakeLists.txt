@@ -10,6 +10,8 @@ set(LAPSPH_TESTS
   test_determinism
   test_output
   test_cli
+  test_kernels
+  test_materials
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

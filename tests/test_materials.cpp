@@ -1,0 +1,180 @@
+// Constitutive laws against analytic results: small-strain moduli, the paper's rest moduli and the
+// uniaxial table of PHYSICS.md Sec. 5, energy consistency, and the checks at load.
+#include <gtest/gtest.h>
+
+#include <functional>
+
+#include "lapsph/materials.h"
+
+using namespace lapsph;
+
+namespace {
+
+MaterialLaw hookean(double E, double nu) {
+  MaterialDesc d;
+  d.youngs_modulus = E, d.poisson_ratio = nu, d.density = 1000;
+  return material_law(d);
+}
+
+MaterialLaw organ(MaterialModel model, const OrganPreset& p) {
+  MaterialDesc d;
+  d.model = model;
+  d.lambda1 = p.lambda1, d.lambda2 = p.lambda2, d.lambda3 = p.lambda3, d.density = p.density;
+  d.bulk_modulus = 4 * p.lambda1 * p.lambda3 * p.lambda3 + 8.0 / 3.0 * p.lambda2;
+  return material_law(d);
+}
+
+// Uniaxial stress: stretch a along x, find the lateral stretch t with S22 = 0 by bisection, return
+// P11 and J. The bracket stays within 15 % of t = 1: the paper's law has a second, collapsed
+// stress-free state (J near 0.26 here) that a wider bracket can land on.
+struct Uniaxial {
+  double P11, J, lateral;
+};
+Uniaxial uniaxial(const MaterialLaw& law, double a, StrainMeasure measure = StrainMeasure::kGreen) {
+  double lo = 0.85, hi = 1.15;
+  auto F = [&](double t) { return Mat3(Vec3(a, t, t).asDiagonal()); };
+  for (int i = 0; i < 200; ++i) {
+    const double t = 0.5 * (lo + hi);
+    (second_piola_stress(law, F(t), measure)(1, 1) > 0 ? hi : lo) = t;
+  }
+  const double t = 0.5 * (lo + hi);
+  const Mat3 P = F(t) * second_piola_stress(law, F(t), measure);
+  return {P(0, 0), a * t * t, t};
+}
+
+// dW/dF by central differences, entry by entry.
+Mat3 numerical_piola(const MaterialLaw& law, const Mat3& F) {
+  Mat3 P;
+  const double e = 1e-6;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      Mat3 Fp = F, Fm = F;
+      Fp(r, c) += e, Fm(r, c) -= e;
+      P(r, c) = (strain_energy_density(law, Fp, StrainMeasure::kGreen) - strain_energy_density(law, Fm, StrainMeasure::kGreen)) / (2 * e);
+    }
+  return P;
+}
+
+const Mat3 kGeneralF = (Mat3() << 1.08, 0.05, -0.02, -0.03, 0.93, 0.06, 0.01, 0.04, 1.11).finished();
+
+}  // namespace
+
+// Small-strain tension: P11 / strain -> E. At 0.1 % strain the geometric nonlinearity of
+// St.Venant-Kirchhoff is O(strain), so 0.5 % is a safe bound.
+TEST(Materials, HookeanSmallStrainTensionGivesYoungsModulus) {
+  const MaterialLaw law = hookean(12000, 0.3);
+  const Uniaxial u = uniaxial(law, 1.001);
+  std::printf("  hookean: P11/strain = %.1f Pa (E = 12000), lateral strain / axial = %.4f (nu = 0.3)\n", u.P11 / 0.001,
+              (u.lateral - 1) / 0.001);
+  EXPECT_NEAR(u.P11 / 0.001, 12000, 0.005 * 12000);
+  EXPECT_NEAR((u.lateral - 1) / 0.001, -0.3, 0.003);
+}
+
+// The paper's strain as printed is about twice the Green strain, so it doubles the stiffness.
+TEST(Materials, PaperStrainAsPrintedDoublesTheStiffness) {
+  const Uniaxial u = uniaxial(hookean(12000, 0.3), 1.001, StrainMeasure::kPaper);
+  std::printf("  hookean with the paper's strain: P11/strain = %.1f Pa\n", u.P11 / 0.001);
+  EXPECT_NEAR(u.P11 / 0.001, 24000, 0.005 * 24000);
+}
+
+// PHYSICS.md Sec. 2 (derived): liver lambda = 314,334, mu = 3,964, E = 11.8 kPa, nu = 0.494.
+TEST(Materials, PaperLiverRestModuli) {
+  const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
+  const double lambda = law.lambda, mu = law.rest_shear_modulus();
+  const double E = mu * (3 * lambda + 2 * mu) / (lambda + mu), nu = lambda / (2 * (lambda + mu));
+  std::printf("  liver (paper): lambda %.0f, mu %.1f, E %.0f, nu %.4f\n", lambda, mu, E, nu);
+  EXPECT_NEAR(lambda, 314334, 5);
+  EXPECT_NEAR(mu, 3963.9, 0.1);
+  EXPECT_NEAR(E, 11800, 50);
+  EXPECT_NEAR(nu, 0.494, 0.0005);
+  const Uniaxial u = uniaxial(law, 1.0001);
+  EXPECT_NEAR(u.P11 / 1e-4, E, 0.01 * E) << "the law's small-strain tension modulus";
+}
+
+// PHYSICS.md Sec. 5: uniaxial stress of the liver law with Green strain. The table gives 4
+// significant figures, so 1 Pa or 0.1 % is the comparison; J about 0.94 at both +-20 % shows the
+// volume loss of the non-hyperelastic law.
+TEST(Materials, PaperLiverUniaxialTable) {
+  const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
+  const double strain[] = {-0.20, -0.10, -0.05, 0.05, 0.10, 0.20};
+  const double table[] = {-1705, -1012, -548, 637, 1368, 3127};
+  for (int k = 0; k < 6; ++k) {
+    const Uniaxial u = uniaxial(law, 1 + strain[k]);
+    std::printf("  liver uniaxial %+.0f %%: P11 = %.1f Pa (table %.0f), J = %.4f\n", 100 * strain[k], u.P11, table[k], u.J);
+    EXPECT_NEAR(u.P11, table[k], std::max(1.0, 1e-3 * std::abs(table[k])));
+  }
+  EXPECT_NEAR(uniaxial(law, 1.2).J, 0.94, 0.01);
+  EXPECT_NEAR(uniaxial(law, 0.8).J, 0.94, 0.01);
+}
+
+TEST(Materials, HyperelasticIsStressFreeAtRestWithTheDerivedModuli) {
+  for (const OrganPreset& p : {kLiverPreset, kKidneyPreset}) {
+    const MaterialLaw law = organ(MaterialModel::kOrganHyperelastic, p);
+    EXPECT_LT(second_piola_stress(law, Mat3::Identity(), StrainMeasure::kGreen).norm(), 1e-9 * law.bulk) << p.name;
+    // simple shear gamma: S12 = G gamma; uniform dilation J = 1 + d: p = K d (small strain)
+    const double g = 1e-5;
+    Mat3 F = Mat3::Identity();
+    F(0, 1) = g;
+    const double G = second_piola_stress(law, F, StrainMeasure::kGreen)(0, 1) / g;
+    const double d = 1e-6;
+    const double K = second_piola_stress(law, Mat3::Identity() * std::cbrt(1 + d), StrainMeasure::kGreen).trace() / 3 / d;
+    std::printf("  %s hyperelastic: G = %.1f Pa (2 (l1 l3 + l2) = %.1f), K = %.0f Pa (%.0f)\n", p.name, G,
+                2 * (p.lambda1 * p.lambda3 + p.lambda2), K, law.bulk);
+    EXPECT_NEAR(G, 2 * (p.lambda1 * p.lambda3 + p.lambda2), 1e-3 * G);
+    EXPECT_NEAR(K, law.bulk, 1e-3 * law.bulk);
+  }
+}
+
+// Energy consistency: P = F S equals dW/dF. Central differences at step 1e-6 are accurate to about
+// 1e-9 relative here, so 1e-6 relative separates a right stress from a wrong one by orders.
+TEST(Materials, StressIsTheDerivativeOfTheEnergy) {
+  for (const MaterialLaw& law : {hookean(10000, 0.4), organ(MaterialModel::kOrganHyperelastic, kLiverPreset),
+                                 organ(MaterialModel::kOrganHyperelastic, kKidneyPreset)}) {
+    const Mat3 P = kGeneralF * second_piola_stress(law, kGeneralF, StrainMeasure::kGreen);
+    const Mat3 Pn = numerical_piola(law, kGeneralF);
+    std::printf("  model %d: |P - dW/dF| / |P| = %.2e\n", static_cast<int>(law.model), (P - Pn).norm() / P.norm());
+    EXPECT_LT((P - Pn).norm(), 1e-6 * P.norm());
+  }
+}
+
+TEST(Materials, PaperLawHasNoEnergy) {
+  EXPECT_TRUE(std::isnan(strain_energy_density(organ(MaterialModel::kOrganPaper, kLiverPreset), kGeneralF, StrainMeasure::kGreen)));
+}
+
+TEST(Materials, StiffnessRisesWithCompressionForThePaperLaw) {
+  // PHYSICS.md Sec. 4: c_p = 17.4 m/s at rest for the liver; the tensor stiffens with tr E
+  const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
+  double rest = 0, stretched = 0;
+  second_piola_stress(law, Mat3::Identity(), StrainMeasure::kGreen, &rest);
+  second_piola_stress(law, Mat3::Identity() * std::sqrt(1 + 2 * 0.1 / 3), StrainMeasure::kGreen, &stretched);  // tr E = 0.1
+  std::printf("  liver p-wave speed: %.2f m/s at rest, %.1f m/s at tr E = 0.1\n", std::sqrt(rest / 1060), std::sqrt(stretched / 1060));
+  EXPECT_NEAR(std::sqrt(rest / 1060), 17.4, 0.05);
+  EXPECT_GT(std::sqrt(stretched / 1060), 34.0);
+}
+
+TEST(MaterialChecks, KidneyAsPrintedIsRejected) {
+  auto problem = check_material(organ(MaterialModel::kOrganPaper, kKidneyPreset));
+  ASSERT_TRUE(problem.has_value());
+  EXPECT_EQ(problem->parameter, "lambda2");
+  EXPECT_NE(problem->message.find("-7007.9 Pa"), std::string::npos) << problem->message;
+  EXPECT_NE(problem->message.find("organ_hyperelastic"), std::string::npos);
+  EXPECT_FALSE(check_material(organ(MaterialModel::kOrganHyperelastic, kKidneyPreset)).has_value());
+  EXPECT_FALSE(check_material(organ(MaterialModel::kOrganPaper, kLiverPreset)).has_value());
+}
+
+TEST(MaterialChecks, SceneNamesTheParameterAndTheModulus) {
+  auto s = parse_scene(R"({"format": "lapsph-scene", "version": 1,
+    "materials": {"kidney": {"model": "organ_paper", "preset": "kidney"}},
+    "bodies": [{"name": "k", "material": "kidney", "spacing": 0.01, "shape": {"type": "sphere", "center": [0,0,0], "radius": 0.03}}]})",
+                       "k.json");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error().path, "materials.kidney.preset");
+  EXPECT_NE(s.error().message.find("shear modulus mu = -2 lambda2 = -7007.9 Pa"), std::string::npos) << s.error().message;
+  auto t = parse_scene(R"({"format": "lapsph-scene", "version": 1,
+    "materials": {"soft": {"model": "organ_hyperelastic", "lambda1": 1000, "lambda2": -5000, "lambda3": 2, "density": 1000}},
+    "bodies": [{"name": "k", "material": "soft", "spacing": 0.01, "shape": {"type": "sphere", "center": [0,0,0], "radius": 0.03}}]})",
+                       "k.json");
+  ASSERT_FALSE(t.ok());
+  EXPECT_EQ(t.error().path, "materials.soft.lambda2");
+  EXPECT_NE(t.error().message.find("-6000 Pa"), std::string::npos) << t.error().message;
+}
