@@ -85,21 +85,29 @@ void precompute_elastic(Model& m, const SceneDesc& scene) {
   e.rank.assign(static_cast<std::size_t>(n), 3);
   e.density.assign(static_cast<std::size_t>(n), 0.0);
 
+  // rest densities by kernel summation (paper Sec. 3.1), and the volumes the SPH sums use
+  for (std::int32_t i = 0; i < n; ++i) {
+    const Kernel& k = e.kernel[static_cast<std::size_t>(m.body_of[i])];
+    double rho = m.mass[i] * k.value(0.0);
+    for (const std::int32_t j : lists[i]) rho += m.mass[j] * k.value((m.rest_position[i] - m.rest_position[j]).norm());
+    e.density[i] = rho;
+  }
+  e.volume = m.volume;
+  if (e.settings.kernel_sum_volumes)
+    for (std::int32_t i = 0; i < n; ++i) e.volume[i] = m.mass[i] / e.density[i];
+
   for (std::int32_t i = 0; i < n; ++i) {
     const Kernel& k = e.kernel[static_cast<std::size_t>(m.body_of[i])];
     Mat3 M = Mat3::Zero();
-    double rho = m.mass[i] * k.value(0.0);
     for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
       const std::int32_t j = lists[i][static_cast<std::size_t>(a - e.neighbor_begin[i])];
       const Vec3 d = m.rest_position[i] - m.rest_position[j];
       const double r = d.norm();
       e.neighbor[a] = j;
-      e.vgrad[a] = m.volume[j] * k.derivative(r) / r * d;  // V_j grad_i W(X_i - X_j)
-      e.vw[a] = m.volume[j] * k.value(r);
-      rho += m.mass[j] * k.value(r);
+      e.vgrad[a] = e.volume[j] * k.derivative(r) / r * d;  // V_j grad_i W(X_i - X_j)
+      e.vw[a] = e.volume[j] * k.value(r);
       M += (-d) * e.vgrad[a].transpose();
     }
-    e.density[i] = rho;
     Eigen::SelfAdjointEigenSolver<Mat3> eig(0.5 * (M + M.transpose()));
     const Vec3 lambda = eig.eigenvalues();
     const double largest = lambda.cwiseAbs().maxCoeff();

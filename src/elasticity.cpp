@@ -48,7 +48,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       const Mat3& PBi = w.piola_b[i];
       for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a)
         f.noalias() += (PBi + w.piola_b[e.neighbor[a]]) * e.vgrad[a];
-      w.force[i] += m.volume[i] * f;
+      w.force[i] += e.volume[i] * f;
     }
   }, ThreadPool::kHeavyGrain);
 }

@@ -27,7 +27,7 @@ void accumulate_hourglass_forces(const Model& m, const State& s, Scratch& w, Thr
         const double delta_j = (w.deformation[j] * X - x).dot(dir);  // F_j X_ji - x_ji projected on x_ji
         f -= (0.5 * alpha * e.vw[a] * E / X.squaredNorm() * (delta_i + delta_j)) * dir;
       }
-      w.force[i] += m.volume[i] * f;
+      w.force[i] += e.volume[i] * f;
     }
   }, ThreadPool::kHeavyGrain);
 }

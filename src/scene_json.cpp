@@ -284,6 +284,7 @@ ElasticityDesc read_elasticity(const std::string& file, const json* j) {
   if (d.support < 1.2 || d.support > 5.0)
     fail(file, o.at("support"), "expected a support between 1.2 and 5 spacings (a particle needs neighbours, and cost grows as its cube), found " + fmt(d.support));
   d.correction = o.boolean("correction", d.correction);
+  d.kernel_sum_volumes = o.choice("volumes", {"lattice", "kernel_sum"}, 0) == 1;
   d.strain = static_cast<StrainMeasure>(o.choice("strain", {"green", "paper"}, 0));
   d.hourglass = o.non_negative("hourglass", "penalty coefficient", d.hourglass);
   d.xsph = o.non_negative("xsph", "smoothing factor", d.xsph);

@@ -12,6 +12,7 @@ set(LAPSPH_TESTS
   test_cli
   test_kernels
   test_materials
+  test_elasticity
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -61,7 +61,8 @@ struct ElasticModel {
   std::vector<Mat3> correction;             // (n) B_i: Bonet-Lok correction, pseudo-inverse of M_i (I when off)
                                             //     (a thin neighbourhood's blind directions get F = I)
   std::vector<std::int8_t> rank;            // (n) rank of M_i (3 in the interior of a solid)
-  std::vector<double> density;              // (n) rest density by kernel summation, kg/m^3 (diagnostic)
+  std::vector<double> density;              // (n) rest density by kernel summation, kg/m^3
+  std::vector<double> volume;               // (n) V_i in the SPH sums: dx^3, or m_i / density_i
   std::vector<double> youngs_modulus;       // (bodies) small-strain E of the body's law, for hourglass control
 };
 

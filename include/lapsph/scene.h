@@ -99,6 +99,7 @@ struct ElasticityDesc {
   KernelKind kernel = KernelKind::kSpiky;
   double support = 2.0;          // kernel support radius h in units of each body's spacing
   bool correction = true;        // Bonet-Lok kernel-gradient correction
+  bool kernel_sum_volumes = false;  // V = m / rho with rho = sum_j m_j W_ij (the paper) instead of dx^3
   StrainMeasure strain = StrainMeasure::kGreen;
   double hourglass = 0.0;        // zero-energy mode penalty (Ganzenmueller 2015), dimensionless
   double xsph = 0.0;             // XSPH velocity smoothing epsilon in [0, 1]

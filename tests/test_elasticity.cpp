@@ -1,0 +1,167 @@
+// SPH elasticity patch tests (PHYSICS.md Sec. 5): affine fields, rigid rotation, objectivity, the
+// rank-deficient guard, and the zero-energy mode that hourglass control suppresses.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include "elastic_fixture.h"
+
+using namespace lapsph;
+using namespace lapsph::test;
+
+namespace {
+
+const Mat3 kA = (Mat3() << 0.03, 0.01, -0.02, 0.015, -0.025, 0.01, -0.01, 0.02, 0.04).finished();
+
+double max_force(const Scratch& w, const std::vector<int>& which) {
+  double f = 0;
+  for (int i : which) f = std::max(f, w.force[i].norm());
+  return f;
+}
+
+// A force scale for "zero": E |A| V / dx, the force one particle's stress would exert.
+double force_scale(const Model& m) { return 10000 * kA.norm() * m.volume[0] / m.bodies[0].spacing; }
+
+}  // namespace
+
+// With the correction every particle with a full-rank neighbourhood reproduces grad u = A exactly
+// (to rounding), surface particles included; particles two supports deep feel no net force.
+TEST(PatchTest, AffineFieldIsReproducedExactlyWithCorrection) {
+  Block b = make_block(12, 12, 12, 0.01, kSoft);
+  Scratch w = forces_at(b.model, affine(b.model, Mat3::Identity() + kA));
+  double worst = 0;
+  for (int i = 0; i < b.model.particle_count(); ++i)
+    worst = std::max(worst, (w.deformation[i] - (Mat3::Identity() + kA)).norm());
+  const auto deep = interior(b.model, 0.06, 0.06, 0.06, 0.04);
+  ASSERT_GE(deep.size(), 27u);
+  std::printf("  corrected: max |F - (I + A)| = %.2e over all %d particles; max interior force / scale = %.2e\n", worst,
+              b.model.particle_count(), max_force(w, deep) / force_scale(b.model));
+  EXPECT_LT(worst, 1e-12);
+  EXPECT_LT(max_force(w, deep), 1e-10 * force_scale(b.model));
+}
+
+// Without it, the spiky kernel at h = 2 dx misses grad u (PHYSICS.md: about 0.77 A in the interior
+// with the paper's kernel-sum volumes, much worse at surfaces): why the correction is on by default.
+// The lattice sum of the spiky kernel is 1.236 (test_kernels), so kernel-sum volumes are dx^3 / 1.236
+// and the interior ratio is that of lattice volumes (0.956) over 1.236: 0.773.
+TEST(PatchTest, UncorrectedSpikyKernelIsInconsistent) {
+  for (const char* volumes : {"kernel_sum", "lattice"}) {
+    Block b = make_block(12, 12, 12, 0.01, kSoft, std::string(R"({"correction": false, "volumes": ")") + volumes + "\"}");
+    Scratch w = forces_at(b.model, affine(b.model, Mat3::Identity() + kA));
+    const auto deep = interior(b.model, 0.06, 0.06, 0.06, 0.04);
+    const double ratio = (w.deformation[deep[0]] - Mat3::Identity()).norm() / kA.norm();
+    double surface = 1e9;
+    for (int k = 0; k < b.model.particle_count(); ++k)
+      surface = std::min(surface, (w.deformation[k] - Mat3::Identity()).norm() / kA.norm());
+    std::printf("  uncorrected, %s volumes: interior |grad u| / |A| = %.3f, worst surface particle %.3f\n", volumes, ratio, surface);
+    EXPECT_NEAR(ratio, std::string(volumes) == "lattice" ? 0.956 : 0.773, 0.005);
+    EXPECT_LT(surface, 0.5);
+  }
+}
+
+TEST(PatchTest, RigidRotationGivesZeroStrainAndZeroForce) {
+  Block b = make_block(8, 6, 5, 0.01, kSoft);
+  const Mat3 R = Eigen::AngleAxisd(std::numbers::pi / 2, Vec3(0, 0, 1)).toRotationMatrix();
+  for (const char* measure : {"green", "paper"}) {
+    Block bm = make_block(8, 6, 5, 0.01, kSoft, std::string(R"({"strain": ")") + measure + "\"}");
+    Scratch w = forces_at(bm.model, affine(bm.model, R, Vec3(0.3, -0.1, 0.2)));
+    double strain_max = 0, force_max = 0;
+    for (int i = 0; i < bm.model.particle_count(); ++i) {
+      strain_max = std::max(strain_max, strain(w.deformation[i], bm.scene.elasticity.strain).norm());
+      force_max = std::max(force_max, w.force[i].norm());
+    }
+    std::printf("  90 degree rotation, %s strain: max |eps| = %.2e, max |f| = %.2e N\n", measure, strain_max, force_max);
+    EXPECT_LT(strain_max, 1e-13);
+    EXPECT_LT(force_max, 1e-12 * force_scale(bm.model));
+  }
+}
+
+// Objectivity: forces at R F equal R times forces at F. Green strain passes; the paper's strain as
+// printed (grad u grad u^T instead of grad u^T grad u) rotates with the body and fails.
+TEST(PatchTest, RotationPlusStretchIsObjectiveWithGreenStrainOnly) {
+  const Mat3 U = (Mat3() << 1.1, 0.02, 0, 0.02, 0.95, 0.01, 0, 0.01, 1.05).finished();
+  const Mat3 R = Eigen::AngleAxisd(0.7, Vec3(1, 2, 3).normalized()).toRotationMatrix();
+  for (const char* measure : {"green", "paper"}) {
+    Block b = make_block(8, 6, 5, 0.01, kSoft, std::string(R"({"strain": ")") + measure + "\"}");
+    Scratch a = forces_at(b.model, affine(b.model, U));
+    Scratch r = forces_at(b.model, affine(b.model, R * U));
+    double diff = 0, norm = 0;
+    for (int i = 0; i < b.model.particle_count(); ++i)
+      diff = std::max(diff, (r.force[i] - R * a.force[i]).norm()), norm = std::max(norm, a.force[i].norm());
+    std::printf("  %s strain: max |f(RU) - R f(U)| / max |f| = %.2e\n", measure, diff / norm);
+    if (std::string(measure) == "green") EXPECT_LT(diff, 1e-10 * norm);
+    else EXPECT_GT(diff, 1e-2 * norm) << "the printed eq. 5 is not objective";
+  }
+}
+
+// A one-particle-thick plate has rank-2 neighbourhoods: the guard keeps F = I across the thickness
+// while in-plane stretch is still seen.
+TEST(PatchTest, ThinPartsAreGuardedNotInvented) {
+  Block b = make_block(10, 10, 1, 0.01, kSoft);
+  for (auto r : b.model.elastic.rank) EXPECT_EQ(r, 2);
+  Mat3 stretch = Mat3::Identity();
+  stretch(0, 0) = 1.02;
+  Scratch w = forces_at(b.model, affine(b.model, stretch));
+  for (int i = 0; i < b.model.particle_count(); ++i) {
+    EXPECT_NEAR(w.deformation[i](0, 0), 1.02, 1e-12);
+    EXPECT_NEAR(w.deformation[i](2, 2), 1.0, 1e-12) << "no phantom strain through the thickness";
+    EXPECT_TRUE(w.force[i].allFinite());
+  }
+}
+
+TEST(PatchTest, LoneAndPairedParticlesStayFinite) {
+  Block one = make_block(1, 1, 1, 0.01, kSoft);
+  EXPECT_EQ(one.model.particle_count(), 1);
+  Scratch w1 = forces_at(one.model, {Vec3(0.001, 0, 0)});
+  EXPECT_EQ(w1.deformation[0], Mat3::Identity());
+  EXPECT_EQ(w1.force[0], Vec3::Zero());
+  Block two = make_block(2, 1, 1, 0.01, kSoft);
+  ASSERT_EQ(two.model.particle_count(), 2);
+  std::vector<Vec3> x = two.model.rest_position;
+  x[1].x() += 0.001;  // stretch the pair by 10 %
+  Scratch w2 = forces_at(two.model, x);
+  EXPECT_GT(w2.force[1].x() * -1, 0.0) << "pulls back";
+  EXPECT_NEAR(w2.force[0].x(), -w2.force[1].x(), 1e-15) << "equal and opposite";
+  EXPECT_NEAR(w2.deformation[0](1, 1), 1.0, 1e-15);
+}
+
+// The checkerboard u_i = d (-1)^(i+j+k) e_z has grad u = 0 wherever the neighbourhood is symmetric,
+// so the elastic force cannot see it; hourglass control resists it at every interior particle.
+TEST(Hourglass, CheckerboardIsAZeroEnergyModeThatThePenaltyResists) {
+  const double dx = 0.01, d = 1e-4;
+  auto checkerboard = [&](const Model& m) {
+    std::vector<Vec3> x = m.rest_position;
+    for (int i = 0; i < m.particle_count(); ++i) {
+      const Vec3 c = (m.rest_position[i] / dx - Vec3::Constant(0.5)).array().round();
+      const int parity = static_cast<int>(std::abs(c.x() + c.y() + c.z())) % 2;
+      x[i].z() += parity ? d : -d;
+    }
+    return x;
+  };
+  Block plain = make_block(10, 10, 10, dx, kSoft);
+  Block guarded = make_block(10, 10, 10, dx, kSoft, R"({"hourglass": 0.5})");
+  const auto deep = interior(plain.model, 0.05, 0.05, 0.05, 0.03);
+  ASSERT_FALSE(deep.empty());
+  Scratch w0 = forces_at(plain.model, checkerboard(plain.model));
+  Scratch w1 = forces_at(guarded.model, checkerboard(guarded.model));
+  const std::vector<Vec3> x = checkerboard(plain.model);
+  double elastic = 0, penalty = 1e300;
+  for (int i : deep) {
+    elastic = std::max(elastic, w0.force[i].norm());
+    const Vec3 u = x[i] - plain.model.rest_position[i];
+    penalty = std::min(penalty, -w1.force[i].dot(u) / (u.norm() * w1.force[i].norm()));
+  }
+  const double scale = 10000 * (d / dx) * plain.model.volume[0] / dx;
+  std::printf("  checkerboard: interior elastic force %.2e of scale; with hourglass control every interior force opposes u (min cos %.3f)\n",
+              elastic / scale, penalty);
+  EXPECT_LT(elastic, 1e-10 * scale) << "invisible to the SPH elastic force";
+  EXPECT_GT(penalty, 0.99) << "the penalty restores it";
+}
+
+TEST(Hourglass, AffineFieldIsNotPenalised) {
+  Block b = make_block(10, 10, 10, 0.01, kSoft, R"({"hourglass": 0.5})");
+  Block plain = make_block(10, 10, 10, 0.01, kSoft);
+  Scratch a = forces_at(b.model, affine(b.model, Mat3::Identity() + kA));
+  Scratch p = forces_at(plain.model, affine(plain.model, Mat3::Identity() + kA));
+  for (int i = 0; i < b.model.particle_count(); ++i) EXPECT_LT((a.force[i] - p.force[i]).norm(), 1e-10 * force_scale(b.model));
+}
