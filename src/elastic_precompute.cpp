@@ -84,6 +84,8 @@ void precompute_elastic(Model& m, const SceneDesc& scene) {
   e.correction.assign(static_cast<std::size_t>(n), Mat3::Identity());
   e.rank.assign(static_cast<std::size_t>(n), 3);
   e.density.assign(static_cast<std::size_t>(n), 0.0);
+  e.vgrad_sum.assign(static_cast<std::size_t>(n), Vec3::Zero());
+  for (const BodyModel& body : m.bodies) e.material_of_body.push_back(body.material);
 
   // rest densities by kernel summation (paper Sec. 3.1), and the volumes the SPH sums use
   for (std::int32_t i = 0; i < n; ++i) {
@@ -107,6 +109,7 @@ void precompute_elastic(Model& m, const SceneDesc& scene) {
       e.vgrad[a] = e.volume[j] * k.derivative(r) / r * d;  // V_j grad_i W(X_i - X_j)
       e.vw[a] = e.volume[j] * k.value(r);
       M += (-d) * e.vgrad[a].transpose();
+      e.vgrad_sum[i] += e.vgrad[a];
     }
     Eigen::SelfAdjointEigenSolver<Mat3> eig(0.5 * (M + M.transpose()));
     const Vec3 lambda = eig.eigenvalues();

@@ -17,37 +17,39 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   const ElasticModel& e = m.elastic;
   const StrainMeasure measure = e.settings.strain;
 
+  // pass 0: displacements u = x - X (read 27 times each by pass 1)
+  pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t i = begin; i < end; ++i) w.displacement[i] = s.position[i] - m.rest_position[i];
+  });
+
   // pass 1: deformation gradient (eq. 4), strain (eq. 5), stress (eqs. 3, 8-10) per particle
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
       // grad u_i = sum_j V_j (u_j - u_i) grad W_ij^T B_i (eq. 4, corrected); displacements, not
       // positions, so the rest state gives F = I exactly with or without correction
-      const Vec3 ui = s.position[i] - m.rest_position[i];
+      const Vec3 ui = w.displacement[i];
       Mat3 G = Mat3::Zero();
-      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
-        const std::int32_t j = e.neighbor[a];
-        G.noalias() += (s.position[j] - m.rest_position[j] - ui) * e.vgrad[a].transpose();
-      }
+      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a)
+        G.noalias() += (w.displacement[e.neighbor[a]] - ui) * e.vgrad[a].transpose();
       const Mat3 F = Mat3::Identity() + G * e.correction[i];
-      const MaterialLaw& law = e.laws[static_cast<std::size_t>(m.bodies[static_cast<std::size_t>(m.body_of[i])].material)];
+      const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
       double modulus = 0.0;
       const Mat3 S = second_piola_stress(law, F, measure, &modulus);
       const Mat3 P = F * S;
       w.deformation[i] = F;
       w.piola_b[i] = P * e.correction[i];
       w.wave_modulus[i] = modulus;
-      const double J = F.determinant();
-      w.bad[i] = !(P.allFinite() && J > 0.0 && strain(F, StrainMeasure::kGreen).norm() < kAbsurdStrain);
+      w.bad[i] = !(P.allFinite() && F.determinant() > 0.0 && strain(F, StrainMeasure::kGreen).norm() < kAbsurdStrain);
     }
   }, ThreadPool::kHeavyGrain);
 
   // pass 2: forces, f_i = V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij  (eqs. 6-7, -dE/dx_i)
+  //       = V_i (P_i B_i g_i + sum_j P_j B_j V_j grad W_ij),  g_i = sum_j V_j grad W_ij precomputed
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
-      Vec3 f = Vec3::Zero();
-      const Mat3& PBi = w.piola_b[i];
+      Vec3 f = w.piola_b[i] * e.vgrad_sum[i];
       for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a)
-        f.noalias() += (PBi + w.piola_b[e.neighbor[a]]) * e.vgrad[a];
+        f.noalias() += w.piola_b[e.neighbor[a]] * e.vgrad[a];
       w.force[i] += e.volume[i] * f;
     }
   }, ThreadPool::kHeavyGrain);

@@ -125,6 +125,7 @@ Scratch make_scratch(const Model& model) {
   Scratch s;
   s.force.assign(n, Vec3::Zero());
   if (model.elastic.enabled) {
+    s.displacement.assign(n, Vec3::Zero());
     s.deformation.assign(n, Mat3::Identity());
     s.piola_b.assign(n, Mat3::Zero());
     s.wave_modulus.assign(n, 0.0);

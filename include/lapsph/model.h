@@ -58,6 +58,8 @@ struct ElasticModel {
   std::vector<std::int32_t> neighbor;       // (nnz) j
   std::vector<Vec3> vgrad;                  // (nnz) V_j grad W(X_i - X_j), the d_ij of eq. 7
   std::vector<double> vw;                   // (nnz) V_j W(|X_i - X_j|), for XSPH and hourglass control
+  std::vector<Vec3> vgrad_sum;              // (n) sum_j V_j grad W(X_i - X_j): zero in the interior
+  std::vector<int> material_of_body;        // (bodies) index into laws
   std::vector<Mat3> correction;             // (n) B_i: Bonet-Lok correction, pseudo-inverse of M_i (I when off)
                                             //     (a thin neighbourhood's blind directions get F = I)
   std::vector<std::int8_t> rank;            // (n) rank of M_i (3 in the interior of a solid)

@@ -29,6 +29,7 @@ struct TickFailure {
 
 struct Scratch {
   std::vector<Vec3> force;           // (n) total force on each particle, N
+  std::vector<Vec3> displacement;    // (n) u = x - X
   std::vector<Mat3> deformation;     // (n) F_i, eq. 4 (with correction)
   std::vector<Mat3> piola_b;         // (n) P_i B_i: first Piola stress times the correction
   std::vector<double> wave_modulus;  // (n) current p-wave modulus, Pa (sets the stable step)
