@@ -13,6 +13,7 @@ set(LAPSPH_TESTS
   test_kernels
   test_materials
   test_elasticity
+  test_cantilever
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -1,0 +1,133 @@
+// Cantilever beams against beam theory (PHYSICS.md Sec. 5): small deflection under a tip load at two
+// resolutions (convergence), large deflection against the elastica table, and the first bending
+// frequency against Euler-Bernoulli. Statics are solved by dynamic relaxation: mass-proportional
+// damping near critical for the first mode, run until the tip has settled (checked).
+#include <gtest/gtest.h>
+
+#include <numbers>
+#include <sstream>
+
+#include "elastic_fixture.h"
+
+using namespace lapsph;
+
+namespace {
+
+constexpr double kL = 0.1, kT = 0.01, kE = 1e6, kRho = 1000;   // m, m, Pa, kg/m^3; L/t = 10
+constexpr double kI = kT * kT * kT * kT / 12;                    // m^4
+
+// Clamped over 3 layers behind x = 0 (a full kernel support), square section, tip load spread over
+// the last layer, nu = 0 so that beam theory's plane sections need no Poisson correction.
+std::string cantilever(int across, double load, double damping, double duration, double ramp) {
+  const double dx = kT / across;
+  std::ostringstream s;
+  s.precision(17);
+  s << R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": )" << duration << R"(, "haptic_rate": 200, "gravity": [0, 0, 0]},
+    "elasticity": {"damping": )" << damping << R"(},
+    "materials": {"m": {"youngs_modulus": )" << kE << R"(, "poisson_ratio": 0.0, "density": )" << kRho << R"(}},
+    "bodies": [{"name": "beam", "material": "m", "spacing": )" << dx << R"(,
+      "shape": {"type": "box", "center": [)" << (kL - 3 * dx) / 2 << R"(, 0, 0], "size": [)" << kL + 3 * dx << ", " << kT << ", " << kT << R"(]}}],
+    "fixed": [{"region": {"type": "box", "center": [)" << -1.5 * dx << ", 0, 0], \"size\": [" << 3.2 * dx << R"(, 1, 1]}}],
+    "loads": [{"region": {"type": "box", "center": [)" << kL - 0.5 * dx << ", 0, 0], \"size\": [" << 0.9 * dx << R"(, 1, 1]},
+               "force": [0, 0, )" << -load << R"(], "ramp": )" << ramp << R"(}]})";
+  return s.str();
+}
+
+// Mean displacement of the tip layer, every tick.
+class TipRecorder final : public RunObserver {
+ public:
+  explicit TipRecorder(const Model& m) {
+    double xmax = -1e9;
+    for (const Vec3& X : m.rest_position) xmax = std::max(xmax, X.x());
+    for (int i = 0; i < m.particle_count(); ++i)
+      if (m.rest_position[i].x() > xmax - 1e-9) tip.push_back(i);
+  }
+  Status on_tick(const Model& m, const State& s) override {
+    Vec3 u = Vec3::Zero();
+    for (int i : tip) u += s.position[i] - m.rest_position[i];
+    history.push_back(u / static_cast<double>(tip.size()));
+    return Ok{};
+  }
+  std::vector<int> tip;
+  std::vector<Vec3> history;
+};
+
+TipRecorder run(const std::string& text) {
+  auto scene = parse_scene(text, "cantilever.json");
+  EXPECT_TRUE(scene.ok()) << scene.error().what();
+  auto model = build_model(*scene);
+  EXPECT_TRUE(model.ok()) << model.error().what();
+  State s = initial_state(*model, *scene);
+  Scratch w = make_scratch(*model);
+  ThreadPool pool(2);
+  SteadyClock clock;
+  TipRecorder tip(*model);
+  RunReport r = run_loop(*model, s, w, pool, {model->ticks_total, false}, clock, {&tip});
+  EXPECT_TRUE(r.completed) << r.failure;
+  return tip;
+}
+
+// Static tip deflection, after checking that the last 0.1 s moved it by less than 0.1 %.
+double settled_deflection(const TipRecorder& tip) {
+  const double end = -tip.history.back().z(), before = -tip.history[tip.history.size() - 21].z();
+  EXPECT_LT(std::abs(end - before), 1e-3 * std::abs(end)) << "not settled";
+  return end;
+}
+
+}  // namespace
+
+// d = P L^3 / (3 E I) at d/L = 1 %. Measured (release build): 37 % too soft at 4 particles across,
+// 17 % at 6: second-order convergence (the kernel support spans a third of the thickness at 6, so
+// the bending strain gradient is smoothed). PHYSICS.md expects 2-5 % only at 10-20 across.
+TEST(Cantilever, SmallDeflectionConvergesToBeamTheory) {
+  const double P = 0.0025, exact = P * kL * kL * kL / (3 * kE * kI);
+  double error[2];
+  const int across[2] = {4, 6};
+  for (int k = 0; k < 2; ++k) {
+    const double d = settled_deflection(run(cantilever(across[k], P, 50, 0.5, 0.05)));
+    error[k] = d / exact - 1;
+    std::printf("  small deflection, %d across: %.4e m vs P L^3/(3EI) = %.4e m, error %+.1f %%\n", across[k], d, exact, 100 * error[k]);
+  }
+  EXPECT_LT(std::abs(error[1]), 0.6 * std::abs(error[0])) << "refinement must reduce the error markedly";
+  EXPECT_LT(std::abs(error[1]), 0.20);
+  EXPECT_GT(error[1], 0.0) << "SPH at this resolution is too soft, never too stiff";
+}
+
+// The elastica (tip load, alpha = P L^2 / (E I)): tip y/L = 0.3017 at alpha 1, 0.7138 at alpha 5.
+// At 6 across, measured 14 % and 6 % high; the tolerances bound those with margin for the solve.
+TEST(Cantilever, LargeDeflectionFollowsTheElastica) {
+  const double alpha[2] = {1, 5}, table[2] = {0.3017, 0.7138}, tolerance[2] = {0.18, 0.09};
+  for (int k = 0; k < 2; ++k) {
+    const double P = alpha[k] * kE * kI / (kL * kL);
+    const double y = settled_deflection(run(cantilever(6, P, 50, 0.5, 0.1))) / kL;
+    std::printf("  elastica alpha %.0f: tip y/L = %.4f vs %.4f, error %+.1f %%\n", alpha[k], y, table[k], 100 * (y / table[k] - 1));
+    EXPECT_NEAR(y, table[k], tolerance[k] * table[k]);
+  }
+}
+
+// f1 = 1.8751^2 / (2 pi L^2) sqrt(E I / (rho A)). Released from a step load without damping, the
+// tip oscillates about its static deflection; the period is timed between upward mean crossings.
+// The SPH beam is softer (above), so its frequency is lower by about sqrt(stiffness ratio); the
+// test checks both: against beam theory within 20 %, and consistency with its own statics within 3 %.
+TEST(Cantilever, FirstBendingFrequency) {
+  const double A = kT * kT, f1 = 1.8751 * 1.8751 / (2 * std::numbers::pi * kL * kL) * std::sqrt(kE * kI / (kRho * A));
+  const double P = 0.0025;
+  TipRecorder tip = run(cantilever(4, P, 0, 0.7, 0));
+  std::vector<double> z;
+  for (const Vec3& u : tip.history) z.push_back(u.z());
+  double mean = 0;
+  for (double v : z) mean += v;
+  mean /= static_cast<double>(z.size());
+  std::vector<double> crossings;  // times of upward crossings of the mean, linearly interpolated
+  for (std::size_t k = 1; k < z.size(); ++k)
+    if (z[k - 1] < mean && z[k] >= mean) crossings.push_back(0.005 * (static_cast<double>(k) - 1 + (mean - z[k - 1]) / (z[k] - z[k - 1])));
+  ASSERT_GE(crossings.size(), 3u);
+  const double period = (crossings.back() - crossings.front()) / static_cast<double>(crossings.size() - 1);
+  const double f = 1 / period;
+  const double static_ratio = (-mean) / (P * kL * kL * kL / (3 * kE * kI));  // SPH compliance / beam theory
+  std::printf("  first bending frequency, 4 across: %.3f Hz vs Euler-Bernoulli %.3f Hz (%+.1f %%); from its statics %.3f Hz\n", f, f1,
+              100 * (f / f1 - 1), f1 / std::sqrt(static_ratio));
+  EXPECT_NEAR(f, f1, 0.2 * f1);
+  EXPECT_NEAR(f, f1 / std::sqrt(static_ratio), 0.03 * f);
+}
