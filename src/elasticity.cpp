@@ -55,4 +55,14 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   }, ThreadPool::kHeavyGrain);
 }
 
+double elastic_energy(const Model& m, const Scratch& w) {
+  const ElasticModel& e = m.elastic;
+  double energy = 0.0;
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
+    energy += e.volume[i] * strain_energy_density(law, w.deformation[i], e.settings.strain);
+  }
+  return energy;
+}
+
 }  // namespace lapsph

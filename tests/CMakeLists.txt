@@ -14,6 +14,7 @@ set(LAPSPH_TESTS
   test_materials
   test_elasticity
   test_cantilever
+  test_energy
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -22,6 +22,10 @@ void accumulate_elastic_forces(const Model& model, const State& state, Scratch& 
 // prediction F_i X_ij - x_ij along x_ij is resisted with stiffness alpha E V_i V_j W_ij / |X_ij|^2.
 void accumulate_hourglass_forces(const Model& model, const State& state, Scratch& scratch, ThreadPool& pool);
 
+// Total strain energy sum_i V_i W(F_i) from the last force pass (J); NaN when a body's law has no
+// energy (organ_paper). The elastic force is exactly minus its gradient.
+double elastic_energy(const Model& model, const Scratch& scratch);
+
 // Stable substep from the current stiffness: dt = cfl * min_i spacing_i / c_p,i with
 // c_p = sqrt(wave_modulus / rho). Infinity when no particle is elastic.
 double stable_substep(const Model& model, const Scratch& scratch);
