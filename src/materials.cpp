@@ -21,7 +21,15 @@ std::string pa(double v) {
 double organ_eta(const MaterialLaw& m, double tr) { return 4.0 * m.l1 * m.l3 * m.l3 * std::exp(2.0 * m.l3 * tr) + 4.0 * m.l2; }
 double organ_eta_slope(const MaterialLaw& m, double tr) { return 8.0 * m.l1 * m.l3 * m.l3 * m.l3 * std::exp(2.0 * m.l3 * tr); }
 
-constexpr double kMinJ = 0.05;  // the hyperelastic law is evaluated at J >= kMinJ (inversion guard)
+constexpr double kMinJ = 0.05;
+
+// The stable step of a total-Lagrangian scheme is set by the reference tangent dP/dF, which for
+// S = C(eps) eps grows like the square of the largest stretch, plus the initial-stress term |S|:
+// a cheap, slightly conservative estimate from the diagonal of C = F^T F.
+double reference_wave_modulus(double material_tangent, const Mat3& F, const Mat3& S) {
+  const double stretch2 = (F.transpose() * F).diagonal().maxCoeff();
+  return material_tangent * std::max(1.0, stretch2) + S.norm();
+}  // the hyperelastic law is evaluated at J >= kMinJ (inversion guard)
 
 }  // namespace
 
@@ -85,15 +93,17 @@ Mat3 second_piola_stress(const MaterialLaw& m, const Mat3& F, StrainMeasure meas
   switch (m.model) {
     case MaterialModel::kHookean: {  // eq. 3 with the isotropic C of E and nu
       const Mat3 e = strain(F, measure);
-      if (wave_modulus) *wave_modulus = m.lambda + 2.0 * m.mu;
-      return m.lambda * e.trace() * I + 2.0 * m.mu * e;
+      const Mat3 S = m.lambda * e.trace() * I + 2.0 * m.mu * e;
+      if (wave_modulus) *wave_modulus = reference_wave_modulus(m.lambda + 2.0 * m.mu, F, S);
+      return S;
     }
     case MaterialModel::kOrganPaper: {  // eqs. 3, 8-10
       const Mat3 e = strain(F, measure);
       const double tr = e.trace();
       const double eta = organ_eta(m, tr);
-      if (wave_modulus) *wave_modulus = std::max(eta, eta + tr * organ_eta_slope(m, tr)) + 2.0 * m.mu;
-      return eta * tr * I + 2.0 * m.mu * e;
+      const Mat3 S = eta * tr * I + 2.0 * m.mu * e;
+      if (wave_modulus) *wave_modulus = reference_wave_modulus(std::max(eta, eta + tr * organ_eta_slope(m, tr)) + 2.0 * m.mu, F, S);
+      return S;
     }
     case MaterialModel::kOrganHyperelastic: {
       const Mat3 C = F.transpose() * F;
@@ -102,7 +112,10 @@ Mat3 second_piola_stress(const MaterialLaw& m, const Mat3& F, StrainMeasure meas
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
       const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
       const double W1 = m.l1 * m.l3 * std::exp(m.l3 * (j23 * I1 - 3.0)), W2 = m.l2;
-      if (wave_modulus) *wave_modulus = m.bulk * std::max(1.0, 2.0 * J - 1.0) + 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
+      if (wave_modulus) {
+        const double tangent = m.bulk * std::max(1.0, 2.0 * J - 1.0) + 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
+        *wave_modulus = tangent * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()});
+      }
       return 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
              m.bulk * J * (J - 1.0) * Cinv;
     }

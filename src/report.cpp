@@ -1,4 +1,6 @@
 // What `lapsph validate` prints: the bodies, particle counts, time stepping and stages a scene builds.
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -33,9 +35,12 @@ std::string describe_model(const Model& m) {
       << ", " << m.loads[l].total_force.y() << ", " << m.loads[l].total_force.z() << ") N\n";
   for (const ProbeModel& p : m.probes)
     s << "probe " << p.name << ": particle " << p.particle << ", " << p.distance << " m from the point\n";
-  s << "time: tick " << m.tick_dt << " s (" << 1.0 / m.tick_dt << " Hz), " << m.substeps_per_tick
-    << " substep(s) of " << m.substep_dt << " s, " << m.ticks_total << " ticks, a frame every " << m.ticks_per_frame
-    << " ticks\n";
+  s << "time: tick " << m.tick_dt << " s (" << 1.0 / m.tick_dt << " Hz), " << m.ticks_total << " ticks, a frame every "
+    << m.ticks_per_frame << " ticks\n";
+  const int cfl_substeps = std::isfinite(m.rest_stable_dt) ? static_cast<int>(std::ceil(m.tick_dt / m.rest_stable_dt - 1e-9)) : 1;
+  s << "substeps: " << std::max(m.substeps_per_tick, cfl_substeps) << " per tick at rest (" << m.substeps_per_tick
+    << " from max_substep; stable step at rest " << m.rest_stable_dt << " s at CFL " << m.cfl << "), "
+    << (m.step_policy == StepPolicy::kAdapt ? "more when the tissue stiffens" : "refused if the tissue stiffens past it") << "\n";
   s << "stages:\n";
   for (const Stage& st : m.stages) s << "  " << (st.built ? "[built] " : "[off]   ") << st.name << ": " << st.reason << "\n";
   for (const std::string& w : m.warnings) s << "warning: " << w << "\n";

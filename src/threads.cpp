@@ -12,7 +12,8 @@
 namespace lapsph {
 namespace {
 
-constexpr int kSpinIterations = 20000;  // about 20-50 us of pause instructions before sleeping
+constexpr int kSpinIterations = 20000;  // about 20-50 us before sleeping on the condition variable
+constexpr int kPauseIterations = 2000;  // then yield between checks: an oversubscribed core stays usable
 
 // chunk c of `parts` over [0, n): contiguous, sizes differing by at most one
 void chunk(std::int64_t n, int parts, int c, std::int64_t& begin, std::int64_t& end) {
@@ -24,7 +25,11 @@ template <class Pred>
 bool spin_until(Pred done) {
   for (int i = 0; i < kSpinIterations; ++i) {
     if (done()) return true;
-    LAPSPH_CPU_RELAX();
+    if (i < kPauseIterations) {
+      LAPSPH_CPU_RELAX();
+    } else {
+      std::this_thread::yield();
+    }
   }
   return done();
 }

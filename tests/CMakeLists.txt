@@ -15,6 +15,7 @@ set(LAPSPH_TESTS
   test_elasticity
   test_cantilever
   test_energy
+  test_extremes
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

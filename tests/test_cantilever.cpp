@@ -18,13 +18,13 @@ constexpr double kI = kT * kT * kT * kT / 12;                    // m^4
 
 // Clamped over 3 layers behind x = 0 (a full kernel support), square section, tip load spread over
 // the last layer, nu = 0 so that beam theory's plane sections need no Poisson correction.
-std::string cantilever(int across, double load, double damping, double duration, double ramp) {
+std::string cantilever(int across, double load, double damping, double duration, double ramp, const std::string& options = "") {
   const double dx = kT / across;
   std::ostringstream s;
   s.precision(17);
   s << R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": )" << duration << R"(, "haptic_rate": 200, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": )" << damping << R"(},
+    "elasticity": {"damping": )" << damping << options << R"(},
     "materials": {"m": {"youngs_modulus": )" << kE << R"(, "poisson_ratio": 0.0, "density": )" << kRho << R"(}},
     "bodies": [{"name": "beam", "material": "m", "spacing": )" << dx << R"(,
       "shape": {"type": "box", "center": [)" << (kL - 3 * dx) / 2 << R"(, 0, 0], "size": [)" << kL + 3 * dx << ", " << kT << ", " << kT << R"(]}}],
@@ -60,7 +60,7 @@ TipRecorder run(const std::string& text) {
   EXPECT_TRUE(model.ok()) << model.error().what();
   State s = initial_state(*model, *scene);
   Scratch w = make_scratch(*model);
-  ThreadPool pool(2);
+  ThreadPool pool(1);  // ctest runs tests side by side: one thread each keeps the cores honest
   SteadyClock clock;
   TipRecorder tip(*model);
   RunReport r = run_loop(*model, s, w, pool, {model->ticks_total, false}, clock, {&tip});
@@ -77,21 +77,30 @@ double settled_deflection(const TipRecorder& tip) {
 
 }  // namespace
 
-// d = P L^3 / (3 E I) at d/L = 1 %. Measured (release build): 37 % too soft at 4 particles across,
-// 17 % at 6: second-order convergence (the kernel support spans a third of the thickness at 6, so
-// the bending strain gradient is smoothed). PHYSICS.md expects 2-5 % only at 10-20 across.
+// d = P L^3 / (3 E I) at d/L = 1 %, corrected (the default) and as the paper's seed discretisation
+// (spiky kernel without correction, kernel-sum volumes). Measured (release build): corrected 38 % too
+// soft at 4 particles across and 17 % at 6; seed 39 % too stiff at 4 and 9 % at 6. Both converge at
+// about second order; at 6 across the kernel support spans a third of the thickness, so the bending
+// strain gradient is smoothed. PHYSICS.md expects 2-5 % only at 10-20 across.
 TEST(Cantilever, SmallDeflectionConvergesToBeamTheory) {
   const double P = 0.0025, exact = P * kL * kL * kL / (3 * kE * kI);
-  double error[2];
-  const int across[2] = {4, 6};
-  for (int k = 0; k < 2; ++k) {
-    const double d = settled_deflection(run(cantilever(across[k], P, 50, 0.5, 0.05)));
-    error[k] = d / exact - 1;
-    std::printf("  small deflection, %d across: %.4e m vs P L^3/(3EI) = %.4e m, error %+.1f %%\n", across[k], d, exact, 100 * error[k]);
+  struct Mode {
+    const char* name;
+    const char* options;
+    double bound_at_6;
+  };
+  for (const Mode& mode : {Mode{"corrected", "", 0.20}, Mode{"seed (uncorrected)", R"(, "correction": false, "volumes": "kernel_sum")", 0.12}}) {
+    double error[2];
+    const int across[2] = {4, 6};
+    for (int k = 0; k < 2; ++k) {
+      const double d = settled_deflection(run(cantilever(across[k], P, 50, 0.5, 0.05, mode.options)));
+      error[k] = d / exact - 1;
+      std::printf("  small deflection, %s, %d across: %.4e m vs P L^3/(3EI) = %.4e m, error %+.1f %%\n", mode.name, across[k], d, exact,
+                  100 * error[k]);
+    }
+    EXPECT_LT(std::abs(error[1]), 0.6 * std::abs(error[0])) << mode.name << ": refinement must reduce the error markedly";
+    EXPECT_LT(std::abs(error[1]), mode.bound_at_6) << mode.name;
   }
-  EXPECT_LT(std::abs(error[1]), 0.6 * std::abs(error[0])) << "refinement must reduce the error markedly";
-  EXPECT_LT(std::abs(error[1]), 0.20);
-  EXPECT_GT(error[1], 0.0) << "SPH at this resolution is too soft, never too stiff";
 }
 
 // The elastica (tip load, alpha = P L^2 / (E I)): tip y/L = 0.3017 at alpha 1, 0.7138 at alpha 5.

@@ -80,7 +80,7 @@ TEST(Cli, MissingSceneFile) {
 TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
   fs::path dir = fresh_dir("bad");
   std::string text = slurp(kDefault);
-  text.replace(text.find("\"spacing\": 0.005"), 16, "\"spacing\": -1");
+  text.replace(text.find("\"spacing\": 0.004"), 16, "\"spacing\": -1");
   std::ofstream(dir / "bad.json") << text;
   Result r = lapsph("run " + (dir / "bad.json").string() + " --out " + (dir / "out").string());
   EXPECT_EQ(r.code, 2);
@@ -93,8 +93,9 @@ TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
 TEST(Cli, ValidateDescribesWhatItWouldBuild) {
   Result r = lapsph("validate " + kDefault);
   ASSERT_EQ(r.code, 0) << r.output;
-  for (const char* s : {"particles: 5760", "liver_block", "[off]   contact_grid: one body and no instrument",
-                        "[off]   renderer: no image outputs", "[built] constraints", "4 substep(s)"})
+  for (const char* s : {"particles: 3000", "liver_block", "[off]   contact_grid: one body and no instrument",
+                        "[off]   renderer: no image outputs", "[built] constraints", "[built] elasticity: total-Lagrangian SPH",
+                        "substeps: 15 per tick at rest"})
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
 }
 
@@ -127,10 +128,10 @@ TEST(Cli, RealtimeRunReportsItsPacing) {
 
 TEST(Cli, FailedRunExitsOneWithAFailedSummaryAndNoNonFiniteNumbers) {
   fs::path dir = fresh_dir("overflow");
-  std::string text = slurp(kDefault);
-  text.replace(text.find("\"gravity\": [0, 0, -9.81]"), 24, "\"gravity\": [0, 0, -1e308]");
-  text.replace(text.find("\"density\": 1060"), 15, "\"density\": 1e12");
-  std::ofstream(dir / "overflow.json") << text;
+  // m g = 1e12 kg/m^3 * 1e-6 m^3 * 1e308 m/s^2 overflows a double on the first tick
+  std::ofstream(dir / "overflow.json") << R"({"format": "lapsph-scene", "version": 1, "simulation": {"gravity": [0, 0, -1e308]},
+    "materials": {"m": {"youngs_modulus": 1e4, "poisson_ratio": 0.3, "density": 1e12}},
+    "bodies": [{"name": "b", "material": "m", "spacing": 0.01, "shape": {"type": "sphere", "center": [0, 0, 0], "radius": 0.03}}]})";
   Result r = lapsph("run " + (dir / "overflow.json").string() + " --out " + (dir / "o").string());
   EXPECT_EQ(r.code, 1) << r.output;
   EXPECT_NE(r.output.find("non-finite"), std::string::npos) << r.output;

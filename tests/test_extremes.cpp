@@ -1,0 +1,202 @@
+// The extremes matrix: each case either runs stably or is refused with a clear message; never NaN
+// and never a crash. Also: the stability guard acting on a step past the limit, and blow-up
+// detection within one tick.
+#include <gtest/gtest.h>
+
+#include <sstream>
+
+#include "elastic_fixture.h"
+
+using namespace lapsph;
+
+namespace {
+
+// A 6 x 6 x 6 cube (1 cm) clamped at its base, under gravity, 20 ms.
+std::string cube(const std::string& material, const std::string& simulation = "", const std::string& elasticity = "{}",
+                 double size = 0.06, double spacing = 0.01) {
+  std::ostringstream s;
+  s << R"({"format": "lapsph-scene", "version": 1, "simulation": {"duration": 0.02)" << simulation << R"(},
+    "elasticity": )" << elasticity << R"(, "materials": {"m": )" << material << R"(},
+    "bodies": [{"name": "cube", "material": "m", "spacing": )" << spacing << R"(,
+                "shape": {"type": "box", "center": [0, 0, 0], "size": [)" << size << ", " << size << ", " << size << R"(]}}],
+    "fixed": [{"region": {"type": "box", "center": [0, 0, )" << -size / 2 << R"(], "size": [1, 1, )" << 1.1 * spacing << "]}}]}";
+  return s.str();
+}
+
+std::string hookean(double E, double nu) {
+  std::ostringstream s;
+  s << R"({"youngs_modulus": )" << E << R"(, "poisson_ratio": )" << nu << R"(, "density": 1000})";
+  return s.str();
+}
+
+// Every position the outputs would see must be finite.
+class FiniteCheck final : public RunObserver {
+ public:
+  Status on_tick(const Model&, const State& s) override {
+    for (std::size_t i = 0; i < s.position.size(); ++i) finite &= s.position[i].allFinite() && s.velocity[i].allFinite();
+    return Ok{};
+  }
+  bool finite = true;
+};
+
+struct Outcome {
+  bool refused = false;  // by the scene checks
+  std::string message;
+  RunReport report;
+  bool finite = true;
+};
+
+Outcome attempt(const std::string& text, const std::function<void(Model&, State&)>& tweak = {}) {
+  Outcome o;
+  auto scene = parse_scene(text, "extreme.json");
+  if (!scene) return {true, scene.error().what(), {}, true};
+  auto model = build_model(*scene);
+  if (!model) return {true, model.error().what(), {}, true};
+  State s = initial_state(*model, *scene);
+  if (tweak) tweak(*model, s);
+  Scratch w = make_scratch(*model);
+  ThreadPool pool(2);
+  SteadyClock clock;
+  FiniteCheck check;
+  o.report = run_loop(*model, s, w, pool, {model->ticks_total, false}, clock, {&check});
+  o.finite = check.finite;  // what the outputs saw; the loop stops before a non-finite state is written
+  o.message = o.report.failure;
+  return o;
+}
+
+// Stable, or stopped with a message that names the tick, the particle and the quantity.
+void expect_stable_or_clear(const Outcome& o, const std::string& label) {
+  EXPECT_TRUE(o.finite) << label;
+  if (o.refused) {
+    std::printf("  %-28s refused: %s\n", label.c_str(), o.message.c_str());
+    EXPECT_FALSE(o.message.empty());
+  } else if (!o.report.completed) {
+    std::printf("  %-28s stopped: %s\n", label.c_str(), o.message.c_str());
+    EXPECT_NE(o.message.find("tick "), std::string::npos) << o.message;
+  } else {
+    std::printf("  %-28s stable: %lld ticks, up to %d substeps per tick\n", label.c_str(), static_cast<long long>(o.report.ticks),
+                o.report.max_substeps);
+  }
+}
+
+}  // namespace
+
+TEST(Extremes, NearlyIncompressible) {
+  for (double nu : {0.49, 0.499}) {
+    Outcome o = attempt(cube(hookean(1e4, nu)));
+    expect_stable_or_clear(o, "nu = " + std::to_string(nu));
+    EXPECT_TRUE(o.report.completed) << "nearly incompressible material runs with more substeps";
+  }
+}
+
+TEST(Extremes, YoungsModulusFrom100PaTo10MPa) {
+  for (double E : {1e2, 1e3, 1e4, 1e5, 1e6, 1e7}) {
+    Outcome o = attempt(cube(hookean(E, 0.45)));
+    expect_stable_or_clear(o, "E = " + std::to_string(static_cast<long long>(E)) + " Pa");
+    if (E >= 1e4) EXPECT_TRUE(o.report.completed) << E;
+  }
+}
+
+// Released from 50 % uniaxial compression (an affine initial state): every law either springs back
+// or stops cleanly. Measured at the default CFL 0.3, undamped: all three stop (St.Venant-Kirchhoff
+// softens in compression and inverts; the paper's tensor has eta < 0 for tr E < -0.276; the
+// hyperelastic law's violent spring-back outruns the stiffness estimate). The energy-consistent law
+// springs back at CFL 0.1, which the last case checks.
+TEST(Extremes, HalfCompression) {
+  for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
+                               R"({"model": "organ_paper", "preset": "liver"})", R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
+    Outcome o = attempt(cube(material, R"(, "gravity": [0, 0, 0])"), [](Model& m, State& s) {
+      // about the clamped base layer (z = -0.025), so the clamp agrees with the affine state
+      for (int i = 0; i < m.particle_count(); ++i) s.position[i].z() = 0.5 * (m.rest_position[i].z() + 0.025) - 0.025;
+    });
+    expect_stable_or_clear(o, std::string("50 % compression ") + (std::string(material).find("organ_paper") != std::string::npos ? "paper liver"
+                                                                 : std::string(material).find("hyperelastic") != std::string::npos ? "hyperelastic liver"
+                                                                                                                                     : "hookean"));
+  }
+  Outcome gentle = attempt(cube(R"({"model": "organ_hyperelastic", "preset": "liver"})", R"(, "gravity": [0, 0, 0], "cfl": 0.1)"),
+                           [](Model& m, State& s) {
+                             for (int i = 0; i < m.particle_count(); ++i) s.position[i].z() = 0.5 * (m.rest_position[i].z() + 0.025) - 0.025;
+                           });
+  expect_stable_or_clear(gentle, "50 % hyperelastic, cfl 0.1");
+  EXPECT_TRUE(gentle.report.completed) << gentle.message;
+}
+
+// The guard: at 0.9x the stable limit a fixed step runs; at 2x it is refused with the field named,
+// or (policy adapt) the tick is split into enough substeps.
+TEST(Extremes, StepAroundTheStableLimit) {
+  const Outcome probe = attempt(cube(hookean(1e4, 0.45)));
+  auto scene = parse_scene(cube(hookean(1e4, 0.45)), "x.json");
+  const double limit = build_model(*scene)->rest_stable_dt;
+  auto with_step = [&](double factor, const char* policy) {
+    std::ostringstream s;
+    s << R"(, "max_substep": )" << factor * limit << R"(, "step_policy": ")" << policy << "\"";
+    return attempt(cube(hookean(1e4, 0.45), s.str()));
+  };
+  Outcome ok = with_step(0.9, "refuse");
+  expect_stable_or_clear(ok, "0.9x stable step, refuse");
+  EXPECT_TRUE(ok.report.completed);
+  Outcome refused = with_step(2.0, "refuse");
+  expect_stable_or_clear(refused, "2x stable step, refuse");
+  EXPECT_TRUE(refused.refused);
+  EXPECT_NE(refused.message.find("extreme.json: simulation.max_substep: the step"), std::string::npos) << refused.message;
+  EXPECT_NE(refused.message.find("exceeds the stable limit"), std::string::npos);
+  Outcome adapted = with_step(2.0, "adapt");
+  expect_stable_or_clear(adapted, "2x stable step, adapt");
+  EXPECT_TRUE(adapted.report.completed);
+  EXPECT_GE(adapted.report.max_substeps, static_cast<int>(std::ceil(1e-3 / limit))) << "the guard split the tick";
+  (void)probe;
+}
+
+// The organ tensor stiffens with tr eps (eq. 10): a step stable at rest is not stable stretched.
+// With policy refuse the run stops at the first tick whose stiffness needs a shorter step.
+TEST(Extremes, StiffeningIsCaughtDuringTheRun) {
+  const std::string liver = R"({"model": "organ_paper", "preset": "liver"})";
+  auto scene = parse_scene(cube(liver, R"(, "gravity": [0, 0, 0])", "{}", 0.05, 0.005), "x.json");
+  const double limit = build_model(*scene)->rest_stable_dt;
+  std::ostringstream sim;
+  sim << R"(, "gravity": [0, 0, 0], "max_substep": )" << 0.9 * limit << R"(, "step_policy": "refuse")";
+  Outcome o = attempt(cube(liver, sim.str(), "{}", 0.05, 0.005), [](Model& m, State& s) {
+    for (int i = 0; i < m.particle_count(); ++i) s.position[i] = m.rest_position[i] * 1.05;  // tr E = 0.15
+  });
+  expect_stable_or_clear(o, "stretched liver, refuse");
+  EXPECT_FALSE(o.report.completed);
+  EXPECT_TRUE(o.report.failure_is_bad_input);
+  EXPECT_NE(o.message.find("simulation.max_substep"), std::string::npos) << o.message;
+  EXPECT_NE(o.message.find("at tick 0"), std::string::npos) << o.message;
+}
+
+TEST(Extremes, TinyAndFullyClampedBodies) {
+  const std::string soft = hookean(1e4, 0.3);
+  Outcome one = attempt(cube(soft, "", "{}", 0.01, 0.01));
+  expect_stable_or_clear(one, "one particle");
+  EXPECT_TRUE(one.report.completed);
+  std::string two_text = cube(soft, "", "{}", 0.01, 0.01);
+  two_text.replace(two_text.find("[0.01, 0.01, 0.01]"), 18, "[0.02, 0.01, 0.01]");
+  two_text.replace(two_text.find("\"fixed\": [{"), 11, "\"fixed\": [], \"unused\": [{");
+  Outcome two = attempt(two_text.substr(0, two_text.find(", \"unused\"")) + "}");
+  expect_stable_or_clear(two, "two particles");
+  EXPECT_TRUE(two.report.completed);
+  std::string all_fixed = cube(soft);
+  all_fixed.replace(all_fixed.find("\"size\": [1, 1, 0.011]"), 21, "\"size\": [1, 1, 1]");
+  Outcome fixed = attempt(all_fixed);
+  expect_stable_or_clear(fixed, "every particle clamped");
+  EXPECT_TRUE(fixed.report.completed);
+}
+
+// A step far past the limit (cfl 3, set behind the parser's back) must be caught within a tick of
+// going wrong, with tick, particle and quantity, and no non-finite number may reach an output.
+TEST(Extremes, BlowUpIsDetectedAndNothingNonFiniteIsWritten) {
+  std::string text = cube(hookean(1e5, 0.3));
+  text.replace(text.find("\"duration\": 0.02"), 16, "\"duration\": 0.50");
+  Outcome o = attempt(text, [](Model& m, State& s) {
+    m.cfl = 3.0;
+    s.position[100].x() += 1e-4;
+  });
+  expect_stable_or_clear(o, "cfl 3 (unstable)");
+  EXPECT_FALSE(o.report.completed);
+  EXPECT_TRUE(o.finite);
+  EXPECT_NE(o.message.find("particle"), std::string::npos) << o.message;
+  EXPECT_TRUE(o.message.find("deformation gradient") != std::string::npos || o.message.find("strain") != std::string::npos ||
+              o.message.find("non-finite") != std::string::npos)
+      << o.message;
+}
