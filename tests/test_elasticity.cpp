@@ -165,3 +165,36 @@ TEST(Hourglass, AffineFieldIsNotPenalised) {
   Scratch p = forces_at(plain.model, affine(plain.model, Mat3::Identity() + kA));
   for (int i = 0; i < b.model.particle_count(); ++i) EXPECT_LT((a.force[i] - p.force[i]).norm(), 1e-10 * force_scale(b.model));
 }
+
+// Uniaxial stress of an SPH cube with the paper's liver law (PHYSICS.md Sec. 5): the cube is given
+// the affine uniaxial state (axial stretch a, lateral stretch t with S22 = S33 = 0 from the law);
+// the pair forces between its two halves are the traction across the mid-plane, so their sum over
+// the +x half is -P11 A and over the +y half is 0. With the correction this flux is exact for an
+// affine state (measured: to 1e-13), so the bound is the table's own rounding: 4 significant figures.
+TEST(UniaxialCube, LiverTractionMatchesTheTable) {
+  const double dx = 0.005, n = 12, side = n * dx;
+  Block b = make_block(12, 12, 12, dx, R"({"model": "organ_paper", "preset": "liver"})");
+  const MaterialLaw& law = b.model.elastic.laws[0];
+  const double strain_of[] = {-0.20, -0.10, -0.05, 0.05, 0.10, 0.20};
+  const double table[] = {-1705, -1012, -548, 637, 1368, 3127};
+  for (int k = 0; k < 6; ++k) {
+    const double a = 1 + strain_of[k];
+    double lo = 0.85, hi = 1.15;  // lateral stretch with S22 = 0, near t = 1 (see test_materials)
+    for (int it = 0; it < 200; ++it) {
+      const double t = 0.5 * (lo + hi);
+      (second_piola_stress(law, Mat3(Vec3(a, t, t).asDiagonal()), StrainMeasure::kGreen)(1, 1) > 0 ? hi : lo) = t;
+    }
+    const double t = 0.5 * (lo + hi);
+    Scratch w = forces_at(b.model, affine(b.model, Mat3(Vec3(a, t, t).asDiagonal())));
+    Vec3 right = Vec3::Zero(), top = Vec3::Zero();
+    for (int i = 0; i < b.model.particle_count(); ++i) {
+      if (b.model.rest_position[i].x() > 0) right += w.force[i];
+      if (b.model.rest_position[i].y() > 0) top += w.force[i];
+    }
+    const double P11 = -right.x() / (side * side);  // nominal stress: force per reference area
+    std::printf("  SPH cube, liver, %+.0f %%: P11 = %.1f Pa (table %.0f), lateral traction %.2e of axial\n", 100 * strain_of[k], P11,
+                table[k], std::abs(top.y() / right.x()));
+    EXPECT_NEAR(P11, table[k], std::max(1.0, 1e-3 * std::abs(table[k])));
+    EXPECT_LT(std::abs(top.y()), 1e-9 * std::abs(right.x()));
+  }
+}
