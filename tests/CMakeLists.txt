@@ -24,6 +24,13 @@ foreach(t ${LAPSPH_TESTS})
   target_compile_definitions(${t} PRIVATE
     LAPSPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     LAPSPH_EXE="$<TARGET_FILE:lapsph>")
-  gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+  # the cantilever solves are long dynamic relaxations: labelled slow, and left out of the sanitizer
+  # run (they exercise the same code as the fast elasticity tests, 50x slower under ASan)
+  set(labels fast)
+  if(t STREQUAL "test_cantilever")
+    set(labels slow)
+  endif()
+  gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS ${labels} TIMEOUT 600)
 endforeach()
 add_dependencies(test_cli lapsph)
