@@ -22,6 +22,7 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(Bullet REQUIRED)
 find_package(Threads REQUIRED)
+find_package(ZLIB REQUIRED)
 
 add_compile_options(-Wall -Wextra)
 if(LAPSPH_SANITIZE)
@@ -44,6 +45,7 @@ add_library(lapsph_core STATIC
   src/kernels.cpp
   src/loop.cpp
   src/materials.cpp
+  src/organ.cpp
   src/output_files.cpp
   src/output_probes.cpp
   src/output_summary.cpp
@@ -55,9 +57,10 @@ add_library(lapsph_core STATIC
   src/state.cpp
   src/step.cpp
   src/threads.cpp
+  src/volume_nifti.cpp
 )
 target_include_directories(lapsph_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
 
 add_executable(lapsph src/main.cpp)
 target_link_libraries(lapsph PRIVATE lapsph_core)

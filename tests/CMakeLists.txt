@@ -16,6 +16,7 @@ set(LAPSPH_TESTS
   test_cantilever
   test_energy
   test_extremes
+  test_volume
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

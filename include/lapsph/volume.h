@@ -1,0 +1,61 @@
+// Medical volumes (paper Sec. 2): CT intensities or label maps on a voxel grid, in one patient frame.
+//
+// The lapsph patient frame is NIfTI's RAS+ in metres: +x towards the patient's Right, +y Anterior,
+// +z Superior. (DICOM's LPS+ differs by the signs of x and y; a DICOM reader converts.)
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lapsph/materials.h"
+
+namespace lapsph {
+
+struct Volume {
+  std::string file;
+  std::array<std::int64_t, 3> dims{0, 0, 0};  // voxels along i, j, k
+  Mat3 linear = Mat3::Identity();             // index (i, j, k) -> patient frame, m per voxel step
+  Vec3 origin = Vec3::Zero();                 // patient position of voxel (0, 0, 0)'s centre, m
+  std::vector<float> values;                  // i fastest, then j, then k
+
+  std::int64_t count() const { return dims[0] * dims[1] * dims[2]; }
+  std::int64_t index(std::int64_t i, std::int64_t j, std::int64_t k) const { return (k * dims[1] + j) * dims[0] + i; }
+  Vec3 position(double i, double j, double k) const { return linear * Vec3(i, j, k) + origin; }
+  double voxel_volume() const { return std::abs(linear.determinant()); }  // m^3
+  Vec3 spacing() const { return Vec3(linear.col(0).norm(), linear.col(1).norm(), linear.col(2).norm()); }
+};
+
+// NIfTI-1 or NIfTI-2, single file, plain (.nii) or gzip-compressed (.nii.gz). The sform is used when
+// present, else the qform, else pixdim alone; scl_slope/scl_inter are applied. Errors name the file,
+// the header field and the reason (a truncated file, zero or negative spacing, an unknown datatype).
+Expected<Volume> read_nifti(const std::string& path);
+
+// Writes a NIfTI-1 (.nii or .nii.gz) with an sform: for tests and tools.
+Status write_nifti(const std::string& path, const Volume& volume, std::int16_t datatype);
+
+// One organ selected from a label map: the voxels equal to `label`.
+struct OrganMask {
+  const Volume* volume = nullptr;
+  std::vector<std::uint8_t> inside;  // (voxels)
+  std::int64_t voxels = 0;
+  double volume_m3 = 0.0;            // voxels * voxel volume
+  Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();  // patient-frame bounds of the selected voxels (centres +- half a voxel)
+};
+
+// `path` is the JSON path for messages; an absent label lists the labels that are present.
+Expected<OrganMask> select_label(const Volume& volume, int label, const std::string& scene_file, const std::string& path);
+
+// Particles filling a mask on a cubic lattice of `spacing` (m) aligned with the patient axes. Each
+// lattice cell's coverage f (the fraction inside the mask) is estimated at sub-voxel resolution; a
+// cell with f >= 1/2 is a particle of volume f spacing^3, and a cell with 0 < f < 1/2 gives its
+// volume to the best-covered particle among its 26 neighbours, so the volumes sum to the mask's.
+// Deterministic.
+struct MaskSample {
+  std::vector<Vec3> points;     // m, patient frame
+  std::vector<double> volumes;  // m^3
+};
+MaskSample sample_mask(const OrganMask& mask, double spacing);
+
+}  // namespace lapsph

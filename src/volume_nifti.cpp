@@ -1,0 +1,235 @@
+// NIfTI-1/2 reading and writing. zlib is used here and nowhere else.
+#include <zlib.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+
+#include "lapsph/volume.h"
+
+namespace lapsph {
+namespace {
+
+constexpr double kMillimetre = 1e-3;
+
+std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+template <class T>
+T get(const unsigned char* p) {
+  T v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+class GzFile {
+ public:
+  explicit GzFile(const std::string& path, const char* mode) : f_(gzopen(path.c_str(), mode)) {}
+  ~GzFile() {
+    if (f_) gzclose(f_);
+  }
+  GzFile(const GzFile&) = delete;
+  GzFile& operator=(const GzFile&) = delete;
+  bool ok() const { return f_ != nullptr; }
+  // Reads up to n bytes; returns how many were read, or -1 on a corrupt stream.
+  long long read(void* out, std::size_t n) {
+    std::size_t done = 0;
+    while (done < n) {
+      const unsigned chunk = static_cast<unsigned>(std::min<std::size_t>(n - done, 1u << 30));
+      const int r = gzread(f_, static_cast<char*>(out) + done, chunk);
+      if (r < 0) return -1;
+      if (r == 0) break;
+      done += static_cast<std::size_t>(r);
+    }
+    return static_cast<long long>(done);
+  }
+  bool write(const void* data, std::size_t n) { return gzwrite(f_, data, static_cast<unsigned>(n)) == static_cast<int>(n); }
+
+ private:
+  gzFile f_;
+};
+
+// Bytes per voxel and a converter to float for a NIfTI datatype code, or 0 when unsupported.
+int datatype_bytes(int code) {
+  switch (code) {
+    case 2: case 256: return 1;     // uint8, int8
+    case 4: case 512: return 2;     // int16, uint16
+    case 8: case 16: case 768: return 4;  // int32, float32, uint32
+    case 64: return 8;              // float64
+  }
+  return 0;
+}
+
+float voxel_value(const unsigned char* p, int code) {
+  switch (code) {
+    case 2: return static_cast<float>(*p);
+    case 256: return static_cast<float>(static_cast<std::int8_t>(*p));
+    case 4: return static_cast<float>(get<std::int16_t>(p));
+    case 512: return static_cast<float>(get<std::uint16_t>(p));
+    case 8: return static_cast<float>(get<std::int32_t>(p));
+    case 768: return static_cast<float>(get<std::uint32_t>(p));
+    case 16: return get<float>(p);
+    case 64: return static_cast<float>(get<double>(p));
+  }
+  return 0.0f;
+}
+
+// Unit quaternion (b, c, d) with a = sqrt(1 - b^2 - c^2 - d^2) -> rotation matrix (NIfTI-1 standard).
+Mat3 quaternion_rotation(double b, double c, double d) {
+  const double a = std::sqrt(std::max(0.0, 1.0 - (b * b + c * c + d * d)));
+  Mat3 R;
+  R << a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c),
+       2 * (b * c + a * d), a * a + c * c - b * b - d * d, 2 * (c * d - a * b),
+       2 * (b * d - a * c), 2 * (c * d + a * b), a * a + d * d - c * c - b * b;
+  return R;
+}
+
+}  // namespace
+
+Expected<Volume> read_nifti(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
+  GzFile in(path, "rb");
+  if (!in.ok()) return bad_input(path, "", "cannot be opened for reading");
+  unsigned char h[540];
+  const long long got = in.read(h, 348);
+  if (got < 0) return bad_input(path, "", "corrupt compressed data in the header");
+  if (got < 348) return bad_input(path, "header", "truncated: " + std::to_string(got) + " of 348 header bytes");
+
+  Volume v;
+  v.file = path;
+  const std::int32_t sizeof_hdr = get<std::int32_t>(h);
+  int datatype = 0;
+  double pixdim[8], vox_offset = 0, slope = 0, inter = 0, quat[3], qoffset[3], srow[3][4];
+  std::int64_t dim[8];
+  int qform = 0, sform = 0;
+  if (sizeof_hdr == 348) {  // NIfTI-1
+    if (std::memcmp(h + 344, "n+1", 4) != 0 && std::memcmp(h + 344, "ni1", 4) != 0)
+      return bad_input(path, "magic", "expected \"n+1\" (single-file NIfTI-1), found something else");
+    for (int k = 0; k < 8; ++k) dim[k] = get<std::int16_t>(h + 40 + 2 * k), pixdim[k] = get<float>(h + 76 + 4 * k);
+    datatype = get<std::int16_t>(h + 70);
+    vox_offset = get<float>(h + 108);
+    slope = get<float>(h + 112), inter = get<float>(h + 116);
+    qform = get<std::int16_t>(h + 252), sform = get<std::int16_t>(h + 254);
+    for (int k = 0; k < 3; ++k) quat[k] = get<float>(h + 256 + 4 * k), qoffset[k] = get<float>(h + 268 + 4 * k);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) srow[r][c] = get<float>(h + 280 + 16 * r + 4 * c);
+  } else if (sizeof_hdr == 540) {  // NIfTI-2
+    const long long more = in.read(h + 348, 540 - 348);
+    if (more < 540 - 348) return bad_input(path, "header", "truncated: " + std::to_string(348 + std::max(0LL, more)) + " of 540 header bytes");
+    if (std::memcmp(h + 4, "n+2", 4) != 0) return bad_input(path, "magic", "expected \"n+2\" (single-file NIfTI-2)");
+    datatype = get<std::int16_t>(h + 12);
+    for (int k = 0; k < 8; ++k) dim[k] = get<std::int64_t>(h + 16 + 8 * k), pixdim[k] = get<double>(h + 104 + 8 * k);
+    vox_offset = static_cast<double>(get<std::int64_t>(h + 168));
+    slope = get<double>(h + 176), inter = get<double>(h + 184);
+    qform = get<std::int32_t>(h + 344), sform = get<std::int32_t>(h + 348);
+    for (int k = 0; k < 3; ++k) quat[k] = get<double>(h + 352 + 8 * k), qoffset[k] = get<double>(h + 376 + 8 * k);
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 4; ++c) srow[r][c] = get<double>(h + 400 + 32 * r + 8 * c);
+  } else {
+    return bad_input(path, "sizeof_hdr", "expected 348 (NIfTI-1) or 540 (NIfTI-2), found " + std::to_string(sizeof_hdr) +
+                                             ": not a NIfTI file, or byte-swapped (big-endian files are not supported)");
+  }
+
+  if (dim[0] < 3 || dim[0] > 7) return bad_input(path, "dim[0]", "expected a 3-D volume (dim[0] 3..7), found " + std::to_string(dim[0]));
+  for (int k = 4; k <= dim[0]; ++k)
+    if (dim[k] > 1) return bad_input(path, "dim[" + std::to_string(k) + "]", "expected a single 3-D volume, found " + std::to_string(dim[k]) + " along dimension " + std::to_string(k));
+  for (int k = 1; k <= 3; ++k) {
+    if (dim[k] < 1) return bad_input(path, "dim[" + std::to_string(k) + "]", "expected a positive size, found " + std::to_string(dim[k]));
+    v.dims[k - 1] = dim[k];
+  }
+  const int bytes = datatype_bytes(datatype);
+  if (!bytes) return bad_input(path, "datatype", "unsupported datatype code " + std::to_string(datatype) + " (expected an integer or float scalar type)");
+  for (int k = 1; k <= 3; ++k)
+    if (!(pixdim[k] > 0.0) || !std::isfinite(pixdim[k]))
+      return bad_input(path, "pixdim[" + std::to_string(k) + "]", "expected a positive voxel size in mm, found " + num(pixdim[k]));
+
+  // voxel index -> RAS+ mm, then metres
+  if (sform > 0) {
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) v.linear(r, c) = srow[r][c];
+      v.origin[r] = srow[r][3];
+    }
+  } else if (qform > 0) {
+    const double qfac = pixdim[0] < 0 ? -1.0 : 1.0;
+    v.linear = quaternion_rotation(quat[0], quat[1], quat[2]) * Vec3(pixdim[1], pixdim[2], qfac * pixdim[3]).asDiagonal();
+    v.origin = Vec3(qoffset[0], qoffset[1], qoffset[2]);
+  } else {
+    v.linear = Vec3(pixdim[1], pixdim[2], pixdim[3]).asDiagonal();
+  }
+  for (int c = 0; c < 3; ++c)
+    if (!(v.linear.col(c).norm() > 0.0) || !v.linear.col(c).allFinite())
+      return bad_input(path, sform > 0 ? "srow" : "pixdim", "voxel axis " + std::to_string(c) + " has zero or non-finite length");
+  if (!(std::abs(v.linear.determinant()) > 0.0)) return bad_input(path, "srow", "the voxel axes are degenerate (zero volume)");
+  v.linear *= kMillimetre;
+  v.origin *= kMillimetre;
+
+  // voxel data from vox_offset
+  const std::int64_t header_bytes = sizeof_hdr;
+  if (vox_offset < header_bytes) vox_offset = static_cast<double>(header_bytes);
+  std::vector<unsigned char> skip(static_cast<std::size_t>(vox_offset) - static_cast<std::size_t>(header_bytes));
+  if (!skip.empty() && in.read(skip.data(), skip.size()) != static_cast<long long>(skip.size()))
+    return bad_input(path, "vox_offset", "truncated before the voxel data starts");
+  const std::int64_t n = v.count();
+  std::vector<unsigned char> raw(static_cast<std::size_t>(n) * static_cast<std::size_t>(bytes));
+  const long long read = in.read(raw.data(), raw.size());
+  if (read < 0) return bad_input(path, "", "corrupt compressed data (the gzip stream is damaged)");
+  if (read < static_cast<long long>(raw.size()))
+    return bad_input(path, "", "truncated: expected " + std::to_string(raw.size()) + " bytes of voxel data for " + std::to_string(v.dims[0]) +
+                                   "x" + std::to_string(v.dims[1]) + "x" + std::to_string(v.dims[2]) + " voxels, found " + std::to_string(read));
+  const bool scaled = slope != 0.0 && std::isfinite(slope) && !(slope == 1.0 && inter == 0.0);
+  v.values.resize(static_cast<std::size_t>(n));
+  for (std::int64_t i = 0; i < n; ++i) {
+    const float x = voxel_value(raw.data() + i * bytes, datatype);
+    v.values[static_cast<std::size_t>(i)] = scaled ? static_cast<float>(slope * x + inter) : x;
+  }
+  return v;
+}
+
+Status write_nifti(const std::string& path, const Volume& v, std::int16_t datatype) {
+  const int bytes = datatype_bytes(datatype);
+  if (!bytes) return internal_error(path, "unsupported datatype");
+  const bool gz = path.size() > 3 && path.substr(path.size() - 3) == ".gz";
+  GzFile out(path, gz ? "wb6" : "wbT");
+  if (!out.ok()) return internal_error(path, "cannot open for writing");
+  unsigned char h[352] = {};
+  auto put = [&](int at, auto value) { std::memcpy(h + at, &value, sizeof value); };
+  put(0, std::int32_t{348});
+  put(40, std::int16_t{3});
+  for (int k = 0; k < 3; ++k) put(42 + 2 * k, static_cast<std::int16_t>(v.dims[k]));
+  for (int k = 3; k < 7; ++k) put(42 + 2 * k, std::int16_t{1});
+  put(70, datatype);
+  put(72, static_cast<std::int16_t>(8 * bytes));
+  put(76, 1.0f);
+  const Vec3 sp = v.spacing() / kMillimetre;
+  for (int k = 0; k < 3; ++k) put(80 + 4 * k, static_cast<float>(sp[k]));
+  put(108, 352.0f);
+  put(112, 1.0f);
+  put(254, std::int16_t{2});
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) put(280 + 16 * r + 4 * c, static_cast<float>(v.linear(r, c) / kMillimetre));
+    put(280 + 16 * r + 12, static_cast<float>(v.origin[r] / kMillimetre));
+  }
+  std::memcpy(h + 344, "n+1", 4);
+  if (!out.write(h, sizeof h)) return internal_error(path, "write failed");
+  std::vector<unsigned char> raw(static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes));
+  for (std::int64_t i = 0; i < v.count(); ++i) {
+    const float x = v.values[static_cast<std::size_t>(i)];
+    unsigned char* p = raw.data() + i * bytes;
+    switch (datatype) {
+      case 2: *p = static_cast<unsigned char>(x); break;
+      case 4: { const auto s = static_cast<std::int16_t>(x); std::memcpy(p, &s, 2); break; }
+      case 8: { const auto s = static_cast<std::int32_t>(x); std::memcpy(p, &s, 4); break; }
+      case 16: std::memcpy(p, &x, 4); break;
+      default: return internal_error(path, "unsupported datatype for writing");
+    }
+  }
+  if (!out.write(raw.data(), raw.size())) return internal_error(path, "write failed");
+  return Ok{};
+}
+
+}  // namespace lapsph

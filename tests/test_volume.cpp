@@ -1,0 +1,158 @@
+// Volumes: the NIfTI reader on the real TotalSegmentator label map, label selection, organ volumes
+// and particle sampling at three levels of detail, and bad input.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "lapsph/volume.h"
+
+namespace fs = std::filesystem;
+using namespace lapsph;
+
+namespace {
+
+const std::string kLabels = std::string(LAPSPH_SOURCE_DIR) + "/tests/data/totalseg/example_seg_fast_force_split.nii.gz";
+
+fs::path scratch_dir() {
+  fs::path d = fs::temp_directory_path() / ("lapsph-volume-" + std::to_string(::getpid()));
+  fs::create_directories(d);
+  return d;
+}
+
+}  // namespace
+
+// The header as documented in the data's SOURCE.md: 122 x 101 x 112 voxels of 3 mm, sform
+// x = 3 i - 177.956, y = 3 j + 11.319, z = 3 k + 94.302 (mm, RAS+).
+TEST(Nifti, ReadsTheTotalSegmentatorLabelMap) {
+  auto v = read_nifti(kLabels);
+  ASSERT_TRUE(v.ok()) << v.error().what();
+  EXPECT_EQ(v->dims, (std::array<std::int64_t, 3>{122, 101, 112}));
+  EXPECT_NEAR(v->voxel_volume(), 27e-9, 1e-15);
+  EXPECT_NEAR(v->origin.x(), -0.177956, 1e-6) << "srow is float32: 1e-5 mm resolution at 178 mm";
+  EXPECT_NEAR(v->origin.y(), 0.011319, 1e-6);
+  EXPECT_NEAR(v->origin.z(), 0.094302, 1e-6);
+  EXPECT_NEAR(v->position(1, 0, 0).x() - v->origin.x(), 0.003, 1e-9);
+}
+
+// Voxel counts from the data's documentation (counted there with Python over every voxel).
+TEST(Organs, LiverAndKidneyVoxelVolumes) {
+  auto v = read_nifti(kLabels);
+  ASSERT_TRUE(v.ok());
+  const struct { int label; std::int64_t voxels; } organs[] = {{5, 41692}, {2, 7134}, {3, 5090}};
+  for (const auto& o : organs) {
+    auto m = select_label(*v, o.label, "scene.json", "bodies[0].volume.label");
+    ASSERT_TRUE(m.ok()) << m.error().what();
+    EXPECT_EQ(m->voxels, o.voxels) << "label " << o.label;
+    EXPECT_NEAR(m->volume_m3, o.voxels * 27e-9, 1e-12);
+    std::printf("  label %d: %lld voxels, %.1f mL\n", o.label, static_cast<long long>(m->voxels), m->volume_m3 * 1e6);
+  }
+}
+
+// Paper Sec. 2: particles at several levels of detail whose volumes sum to the organ's voxel volume
+// within 2 %, the bar (the coverage estimate at two or more sub-samples per voxel is what
+// remains), with particle counts within 10 % of the target (the half-covered-cell rule sets them).
+TEST(Organs, ParticlesAtThreeLevelsOfDetailKeepTheVolume) {
+  auto v = read_nifti(kLabels);
+  ASSERT_TRUE(v.ok());
+  for (int label : {5, 2}) {
+    auto m = select_label(*v, label, "s.json", "x");
+    ASSERT_TRUE(m.ok());
+    std::size_t previous = 0;
+    for (int target : {1000, 3000, 10000}) {
+      const double dx = std::cbrt(m->volume_m3 / target);
+      const MaskSample sample = sample_mask(*m, dx);
+      const std::vector<Vec3>& p = sample.points;
+      double sampled = 0;
+      for (double vol : sample.volumes) sampled += vol;
+      const double err = sampled / m->volume_m3 - 1;
+      std::printf("  label %d, target %d: spacing %.2f mm, %zu particles, volume error %+.2f %%\n", label, target, dx * 1e3, p.size(), 100 * err);
+      EXPECT_LT(std::abs(err), 0.02);
+      EXPECT_NEAR(static_cast<double>(p.size()), target, 0.10 * target);
+      EXPECT_GT(p.size(), previous);
+      previous = p.size();
+      int outside = 0;  // a particle's cell must overlap the organ's bounds by at least half a cell
+      for (const Vec3& x : p) outside += !((x.array() >= m->lo.array() - dx / 2).all() && (x.array() <= m->hi.array() + dx / 2).all());
+      EXPECT_EQ(outside, 0);
+    }
+    EXPECT_EQ(sample_mask(*m, 0.006).points, sample_mask(*m, 0.006).points) << "deterministic";
+    EXPECT_EQ(sample_mask(*m, 0.006).volumes, sample_mask(*m, 0.006).volumes);
+  }
+}
+
+TEST(Organs, AbsentLabelListsTheLabelsPresent) {
+  auto v = read_nifti(kLabels);
+  ASSERT_TRUE(v.ok());
+  auto m = select_label(*v, 250, "scenes/s.json", "bodies[0].volume.label");
+  ASSERT_FALSE(m.ok());
+  EXPECT_EQ(m.error().file, "scenes/s.json");
+  EXPECT_EQ(m.error().path, "bodies[0].volume.label");
+  EXPECT_NE(m.error().message.find("label 250 is not in"), std::string::npos);
+  EXPECT_NE(m.error().message.find("labels present: 0, 1, 2, 3"), std::string::npos) << m.error().message;
+}
+
+TEST(Nifti, RoundTripThroughTheWriterKeepsGeometryAndValues) {
+  Volume v;
+  v.dims = {5, 4, 3};
+  v.linear = Mat3(Vec3(0.002, 0.0015, 0.004).asDiagonal());
+  v.linear(0, 1) = 0.0005;
+  v.origin = Vec3(-0.1, 0.02, 0.3);
+  for (int i = 0; i < 60; ++i) v.values.push_back(static_cast<float>(i % 7));
+  const fs::path dir = scratch_dir();
+  for (const char* name : {"a.nii", "a.nii.gz"}) {
+    ASSERT_TRUE(write_nifti((dir / name).string(), v, 4).ok());
+    auto r = read_nifti((dir / name).string());
+    ASSERT_TRUE(r.ok()) << r.error().what();
+    EXPECT_EQ(r->dims, v.dims);
+    EXPECT_LT((r->linear - v.linear).norm(), 1e-9);
+    EXPECT_LT((r->origin - v.origin).norm(), 1e-9);
+    EXPECT_EQ(r->values, v.values);
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Nifti, TruncatedGzipIsRefused) {
+  const fs::path dir = scratch_dir();
+  std::ifstream in(kLabels, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::ofstream(dir / "cut.nii.gz", std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  auto r = read_nifti((dir / "cut.nii.gz").string());
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().kind, ErrorKind::kBadInput);
+  EXPECT_NE(r.error().message.find("truncated"), std::string::npos) << r.error().what();
+  std::ofstream(dir / "tiny.nii.gz", std::ios::binary) << bytes.substr(0, 40);
+  EXPECT_FALSE(read_nifti((dir / "tiny.nii.gz").string()).ok());
+  fs::remove_all(dir);
+}
+
+TEST(Nifti, ZeroOrNegativeSpacingIsRefused) {
+  Volume v;
+  v.dims = {2, 2, 2};
+  v.linear = Mat3(Vec3(0.001, 0.001, 0.001).asDiagonal());
+  v.values.assign(8, 1.0f);
+  const fs::path dir = scratch_dir();
+  ASSERT_TRUE(write_nifti((dir / "v.nii").string(), v, 2).ok());
+  // pixdim[2] lives at byte 76 + 4 * 2
+  for (float bad : {0.0f, -1.0f}) {
+    std::fstream f(dir / "v.nii", std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(84);
+    f.write(reinterpret_cast<const char*>(&bad), 4);
+    f.close();
+    auto r = read_nifti((dir / "v.nii").string());
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().path, "pixdim[2]");
+    EXPECT_NE(r.error().message.find("expected a positive voxel size in mm"), std::string::npos) << r.error().what();
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Nifti, NotANiftiFile) {
+  const fs::path dir = scratch_dir();
+  std::ofstream(dir / "x.nii") << std::string(400, 'x');
+  auto r = read_nifti((dir / "x.nii").string());
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().path, "sizeof_hdr");
+  EXPECT_FALSE(read_nifti((dir / "missing.nii").string()).ok());
+  fs::remove_all(dir);
+}
