@@ -2,12 +2,15 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <optional>
 #include <sstream>
 
 #include "lapsph/elastic.h"
 #include "lapsph/model.h"
 #include "lapsph/report.h"
 #include "lapsph/sampling.h"
+#include "lapsph/volume.h"
 
 namespace lapsph {
 namespace {
@@ -35,30 +38,66 @@ std::uint64_t memory_budget(const BuildLimits& limits) {
   return available ? available / 5 * 4 : (std::uint64_t{4} << 30);
 }
 
+// What each body will be sampled from, resolved before any particle exists.
+struct BodySource {
+  double spacing = 0.0;            // m
+  double volume = 0.0;             // m^3, of the shape or the selected voxels
+  double lattice_points = 0.0;     // points the sampler visits
+  std::optional<OrganMask> mask;   // volume bodies
+};
+
 // Refuses a scene whose particles would not fit, before any are allocated.
-Status check_memory(const SceneDesc& scene, const BuildLimits& limits) {
+Status check_memory(const SceneDesc& scene, const std::vector<BodySource>& sources, const BuildLimits& limits) {
   double total = 0.0, worst = -1.0;
   std::size_t worst_body = 0;
   for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
     const BodyDesc& d = scene.bodies[b];
-    const double dx = d.spacing;
-    const double expected = d.shape.volume() / (dx * dx * dx);
+    const double dx = sources[b].spacing;
+    const double expected = sources[b].volume / (dx * dx * dx);
     total += expected;
     if (expected > worst) worst = expected, worst_body = b;
     // the sampler visits every lattice point of the bounding box: bound that work too
-    if (lattice_count_bound(d.shape, dx) > 4e9)
+    if (sources[b].lattice_points > 4e9)
       return bad_input(scene.file, d.json_path + ".spacing",
-                       "spacing " + num(dx) + " m is too fine for the " + d.shape.describe() + ": its lattice has " +
-                           num(lattice_count_bound(d.shape, dx)) + " points (limit 4e9)");
+                       "spacing " + num(dx) + " m is too fine for this body: its lattice has " + num(sources[b].lattice_points) +
+                           " points (limit 4e9)");
   }
   const double need = total * static_cast<double>(bytes_per_particle(scene.elasticity));
   const double budget = static_cast<double>(memory_budget(limits));
   const BodyDesc& d = scene.bodies[worst_body];
   if (total > static_cast<double>(std::numeric_limits<std::int32_t>::max()) || need > budget)
-    return bad_input(scene.file, d.json_path + ".spacing",
-                     "spacing " + num(d.spacing) + " m would make about " + num(total) + " particles in all, needing about " +
-                         bytes_text(need) + ", but only " + bytes_text(budget) +
+    return bad_input(scene.file, d.json_path + (d.particles ? ".particles" : ".spacing"),
+                     "spacing " + num(sources[worst_body].spacing) + " m would make about " + num(total) +
+                         " particles in all, needing about " + bytes_text(need) + ", but only " + bytes_text(budget) +
                          " may be used (80 % of available memory); choose a larger spacing");
+  return Ok{};
+}
+
+// Reads each label map once, selects the organs, and fixes every body's spacing.
+Status resolve_sources(const SceneDesc& scene, std::map<std::string, Volume>& volumes, std::vector<BodySource>& out) {
+  for (const BodyDesc& d : scene.bodies) {
+    BodySource src;
+    if (!d.volume) {
+      src.spacing = d.spacing;
+      src.volume = d.shape.volume();
+      src.lattice_points = lattice_count_bound(d.shape, d.spacing);
+    } else {
+      auto it = volumes.find(d.volume->file);
+      if (it == volumes.end()) {
+        auto v = read_nifti(d.volume->file);
+        if (!v) return bad_input(scene.file, d.json_path + ".volume.file", v.error().what());
+        it = volumes.emplace(d.volume->file, std::move(v.value())).first;
+      }
+      auto mask = select_label(it->second, d.volume->label, scene.file, d.json_path + ".volume.label");
+      if (!mask) return mask.error();
+      src.volume = mask->volume_m3;
+      src.spacing = d.particles ? std::cbrt(src.volume / static_cast<double>(d.particles)) : d.spacing;
+      const Vec3 extent = mask->hi - mask->lo;
+      src.lattice_points = (extent.x() / src.spacing + 2) * (extent.y() / src.spacing + 2) * (extent.z() / src.spacing + 2);
+      src.mask = std::move(mask.value());
+    }
+    out.push_back(std::move(src));
+  }
   return Ok{};
 }
 
@@ -155,7 +194,10 @@ std::uint64_t bytes_per_particle(const ElasticityDesc& elasticity) {
 }
 
 Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
-  if (Status s = check_memory(scene, limits); !s) return s.error();
+  std::map<std::string, Volume> volumes;
+  std::vector<BodySource> sources;
+  if (Status s = resolve_sources(scene, volumes, sources); !s) return s.error();
+  if (Status s = check_memory(scene, sources, limits); !s) return s.error();
 
   Model m;
   m.scene_file = scene.file;
@@ -179,26 +221,42 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
   for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
     const BodyDesc& d = scene.bodies[b];
     const MaterialDesc& mat = scene.materials[static_cast<std::size_t>(d.material_index)];
-    std::vector<Vec3> points = sample_lattice(d.shape, d.spacing);
-    const double cell = d.spacing * d.spacing * d.spacing;
+    const BodySource& src = sources[b];
+    const double dx = src.spacing;
+    std::vector<Vec3> points;
+    std::vector<double> volumes_of;
+    if (src.mask) {
+      MaskSample sample = sample_mask(*src.mask, dx);
+      points = std::move(sample.points);
+      volumes_of = std::move(sample.volumes);
+    } else {
+      points = sample_lattice(d.shape, dx);
+      volumes_of.assign(points.size(), dx * dx * dx);
+    }
     BodyModel body;
     body.name = d.name;
     body.material = d.material_index;
     body.first = m.particle_count();
     body.count = static_cast<std::int32_t>(points.size());
-    body.spacing = d.spacing;
-    body.shape_volume = d.shape.volume();
-    body.sampled_volume = cell * static_cast<double>(points.size());
+    body.spacing = dx;
+    body.shape_volume = src.volume;
+    body.sampled_volume = 0.0;
+    for (double v : volumes_of) body.sampled_volume += v;
     body.mass = mat.density * body.sampled_volume;
-    body.shape = d.shape.describe();
-    for (const Vec3& p : points) {
-      m.rest_position.push_back(p);
-      m.volume.push_back(cell);
-      m.mass.push_back(mat.density * cell);
-      m.inverse_mass.push_back(1.0 / (mat.density * cell));
+    body.shape = src.mask ? "label " + std::to_string(d.volume->label) + " of " + d.volume->file + " (" +
+                                std::to_string(src.mask->voxels) + " voxels)"
+                          : d.shape.describe();
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      m.rest_position.push_back(points[k]);
+      m.volume.push_back(volumes_of[k]);
+      m.mass.push_back(mat.density * volumes_of[k]);
+      m.inverse_mass.push_back(1.0 / (mat.density * volumes_of[k]));
       m.body_of.push_back(static_cast<std::int32_t>(b));
       m.clamped.push_back(0);
     }
+    if (body.count == 0)
+      return bad_input(scene.file, d.json_path + (d.particles ? ".particles" : ".spacing"),
+                       "sampled no particles: the spacing " + num(dx) + " m is coarser than the organ");
     const double rel = (body.sampled_volume - body.shape_volume) / body.shape_volume;
     if (std::abs(rel) > 0.01)
       m.warnings.push_back(d.json_path + ": sampled volume " + num(body.sampled_volume) + " m^3 differs from the shape's " +

@@ -403,8 +403,31 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
       for (auto& m : s.materials) names.push_back(m.name);
       fail(file, b.at("material"), "expected one of the materials " + Obj::list(names) + ", found \"" + d.material + "\"");
     }
-    d.spacing = b.positive("spacing", "particle spacing in m");
-    d.shape = read_shape(file, b.require("shape"), b.at("shape"));
+    if (b.has("volume") == b.has("shape"))
+      fail(file, d.json_path, "expected exactly one of \"shape\" (a primitive) or \"volume\" (an organ from a label map)");
+    if (b.has("shape")) {
+      d.spacing = b.positive("spacing", "particle spacing in m");
+      d.shape = read_shape(file, b.require("shape"), b.at("shape"));
+    } else {
+      Obj v(file, *b.get("volume"), b.at("volume"));
+      VolumeSource src;
+      const std::string rel = v.string("file");
+      src.file = (std::filesystem::path(s.directory) / rel).lexically_normal().string();
+      const double label = v.number("label");
+      if (label != std::floor(label) || label < 0 || label > 1e6)
+        fail(file, v.at("label"), "expected a non-negative whole label value, found " + fmt(label));
+      src.label = static_cast<int>(label);
+      v.done();
+      d.volume = src;
+      if (b.has("spacing") == b.has("particles"))
+        fail(file, d.json_path, "a volume body needs exactly one of \"spacing\" (m) or \"particles\" (a target count)");
+      if (b.has("spacing")) d.spacing = b.positive("spacing", "particle spacing in m");
+      else {
+        const double n = b.positive("particles", "particle count");
+        if (n != std::floor(n) || n > 2e9) fail(file, b.at("particles"), "expected a whole number of particles up to 2e9, found " + fmt(n));
+        d.particles = static_cast<long long>(n);
+      }
+    }
     d.velocity = b.vec3("velocity", Vec3::Zero());
     b.done();
     s.bodies.push_back(d);

@@ -152,6 +152,22 @@ TEST(Cli, UnwritableOutputFolder) {
   fs::remove_all(dir);
 }
 
+// Every shipped scene validates and runs.
+TEST(Cli, EveryShippedSceneValidatesAndRuns) {
+  fs::path dir = fresh_dir("shipped");
+  int count = 0;
+  for (const auto& e : fs::directory_iterator(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes")) {
+    if (e.path().extension() != ".json") continue;
+    ++count;
+    Result v = lapsph("validate " + e.path().string());
+    EXPECT_EQ(v.code, 0) << e.path() << "\n" << v.output;
+    Result r = lapsph("run " + e.path().string() + " --duration 0.01 --out " + (dir / "o").string());
+    EXPECT_EQ(r.code, 0) << e.path() << "\n" << r.output;
+  }
+  EXPECT_GE(count, 2);
+  fs::remove_all(dir);
+}
+
 // Every ```jsonc block in README.md is a scene: it must validate and run.
 TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
   const std::string readme = slurp(std::string(LAPSPH_SOURCE_DIR) + "/README.md");

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "lapsph/model.h"
 #include "lapsph/volume.h"
 
 namespace fs = std::filesystem;
@@ -13,7 +14,7 @@ using namespace lapsph;
 
 namespace {
 
-const std::string kLabels = std::string(LAPSPH_SOURCE_DIR) + "/tests/data/totalseg/example_seg_fast_force_split.nii.gz";
+const std::string kLabels = std::string(LAPSPH_SOURCE_DIR) + "/assets/data/totalseg/example_seg_fast_force_split.nii.gz";
 
 fs::path scratch_dir() {
   fs::path d = fs::temp_directory_path() / ("lapsph-volume-" + std::to_string(::getpid()));
@@ -155,4 +156,55 @@ TEST(Nifti, NotANiftiFile) {
   EXPECT_EQ(r.error().path, "sizeof_hdr");
   EXPECT_FALSE(read_nifti((dir / "missing.nii").string()).ok());
   fs::remove_all(dir);
+}
+
+namespace {
+
+std::string organ_scene(const std::string& body_extra, const std::string& volume = R"({"file": "data/totalseg/example_seg_fast_force_split.nii.gz", "label": 5})") {
+  return R"({"format": "lapsph-scene", "version": 1,
+    "materials": {"liver": {"model": "organ_paper", "preset": "liver"}},
+    "bodies": [{"name": "liver", "material": "liver", "volume": )" + volume + body_extra + "}]}";
+}
+
+// Scene paths are relative to the scene file: parse as if the scene sat in assets/.
+const std::string kSceneFile = std::string(LAPSPH_SOURCE_DIR) + "/assets/organ.json";
+
+Expected<Model> build_organ(const std::string& text) {
+  auto scene = parse_scene(text, kSceneFile);
+  if (!scene) return scene.error();
+  return build_model(*scene);
+}
+
+}  // namespace
+
+TEST(OrganBodies, SceneBodyFromALabelMapKeepsTheOrganVolume) {
+  auto m = build_organ(organ_scene(R"(, "particles": 3000)"));
+  ASSERT_TRUE(m.ok()) << m.error().what();
+  const BodyModel& b = m->bodies[0];
+  std::printf("  liver body: %d particles at %.2f mm, volume %.1f mL of %.1f mL\n", b.count, b.spacing * 1e3, b.sampled_volume * 1e6,
+              41692 * 27e-3);
+  EXPECT_NEAR(b.count, 3000, 300);
+  EXPECT_NEAR(b.sampled_volume, 41692 * 27e-9, 0.02 * 41692 * 27e-9);
+  EXPECT_NEAR(b.mass, 1060 * b.sampled_volume, 1e-12);
+  EXPECT_TRUE(m->stage_built("elasticity"));
+}
+
+TEST(OrganBodies, BadOrganInputNamesTheField) {
+  auto missing = build_organ(organ_scene(R"(, "spacing": 0.01)", R"({"file": "data/none.nii.gz", "label": 5})"));
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.error().path, "bodies[0].volume.file");
+  EXPECT_NE(missing.error().message.find("no such file"), std::string::npos) << missing.error().what();
+
+  auto absent = build_organ(organ_scene(R"(, "spacing": 0.01)", R"({"file": "data/totalseg/example_seg_fast_force_split.nii.gz", "label": 250})"));
+  ASSERT_FALSE(absent.ok());
+  EXPECT_EQ(absent.error().path, "bodies[0].volume.label");
+  EXPECT_NE(absent.error().message.find("labels present"), std::string::npos);
+
+  auto neither = parse_scene(organ_scene(""), kSceneFile);
+  ASSERT_FALSE(neither.ok());
+  EXPECT_NE(neither.error().message.find("exactly one of \"spacing\""), std::string::npos) << neither.error().what();
+
+  auto both = parse_scene(organ_scene(R"(, "spacing": 0.01, "shape": {"type": "sphere", "center": [0, 0, 0], "radius": 0.1})"), kSceneFile);
+  ASSERT_FALSE(both.ok());
+  EXPECT_NE(both.error().message.find("exactly one of \"shape\""), std::string::npos) << both.error().what();
 }

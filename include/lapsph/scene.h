@@ -49,12 +49,20 @@ struct MaterialDesc {
   double density = 0.0;          // rho, kg/m^3
 };
 
+// An organ from a label map: the voxels of `file` equal to `label`.
+struct VolumeSource {
+  std::string file;              // resolved against the scene's folder
+  int label = 0;
+};
+
 struct BodyDesc {
   std::string name;
   std::string material;          // key into SceneDesc::materials
   int material_index = -1;       // resolved by the parser
-  Shape shape;
-  double spacing = 0.0;          // lattice spacing dx, m
+  Shape shape;                   // a primitive, unless `volume` is set
+  std::optional<VolumeSource> volume;
+  double spacing = 0.0;          // lattice spacing dx, m (0: from `particles`)
+  long long particles = 0;       // target particle count for a volume body (instead of spacing)
   Vec3 velocity = Vec3::Zero();  // initial velocity, m/s
   std::string json_path;         // "bodies[2]", for messages raised after parsing
 };
