@@ -55,6 +55,7 @@ add_library(lapsph_core STATIC
   src/scene_json.cpp
   src/stability.cpp
   src/state.cpp
+  src/surface.cpp
   src/step.cpp
   src/threads.cpp
   src/volume_nifti.cpp

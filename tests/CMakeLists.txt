@@ -17,6 +17,7 @@ set(LAPSPH_TESTS
   test_energy
   test_extremes
   test_volume
+  test_surface
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

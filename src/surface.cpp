@@ -1,0 +1,126 @@
+// Marching tetrahedra and Taubin smoothing (see include/lapsph/surface.h).
+#include "lapsph/surface.h"
+
+#include <algorithm>
+#include <map>
+#include <unordered_map>
+
+namespace lapsph {
+namespace {
+
+// The six Kuhn tetrahedra of a unit cube: corner 0 -> e_a -> e_a + e_b -> corner 7 for every
+// permutation (a, b, c) of the axes. Corners are numbered by bits x = 1, y = 2, z = 4.
+constexpr int kTets[6][4] = {{0, 1, 3, 7}, {0, 1, 5, 7}, {0, 2, 3, 7}, {0, 2, 6, 7}, {0, 4, 5, 7}, {0, 4, 6, 7}};
+
+}  // namespace
+
+double TriangleMesh::enclosed_volume() const {
+  double v = 0.0;
+  for (const auto& t : triangles) v += vertices[t[0]].dot(vertices[t[1]].cross(vertices[t[2]]));
+  return v / 6.0;
+}
+
+std::int64_t TriangleMesh::open_or_inconsistent_edges() const {
+  std::map<std::pair<std::int32_t, std::int32_t>, int> directed;
+  for (const auto& t : triangles)
+    for (int e = 0; e < 3; ++e) ++directed[{t[e], t[(e + 1) % 3]}];
+  std::int64_t bad = 0;
+  for (const auto& [edge, count] : directed) {
+    auto back = directed.find({edge.second, edge.first});
+    if (count != 1 || back == directed.end() || back->second != 1) ++bad;
+  }
+  return bad;
+}
+
+TriangleMesh extract_surface(const OrganMask& mask) {
+  const Volume& v = *mask.volume;
+  // nodes of the padded grid: node (a, b, c) is voxel (a - 1, b - 1, c - 1); outside the volume is outside
+  const std::int64_t nx = v.dims[0] + 2, ny = v.dims[1] + 2, nz = v.dims[2] + 2;
+  auto node = [&](std::int64_t a, std::int64_t b, std::int64_t c) { return (c * ny + b) * nx + a; };
+  auto inside = [&](std::int64_t a, std::int64_t b, std::int64_t c) {
+    const std::int64_t i = a - 1, j = b - 1, k = c - 1;
+    if (i < 0 || j < 0 || k < 0 || i >= v.dims[0] || j >= v.dims[1] || k >= v.dims[2]) return false;
+    return mask.inside[static_cast<std::size_t>(v.index(i, j, k))] != 0;
+  };
+  auto node_position = [&](std::int64_t n) {
+    return v.position(static_cast<double>(n % nx - 1), static_cast<double>((n / nx) % ny - 1), static_cast<double>(n / (nx * ny) - 1));
+  };
+
+  TriangleMesh mesh;
+  std::unordered_map<std::uint64_t, std::int32_t> edge_vertex;
+  auto vertex_on = [&](std::int64_t p, std::int64_t q) {
+    const std::uint64_t key = static_cast<std::uint64_t>(std::min(p, q)) * static_cast<std::uint64_t>(nx * ny * nz) + static_cast<std::uint64_t>(std::max(p, q));
+    auto it = edge_vertex.find(key);
+    if (it != edge_vertex.end()) return it->second;
+    const auto id = static_cast<std::int32_t>(mesh.vertices.size());
+    mesh.vertices.push_back(0.5 * (node_position(p) + node_position(q)));  // iso 1/2 between 0 and 1
+    edge_vertex.emplace(key, id);
+    return id;
+  };
+  // a triangle oriented so that its normal points from the inside corners to the outside ones
+  auto emit = [&](std::int32_t a, std::int32_t b, std::int32_t c, const Vec3& towards_outside) {
+    const Vec3 n = (mesh.vertices[b] - mesh.vertices[a]).cross(mesh.vertices[c] - mesh.vertices[a]);
+    if (n.dot(towards_outside) >= 0) mesh.triangles.push_back({a, b, c});
+    else mesh.triangles.push_back({a, c, b});
+  };
+
+  for (std::int64_t c = 0; c + 1 < nz; ++c)
+    for (std::int64_t b = 0; b + 1 < ny; ++b)
+      for (std::int64_t a = 0; a + 1 < nx; ++a) {
+        std::int64_t corner[8];
+        bool in[8];
+        int count = 0;
+        for (int k = 0; k < 8; ++k) {
+          const std::int64_t da = k & 1, db = (k >> 1) & 1, dc = (k >> 2) & 1;
+          corner[k] = node(a + da, b + db, c + dc);
+          in[k] = inside(a + da, b + db, c + dc);
+          count += in[k];
+        }
+        if (count == 0 || count == 8) continue;
+        for (const auto& tet : kTets) {
+          std::int64_t ins[4], outs[4];
+          int ni = 0, no = 0;
+          for (int t : tet) (in[t] ? ins[ni++] : outs[no++]) = corner[t];
+          if (ni == 0 || no == 0) continue;
+          Vec3 ci = Vec3::Zero(), co = Vec3::Zero();
+          for (int t = 0; t < ni; ++t) ci += node_position(ins[t]) / ni;
+          for (int t = 0; t < no; ++t) co += node_position(outs[t]) / no;
+          const Vec3 out_dir = co - ci;
+          if (ni == 1) {
+            emit(vertex_on(ins[0], outs[0]), vertex_on(ins[0], outs[1]), vertex_on(ins[0], outs[2]), out_dir);
+          } else if (ni == 3) {
+            emit(vertex_on(outs[0], ins[0]), vertex_on(outs[0], ins[1]), vertex_on(outs[0], ins[2]), out_dir);
+          } else {  // a quad through the four edges that cross, in cyclic order
+            const std::int32_t p = vertex_on(ins[0], outs[0]), q = vertex_on(ins[0], outs[1]);
+            const std::int32_t r = vertex_on(ins[1], outs[1]), s = vertex_on(ins[1], outs[0]);
+            emit(p, q, r, out_dir);
+            emit(p, r, s, out_dir);
+          }
+        }
+      }
+  return mesh;
+}
+
+void taubin_smooth(TriangleMesh& mesh, int iterations, double lambda, double mu) {
+  std::vector<std::vector<std::int32_t>> neighbours(mesh.vertices.size());
+  for (const auto& t : mesh.triangles)
+    for (int e = 0; e < 3; ++e) neighbours[t[e]].push_back(t[(e + 1) % 3]), neighbours[t[(e + 1) % 3]].push_back(t[e]);
+  for (auto& n : neighbours) {
+    std::sort(n.begin(), n.end());
+    n.erase(std::unique(n.begin(), n.end()), n.end());
+  }
+  std::vector<Vec3> next(mesh.vertices.size());
+  auto step = [&](double factor) {
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+      if (neighbours[i].empty()) { next[i] = mesh.vertices[i]; continue; }
+      Vec3 mean = Vec3::Zero();
+      for (std::int32_t j : neighbours[i]) mean += mesh.vertices[j];
+      mean /= static_cast<double>(neighbours[i].size());
+      next[i] = mesh.vertices[i] + factor * (mean - mesh.vertices[i]);
+    }
+    mesh.vertices.swap(next);
+  };
+  for (int k = 0; k < iterations; ++k) step(lambda), step(mu);
+}
+
+}  // namespace lapsph
