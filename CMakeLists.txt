@@ -53,6 +53,7 @@ add_library(lapsph_core STATIC
   src/report.cpp
   src/sampling.cpp
   src/scene_json.cpp
+  src/skinning.cpp
   src/stability.cpp
   src/state.cpp
   src/surface.cpp

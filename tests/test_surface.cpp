@@ -76,3 +76,71 @@ TEST(Surface, PlainLaplacianWouldShrink) {
   EXPECT_LT(laplace.enclosed_volume(), 0.97 * before);
   EXPECT_LT(std::abs(taubin.enclosed_volume() / before - 1), 0.01);
 }
+
+// Skinning (eq. 12) on the CT kidney: its smoothed surface bound to its particles.
+#include "lapsph/skinning.h"
+
+namespace {
+
+struct SkinnedKidney {
+  TriangleMesh mesh;
+  std::vector<Vec3> particles;
+  SkinWeights weights;
+};
+
+SkinnedKidney skinned_kidney() {
+  static auto v = read_nifti(kLabels);
+  auto m = select_label(*v, 2, "t.json", "x");
+  SkinnedKidney k;
+  k.mesh = extract_surface(*m);
+  taubin_smooth(k.mesh, 10);
+  const double dx = 0.006;
+  k.particles = sample_mask(*m, dx).points;
+  k.weights = compute_skin_weights(k.mesh.vertices, k.particles, Kernel{KernelKind::kSpiky, 2 * dx});
+  return k;
+}
+
+}  // namespace
+
+TEST(Skinning, WeightsAreNormalisedAndNeverDivideByZero) {
+  SkinnedKidney k = skinned_kidney();
+  for (std::size_t v = 0; v + 1 < k.weights.begin.size(); ++v) {
+    double sum = 0;
+    for (std::int32_t a = k.weights.begin[v]; a < k.weights.begin[v + 1]; ++a) sum += k.weights.weight[a];
+    ASSERT_NEAR(sum, 1.0, 1e-12);
+  }
+  // a vertex far from every particle falls back to the nearest ones
+  SkinWeights far = compute_skin_weights({Vec3(1, 1, 1), k.particles[0]}, k.particles, Kernel{KernelKind::kSpiky, 0.012});
+  EXPECT_EQ(far.fallback_vertices, 1);
+  EXPECT_EQ(far.begin[1], 4);
+  for (double x : far.weight) EXPECT_TRUE(std::isfinite(x));
+  std::printf("  kidney: %zu vertices bound, %d by fallback\n", k.mesh.vertices.size(), k.weights.fallback_vertices);
+}
+
+// A rigid motion of the particles must move the surface rigidly; an affine one affinely. Order 1
+// (with each particle's F) is exact to rounding, so 1e-12 m. Eq. 12 moves every vertex by the
+// weighted mean particle displacement: exact for the translation, and for the rotation wrong by the
+// rotation of the vertex's offset from its particles' weighted centre (up to about one spacing,
+// 6 mm, here: so the error is bounded by angle * 6 mm).
+TEST(Skinning, RigidAndAffineMotionMoveTheSurfaceAlike) {
+  SkinnedKidney k = skinned_kidney();
+  const Mat3 R = Eigen::AngleAxisd(0.3, Vec3(1, 2, 2).normalized()).toRotationMatrix();
+  const Mat3 A = (Mat3() << 1.1, 0.05, 0, -0.02, 0.9, 0.03, 0.01, 0, 1.05).finished();
+  const Vec3 t(0.01, -0.02, 0.005);
+  for (const Mat3& M : {Mat3(Mat3::Identity()), R, A}) {
+    std::vector<Vec3> moved;
+    for (const Vec3& X : k.particles) moved.push_back(M * X + t);
+    std::vector<Vec3> order0, order1;
+    skin_vertices(k.weights, k.mesh.vertices, k.particles, moved, {}, order0);
+    skin_vertices(k.weights, k.mesh.vertices, k.particles, moved, std::vector<Mat3>(k.particles.size(), M), order1);
+    double e0 = 0, e1 = 0;
+    for (std::size_t v = 0; v < k.mesh.vertices.size(); ++v) {
+      const Vec3 exact = M * k.mesh.vertices[v] + t;
+      e0 = std::max(e0, (order0[v] - exact).norm());
+      e1 = std::max(e1, (order1[v] - exact).norm());
+    }
+    std::printf("  |M - I| = %.2f: max vertex error, eq. 12 %.2e m, order 1 %.2e m\n", (M - Mat3::Identity()).norm(), e0, e1);
+    EXPECT_LT(e1, 1e-12);
+    EXPECT_LT(e0, (M - Mat3::Identity()).norm() * 0.006 * 1.5 + 1e-12);
+  }
+}

@@ -1,0 +1,67 @@
+// Skin weights and skinning (see include/lapsph/skinning.h).
+#include "lapsph/skinning.h"
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+namespace lapsph {
+namespace {
+
+std::uint64_t cell_key(const Vec3& x, double size) {
+  const auto c = [&](double v) { return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(v / size)) + (1 << 20)) & 0x1fffff; };
+  return c(x.x()) | c(x.y()) << 21 | c(x.z()) << 42;
+}
+
+}  // namespace
+
+SkinWeights compute_skin_weights(const std::vector<Vec3>& vertices, const std::vector<Vec3>& particles, const Kernel& kernel, int fallback) {
+  std::unordered_map<std::uint64_t, std::vector<std::int32_t>> grid;
+  for (std::size_t j = 0; j < particles.size(); ++j) grid[cell_key(particles[j], kernel.h)].push_back(static_cast<std::int32_t>(j));
+  SkinWeights w;
+  w.begin.push_back(0);
+  for (const Vec3& v : vertices) {
+    std::vector<std::pair<std::int32_t, double>> found;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = grid.find(cell_key(v + kernel.h * Vec3(dx, dy, dz), kernel.h));
+          if (it == grid.end()) continue;
+          for (std::int32_t j : it->second) {
+            const double W = kernel.value((particles[j] - v).norm());
+            if (W > 0.0) found.emplace_back(j, W);
+          }
+        }
+    if (found.empty() && !particles.empty()) {
+      // no particle within h: the nearest ones, by inverse distance (offset so a coincident one is finite)
+      ++w.fallback_vertices;
+      std::vector<std::pair<double, std::int32_t>> by_distance;
+      for (std::size_t j = 0; j < particles.size(); ++j) by_distance.emplace_back((particles[j] - v).norm(), static_cast<std::int32_t>(j));
+      const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(std::max(1, fallback)), by_distance.size());
+      std::partial_sort(by_distance.begin(), by_distance.begin() + static_cast<std::ptrdiff_t>(k), by_distance.end());
+      for (std::size_t a = 0; a < k; ++a) found.emplace_back(by_distance[a].second, 1.0 / (by_distance[a].first + 1e-6 * kernel.h));
+    }
+    std::sort(found.begin(), found.end());
+    double total = 0.0;
+    for (const auto& f : found) total += f.second;
+    for (const auto& f : found) w.particle.push_back(f.first), w.weight.push_back(f.second / total);
+    w.begin.push_back(static_cast<std::int32_t>(w.particle.size()));
+  }
+  return w;
+}
+
+void skin_vertices(const SkinWeights& w, const std::vector<Vec3>& rest_vertices, const std::vector<Vec3>& rest_particles,
+                   const std::vector<Vec3>& particles, const std::vector<Mat3>& deformation, std::vector<Vec3>& out) {
+  out.resize(rest_vertices.size());
+  for (std::size_t v = 0; v + 1 < w.begin.size(); ++v) {
+    Vec3 x = Vec3::Zero();
+    for (std::int32_t a = w.begin[v]; a < w.begin[v + 1]; ++a) {
+      const std::int32_t j = w.particle[a];
+      if (deformation.empty()) x += w.weight[a] * (rest_vertices[v] + particles[j] - rest_particles[j]);  // eq. 12
+      else x += w.weight[a] * (particles[j] + deformation[j] * (rest_vertices[v] - rest_particles[j]));
+    }
+    out[v] = x;
+  }
+}
+
+}  // namespace lapsph
