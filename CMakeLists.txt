@@ -59,7 +59,7 @@ add_library(lapsph_core STATIC
   src/surface.cpp
   src/step.cpp
   src/threads.cpp
-  src/volume_nifti.cpp
+  src/volume_io.cpp
 )
 target_include_directories(lapsph_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)

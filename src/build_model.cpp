@@ -84,7 +84,7 @@ Status resolve_sources(const SceneDesc& scene, std::map<std::string, Volume>& vo
     } else {
       auto it = volumes.find(d.volume->file);
       if (it == volumes.end()) {
-        auto v = read_nifti(d.volume->file);
+        auto v = read_volume(d.volume->file);
         if (!v) return bad_input(scene.file, d.json_path + ".volume.file", v.error().what());
         it = volumes.emplace(d.volume->file, std::move(v.value())).first;
       }

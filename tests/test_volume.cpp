@@ -5,6 +5,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "lapsph/model.h"
 #include "lapsph/volume.h"
@@ -207,4 +208,79 @@ TEST(OrganBodies, BadOrganInputNamesTheField) {
   auto both = parse_scene(organ_scene(R"(, "spacing": 0.01, "shape": {"type": "sphere", "center": [0, 0, 0], "radius": 0.1})"), kSceneFile);
   ASSERT_FALSE(both.ok());
   EXPECT_NE(both.error().message.find("exactly one of \"shape\""), std::string::npos) << both.error().what();
+}
+
+// NRRD: the real label map rewritten as NRRD in LPS space (as ITK and Slicer write it), raw and
+// gzip-encoded, must land in the same RAS patient frame as the NIfTI it came from.
+#include <zlib.h>
+
+namespace {
+
+std::string gzip_bytes(const std::string& raw, const fs::path& scratch) {
+  const std::string tmp = (scratch / "payload.gz").string();
+  gzFile g = gzopen(tmp.c_str(), "wb6");
+  gzwrite(g, raw.data(), static_cast<unsigned>(raw.size()));
+  gzclose(g);
+  std::ifstream in(tmp, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+std::string nrrd_lps(const Volume& v, const std::string& encoding, const std::string& payload) {
+  std::ostringstream h;
+  h.precision(17);
+  const Mat3 L = v.linear * 1e3;  // mm
+  const Vec3 o = v.origin * 1e3;
+  h << "NRRD0004\n# written by test_volume\ntype: uint8\ndimension: 3\nspace: left-posterior-superior\nsizes: " << v.dims[0] << " "
+    << v.dims[1] << " " << v.dims[2] << "\nspace directions:";
+  for (int c = 0; c < 3; ++c) h << " (" << -L(0, c) << "," << -L(1, c) << "," << L(2, c) << ")";
+  h << "\nkinds: domain domain domain\nencoding: " << encoding << "\nspace origin: (" << -o.x() << "," << -o.y() << "," << o.z() << ")\n\n";
+  return h.str() + payload;
+}
+
+}  // namespace
+
+TEST(Nrrd, LpsLabelMapLandsWhereItsNiftiDoes) {
+  auto nii = read_nifti(kLabels);
+  ASSERT_TRUE(nii.ok());
+  std::string raw;
+  for (float x : nii->values) raw.push_back(static_cast<char>(static_cast<unsigned char>(x)));
+  const fs::path dir = scratch_dir();
+  for (const char* encoding : {"raw", "gzip"}) {
+    const std::string payload = std::string(encoding) == "raw" ? raw : gzip_bytes(raw, dir);
+    std::ofstream(dir / "labels.nrrd", std::ios::binary) << nrrd_lps(*nii, encoding, payload);
+    auto nrrd = read_volume((dir / "labels.nrrd").string());
+    ASSERT_TRUE(nrrd.ok()) << nrrd.error().what();
+    EXPECT_EQ(nrrd->dims, nii->dims);
+    EXPECT_EQ(nrrd->values, nii->values);
+    const double gap = (nrrd->position(10, 20, 30) - nii->position(10, 20, 30)).norm();
+    auto a = select_label(*nrrd, 5, "s", "x"), b = select_label(*nii, 5, "s", "x");
+    std::printf("  NRRD (%s, LPS) vs NIfTI (RAS): voxel (10,20,30) %.2e m apart, liver %lld vs %lld voxels\n", encoding, gap,
+                static_cast<long long>(a->voxels), static_cast<long long>(b->voxels));
+    EXPECT_LT(gap, 1e-9);
+    EXPECT_LT((a->lo - b->lo).norm() + (a->hi - b->hi).norm(), 1e-9);
+  }
+  fs::remove_all(dir);
+}
+
+TEST(Nrrd, BadInputNamesTheField) {
+  const fs::path dir = scratch_dir();
+  auto write = [&](const std::string& text) {
+    std::ofstream(dir / "v.nrrd", std::ios::binary) << text;
+    return read_volume((dir / "v.nrrd").string());
+  };
+  const std::string head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n";
+  auto truncated = write(head + "spacings: 1 1 1\n\n" + std::string(5, '\1'));
+  ASSERT_FALSE(truncated.ok());
+  EXPECT_NE(truncated.error().message.find("truncated: expected 8 bytes"), std::string::npos) << truncated.error().what();
+  auto zero = write(head + "spacings: 1 0 1\n\n" + std::string(8, '\1'));
+  ASSERT_FALSE(zero.ok());
+  EXPECT_EQ(zero.error().path, "spacings");
+  auto badgz = write("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: gzip\nspacings: 1 1 1\n\nnot gzip");
+  ASSERT_FALSE(badgz.ok());
+  EXPECT_EQ(badgz.error().path, "encoding");
+  auto good = write(head + "spacings: 1 2 3\n\n" + std::string(8, '\1'));
+  ASSERT_TRUE(good.ok()) << good.error().what();
+  EXPECT_NEAR(good->voxel_volume(), 6e-9, 1e-18);
+  EXPECT_FALSE(read_volume((dir / "v.mha").string()).ok()) << "unknown formats are refused by name";
+  fs::remove_all(dir);
 }

@@ -32,6 +32,13 @@ struct Volume {
 // the header field and the reason (a truncated file, zero or negative spacing, an unknown datatype).
 Expected<Volume> read_nifti(const std::string& path);
 
+// NRRD (.nrrd with attached data, or .nhdr with a data file): raw or gzip, little endian, RAS or
+// LPS "space directions" (LPS is converted to RAS), or "spacings".
+Expected<Volume> read_nrrd(const std::string& path);
+
+// By file name: .nii / .nii.gz (NIfTI), .nrrd / .nhdr (NRRD).
+Expected<Volume> read_volume(const std::string& path);
+
 // Writes a NIfTI-1 (.nii or .nii.gz) with an sform: for tests and tools.
 Status write_nifti(const std::string& path, const Volume& volume, std::int16_t datatype);
 

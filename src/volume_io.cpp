@@ -1,9 +1,11 @@
-// NIfTI-1/2 reading and writing. zlib is used here and nowhere else.
+// Volume files: NIfTI-1/2 (read and write) and NRRD (read). zlib is used here and nowhere else.
 #include <zlib.h>
 
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <map>
 #include <sstream>
 
 #include "lapsph/volume.h"
@@ -88,7 +90,166 @@ Mat3 quaternion_rotation(double b, double c, double d) {
   return R;
 }
 
+// Inflates a whole gzip stream held in memory; false when it is corrupt or cut short.
+bool gunzip(const unsigned char* data, std::size_t size, std::vector<unsigned char>& out) {
+  z_stream z{};
+  if (inflateInit2(&z, 16 + MAX_WBITS) != Z_OK) return false;
+  z.next_in = const_cast<unsigned char*>(data);
+  z.avail_in = static_cast<uInt>(size);
+  unsigned char buf[1 << 16];
+  int r = Z_OK;
+  while (r == Z_OK) {
+    z.next_out = buf;
+    z.avail_out = sizeof buf;
+    r = inflate(&z, Z_NO_FLUSH);
+    out.insert(out.end(), buf, buf + (sizeof buf - z.avail_out));
+    if (r == Z_BUF_ERROR && z.avail_in == 0) break;  // input ended before the stream did
+  }
+  inflateEnd(&z);
+  return r == Z_STREAM_END;
+}
+
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r"), b = s.find_last_not_of(" \t\r");
+  return a == std::string::npos ? "" : s.substr(a, b - a + 1);
+}
+
+// "(1.5,0,0) (0,1.5,0)" or "1 2 3" -> numbers
+std::vector<double> numbers_in(const std::string& s) {
+  std::string t = s;
+  for (char& c : t)
+    if (c == '(' || c == ')' || c == ',') c = ' ';
+  std::istringstream in(t);
+  std::vector<double> v;
+  for (std::string w; in >> w;) {
+    try {
+      v.push_back(std::stod(w));
+    } catch (...) {
+      v.push_back(std::nan(""));
+    }
+  }
+  return v;
+}
+
 }  // namespace
+
+// NRRD (teem.sourceforge.net/nrrd/format.html): a text header ("NRRD000N", then "field: value"
+// lines, a blank line), then the data, attached or in a "data file". Supported: 3-D scalar volumes,
+// encodings raw and gzip, little endian, "space directions" and "space origin" in a RAS or LPS space
+// (LPS is converted), or "spacings" alone.
+Expected<Volume> read_nrrd(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (bytes.rfind("NRRD000", 0) != 0) return bad_input(path, "magic", "expected \"NRRD000N\" on the first line");
+  std::map<std::string, std::string> field;
+  std::size_t at = bytes.find('\n');
+  std::size_t data_start = std::string::npos;
+  while (at != std::string::npos && at + 1 < bytes.size()) {
+    const std::size_t end = bytes.find('\n', at + 1);
+    const std::string line = trim(bytes.substr(at + 1, (end == std::string::npos ? bytes.size() : end) - at - 1));
+    if (line.empty()) { data_start = end == std::string::npos ? bytes.size() : end + 1; break; }
+    if (line[0] != '#') {
+      const auto colon = line.find(':');
+      if (colon != std::string::npos) field[trim(line.substr(0, colon))] = trim(line.substr(colon + (line.compare(colon, 2, ":=") == 0 ? 2 : 1)));
+    }
+    at = end;
+  }
+  auto need = [&](const char* key) -> Expected<std::string> {
+    auto it = field.find(key);
+    if (it == field.end()) return bad_input(path, key, "missing; this field is required");
+    return it->second;
+  };
+  Volume v;
+  v.file = path;
+  auto dimension = need("dimension");
+  if (!dimension) return dimension.error();
+  if (*dimension != "3") return bad_input(path, "dimension", "expected 3, found " + *dimension);
+  auto sizes = need("sizes");
+  if (!sizes) return sizes.error();
+  const std::vector<double> n = numbers_in(*sizes);
+  if (n.size() != 3) return bad_input(path, "sizes", "expected 3 sizes, found \"" + *sizes + "\"");
+  for (int k = 0; k < 3; ++k) {
+    if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, "sizes", "expected positive whole sizes, found \"" + *sizes + "\"");
+    v.dims[k] = static_cast<std::int64_t>(n[k]);
+  }
+  auto type = need("type");
+  if (!type) return type.error();
+  const std::map<std::string, int> types = {{"uchar", 2}, {"unsigned char", 2}, {"uint8", 2}, {"signed char", 256}, {"int8", 256},
+                                            {"short", 4}, {"int16", 4}, {"signed short", 4}, {"ushort", 512}, {"unsigned short", 512},
+                                            {"uint16", 512}, {"int", 8}, {"int32", 8}, {"signed int", 8}, {"uint", 768}, {"unsigned int", 768},
+                                            {"uint32", 768}, {"float", 16}, {"double", 64}};
+  auto t = types.find(*type);
+  if (t == types.end()) return bad_input(path, "type", "unsupported type \"" + *type + "\"");
+  const int datatype = t->second, bytes_per = datatype_bytes(datatype);
+  if (bytes_per > 1 && field.count("endian") && field["endian"] != "little")
+    return bad_input(path, "endian", "expected little, found " + field["endian"]);
+  // geometry, in mm
+  if (field.count("space directions")) {
+    const std::vector<double> d = numbers_in(field["space directions"]);
+    if (d.size() != 9) return bad_input(path, "space directions", "expected three 3-vectors, found \"" + field["space directions"] + "\"");
+    for (int c = 0; c < 3; ++c)
+      for (int r = 0; r < 3; ++r) v.linear(r, c) = d[static_cast<std::size_t>(3 * c + r)];
+    if (field.count("space origin")) {
+      const std::vector<double> o = numbers_in(field["space origin"]);
+      if (o.size() != 3) return bad_input(path, "space origin", "expected a 3-vector, found \"" + field["space origin"] + "\"");
+      v.origin = Vec3(o[0], o[1], o[2]);
+    }
+    const std::string space = field.count("space") ? field["space"] : "right-anterior-superior";
+    if (space == "left-posterior-superior" || space == "LPS") {
+      v.linear.row(0) *= -1, v.linear.row(1) *= -1, v.origin.x() *= -1, v.origin.y() *= -1;
+    } else if (space != "right-anterior-superior" && space != "RAS") {
+      return bad_input(path, "space", "expected right-anterior-superior or left-posterior-superior, found \"" + space + "\"");
+    }
+  } else if (field.count("spacings")) {
+    const std::vector<double> sp = numbers_in(field["spacings"]);
+    if (sp.size() != 3) return bad_input(path, "spacings", "expected 3 spacings, found \"" + field["spacings"] + "\"");
+    v.linear = Vec3(sp[0], sp[1], sp[2]).asDiagonal();
+  }
+  for (int c = 0; c < 3; ++c)
+    if (!(v.linear.col(c).norm() > 0.0) || !v.linear.col(c).allFinite())
+      return bad_input(path, field.count("space directions") ? "space directions" : "spacings",
+                       "voxel axis " + std::to_string(c) + " has zero, negative or non-finite length");
+  if (!(std::abs(v.linear.determinant()) > 0.0)) return bad_input(path, "space directions", "the voxel axes are degenerate");
+  v.linear *= kMillimetre;
+  v.origin *= kMillimetre;
+  // data
+  std::string payload;
+  if (field.count("data file")) {
+    const auto file = (std::filesystem::path(path).parent_path() / field["data file"]).string();
+    std::ifstream d(file, std::ios::binary);
+    if (!d) return bad_input(path, "data file", "cannot read " + file);
+    payload.assign((std::istreambuf_iterator<char>(d)), std::istreambuf_iterator<char>());
+  } else {
+    if (data_start == std::string::npos) return bad_input(path, "", "truncated: the header has no blank line, so no data follows");
+    payload = bytes.substr(data_start);
+  }
+  const std::string encoding = field.count("encoding") ? field["encoding"] : "raw";
+  std::vector<unsigned char> raw;
+  if (encoding == "gzip" || encoding == "gz") {
+    if (!gunzip(reinterpret_cast<const unsigned char*>(payload.data()), payload.size(), raw))
+      return bad_input(path, "encoding", "the gzip data is corrupt or truncated");
+  } else if (encoding == "raw") {
+    raw.assign(payload.begin(), payload.end());
+  } else {
+    return bad_input(path, "encoding", "unsupported encoding \"" + encoding + "\" (expected raw or gzip)");
+  }
+  const std::size_t want = static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes_per);
+  if (raw.size() < want)
+    return bad_input(path, "", "truncated: expected " + std::to_string(want) + " bytes of voxel data, found " + std::to_string(raw.size()));
+  v.values.resize(static_cast<std::size_t>(v.count()));
+  for (std::int64_t i = 0; i < v.count(); ++i) v.values[static_cast<std::size_t>(i)] = voxel_value(raw.data() + i * bytes_per, datatype);
+  return v;
+}
+
+Expected<Volume> read_volume(const std::string& path) {
+  const std::string name = std::filesystem::path(path).filename().string();
+  auto ends = [&](const char* suffix) { const std::string s(suffix); return name.size() >= s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0; };
+  if (ends(".nrrd") || ends(".nhdr")) return read_nrrd(path);
+  if (ends(".nii") || ends(".nii.gz")) return read_nifti(path);
+  return bad_input(path, "", "unknown volume format: expected .nii, .nii.gz, .nrrd or .nhdr");
+}
 
 Expected<Volume> read_nifti(const std::string& path) {
   std::error_code ec;
