@@ -170,32 +170,31 @@ Shape read_shape(const std::string& file, const json& j, const std::string& path
   Shape s;
   int type = o.choice("type", {"box", "sphere", "cylinder"});
   o.describe_as(std::vector<std::string>{"a box", "a sphere", "a cylinder"}[type]);
-  Obj& typed = o;
-  s.center = typed.vec3("center");
+  s.center = o.vec3("center");
   switch (type) {
     case 0: {
       s.type = Shape::Type::kBox;
-      s.size = typed.vec3("size");
+      s.size = o.vec3("size");
       for (int i = 0; i < 3; ++i)
         if (!(s.size[i] > 0.0))
-          fail(file, index_path(typed.at("size"), i), "expected a positive edge length in m, found " + fmt(s.size[i]));
+          fail(file, index_path(o.at("size"), i), "expected a positive edge length in m, found " + fmt(s.size[i]));
       break;
     }
     case 1:
       s.type = Shape::Type::kSphere;
-      s.radius = typed.positive("radius", "radius in m");
+      s.radius = o.positive("radius", "radius in m");
       break;
     default: {
       s.type = Shape::Type::kCylinder;
-      s.radius = typed.positive("radius", "radius in m");
-      s.length = typed.positive("length", "length in m");
-      Vec3 axis = typed.vec3("axis", Vec3::UnitZ());
-      if (!(axis.norm() > 0.0)) fail(file, typed.at("axis"), "expected a non-zero direction, found [0, 0, 0]");
+      s.radius = o.positive("radius", "radius in m");
+      s.length = o.positive("length", "length in m");
+      Vec3 axis = o.vec3("axis", Vec3::UnitZ());
+      if (!(axis.norm() > 0.0)) fail(file, o.at("axis"), "expected a non-zero direction, found [0, 0, 0]");
       s.axis = axis.normalized();
       break;
     }
   }
-  typed.done();
+  o.done();
   return s;
 }
 

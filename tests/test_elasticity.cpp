@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 
 #include "elastic_fixture.h"
+#include "uniaxial.h"
 
 using namespace lapsph;
 using namespace lapsph::test;
@@ -175,17 +176,10 @@ TEST(UniaxialCube, LiverTractionMatchesTheTable) {
   const double dx = 0.005, n = 12, side = n * dx;
   Block b = make_block(12, 12, 12, dx, R"({"model": "organ_paper", "preset": "liver"})");
   const MaterialLaw& law = b.model.elastic.laws[0];
-  const double strain_of[] = {-0.20, -0.10, -0.05, 0.05, 0.10, 0.20};
-  const double table[] = {-1705, -1012, -548, 637, 1368, 3127};
+  const auto& strain_of = kLiverStrain;
+  const auto& table = kLiverP11;
   for (int k = 0; k < 6; ++k) {
-    const double a = 1 + strain_of[k];
-    double lo = 0.85, hi = 1.15;  // lateral stretch with S22 = 0, near t = 1 (see test_materials)
-    for (int it = 0; it < 200; ++it) {
-      const double t = 0.5 * (lo + hi);
-      (second_piola_stress(law, Mat3(Vec3(a, t, t).asDiagonal()), StrainMeasure::kGreen)(1, 1) > 0 ? hi : lo) = t;
-    }
-    const double t = 0.5 * (lo + hi);
-    Scratch w = forces_at(b.model, affine(b.model, Mat3(Vec3(a, t, t).asDiagonal())));
+    Scratch w = forces_at(b.model, affine(b.model, uniaxial(law, 1 + strain_of[k]).F));
     Vec3 right = Vec3::Zero(), top = Vec3::Zero();
     for (int i = 0; i < b.model.particle_count(); ++i) {
       if (b.model.rest_position[i].x() > 0) right += w.force[i];

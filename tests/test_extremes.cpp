@@ -93,7 +93,9 @@ TEST(Extremes, YoungsModulusFrom100PaTo10MPa) {
   for (double E : {1e2, 1e3, 1e4, 1e5, 1e6, 1e7}) {
     Outcome o = attempt(cube(hookean(E, 0.45)));
     expect_stable_or_clear(o, "E = " + std::to_string(static_cast<long long>(E)) + " Pa");
-    if (E >= 1e4) EXPECT_TRUE(o.report.completed) << E;
+    if (E >= 1e4) {
+      EXPECT_TRUE(o.report.completed) << E;
+    }
   }
 }
 
@@ -124,7 +126,6 @@ TEST(Extremes, HalfCompression) {
 // The guard: at 0.9x the stable limit a fixed step runs; at 2x it is refused with the field named,
 // or (policy adapt) the tick is split into enough substeps.
 TEST(Extremes, StepAroundTheStableLimit) {
-  const Outcome probe = attempt(cube(hookean(1e4, 0.45)));
   auto scene = parse_scene(cube(hookean(1e4, 0.45)), "x.json");
   const double limit = build_model(*scene)->rest_stable_dt;
   auto with_step = [&](double factor, const char* policy) {
@@ -144,7 +145,6 @@ TEST(Extremes, StepAroundTheStableLimit) {
   expect_stable_or_clear(adapted, "2x stable step, adapt");
   EXPECT_TRUE(adapted.report.completed);
   EXPECT_GE(adapted.report.max_substeps, static_cast<int>(std::ceil(1e-3 / limit))) << "the guard split the tick";
-  (void)probe;
 }
 
 // The organ tensor stiffens with tr eps (eq. 10): a step stable at rest is not stable stretched.
@@ -170,10 +170,11 @@ TEST(Extremes, TinyAndFullyClampedBodies) {
   Outcome one = attempt(cube(soft, "", "{}", 0.01, 0.01));
   expect_stable_or_clear(one, "one particle");
   EXPECT_TRUE(one.report.completed);
-  std::string two_text = cube(soft, "", "{}", 0.01, 0.01);
-  two_text.replace(two_text.find("[0.01, 0.01, 0.01]"), 18, "[0.02, 0.01, 0.01]");
-  two_text.replace(two_text.find("\"fixed\": [{"), 11, "\"fixed\": [], \"unused\": [{");
-  Outcome two = attempt(two_text.substr(0, two_text.find(", \"unused\"")) + "}");
+  // two free particles side by side (no clamp: the 2 x 1 x 1 box has no base layer of its own)
+  Outcome two = attempt(R"({"format": "lapsph-scene", "version": 1, "simulation": {"duration": 0.02},
+    "materials": {"m": )" + soft + R"(},
+    "bodies": [{"name": "pair", "material": "m", "spacing": 0.01,
+                "shape": {"type": "box", "center": [0, 0, 0], "size": [0.02, 0.01, 0.01]}}]})");
   expect_stable_or_clear(two, "two particles");
   EXPECT_TRUE(two.report.completed);
   std::string all_fixed = cube(soft);

@@ -5,8 +5,11 @@
 #include <functional>
 
 #include "lapsph/materials.h"
+#include "uniaxial.h"
 
 using namespace lapsph;
+using lapsph::test::uniaxial;
+using lapsph::test::Uniaxial;
 
 namespace {
 
@@ -22,24 +25,6 @@ MaterialLaw organ(MaterialModel model, const OrganPreset& p) {
   d.lambda1 = p.lambda1, d.lambda2 = p.lambda2, d.lambda3 = p.lambda3, d.density = p.density;
   d.bulk_modulus = 4 * p.lambda1 * p.lambda3 * p.lambda3 + 8.0 / 3.0 * p.lambda2;
   return material_law(d);
-}
-
-// Uniaxial stress: stretch a along x, find the lateral stretch t with S22 = 0 by bisection, return
-// P11 and J. The bracket stays within 15 % of t = 1: the paper's law has a second, collapsed
-// stress-free state (J near 0.26 here) that a wider bracket can land on.
-struct Uniaxial {
-  double P11, J, lateral;
-};
-Uniaxial uniaxial(const MaterialLaw& law, double a, StrainMeasure measure = StrainMeasure::kGreen) {
-  double lo = 0.85, hi = 1.15;
-  auto F = [&](double t) { return Mat3(Vec3(a, t, t).asDiagonal()); };
-  for (int i = 0; i < 200; ++i) {
-    const double t = 0.5 * (lo + hi);
-    (second_piola_stress(law, F(t), measure)(1, 1) > 0 ? hi : lo) = t;
-  }
-  const double t = 0.5 * (lo + hi);
-  const Mat3 P = F(t) * second_piola_stress(law, F(t), measure);
-  return {P(0, 0), a * t * t, t};
 }
 
 // dW/dF by central differences, entry by entry.
@@ -96,8 +81,8 @@ TEST(Materials, PaperLiverRestModuli) {
 // volume loss of the non-hyperelastic law.
 TEST(Materials, PaperLiverUniaxialTable) {
   const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
-  const double strain[] = {-0.20, -0.10, -0.05, 0.05, 0.10, 0.20};
-  const double table[] = {-1705, -1012, -548, 637, 1368, 3127};
+  const auto& strain = lapsph::test::kLiverStrain;
+  const auto& table = lapsph::test::kLiverP11;
   for (int k = 0; k < 6; ++k) {
     const Uniaxial u = uniaxial(law, 1 + strain[k]);
     std::printf("  liver uniaxial %+.0f %%: P11 = %.1f Pa (table %.0f), J = %.4f\n", 100 * strain[k], u.P11, table[k], u.J);
