@@ -23,6 +23,8 @@ find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(Bullet REQUIRED)
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)
+set(GDCM_SKIP_USE_VTK ON)  # the C++ libraries only
+find_package(GDCM REQUIRED)
 
 add_compile_options(-Wall -Wextra)
 if(LAPSPH_SANITIZE)
@@ -36,6 +38,7 @@ add_library(lapsph_core STATIC
   src/build_model.cpp
   src/constraints.cpp
   src/controls.cpp
+  src/dicom_io.cpp
   src/elastic_precompute.cpp
   src/elasticity.cpp
   src/error.cpp
@@ -45,7 +48,7 @@ add_library(lapsph_core STATIC
   src/kernels.cpp
   src/loop.cpp
   src/materials.cpp
-  src/organ.cpp
+  src/organ_sampling.cpp
   src/output_files.cpp
   src/output_probes.cpp
   src/output_summary.cpp
@@ -53,6 +56,7 @@ add_library(lapsph_core STATIC
   src/report.cpp
   src/sampling.cpp
   src/scene_json.cpp
+  src/segment.cpp
   src/skinning.cpp
   src/stability.cpp
   src/state.cpp
@@ -62,7 +66,7 @@ add_library(lapsph_core STATIC
   src/volume_io.cpp
 )
 target_include_directories(lapsph_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB)
+target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF)
 
 add_executable(lapsph src/main.cpp)
 target_link_libraries(lapsph PRIVATE lapsph_core)

@@ -1,4 +1,4 @@
-// Volume files: NIfTI-1/2 (read and write) and NRRD (read). zlib is used here and nowhere else.
+// Volume files: NIfTI-1/2 (read and write), NRRD and MetaImage (read). zlib is used here and nowhere else.
 #include <zlib.h>
 
 #include <cmath>
@@ -90,10 +90,10 @@ Mat3 quaternion_rotation(double b, double c, double d) {
   return R;
 }
 
-// Inflates a whole gzip stream held in memory; false when it is corrupt or cut short.
+// Inflates a whole gzip or zlib stream held in memory; false when it is corrupt or cut short.
 bool gunzip(const unsigned char* data, std::size_t size, std::vector<unsigned char>& out) {
   z_stream z{};
-  if (inflateInit2(&z, 16 + MAX_WBITS) != Z_OK) return false;
+  if (inflateInit2(&z, 32 + MAX_WBITS) != Z_OK) return false;  // 32: detect the gzip or zlib header
   z.next_in = const_cast<unsigned char*>(data);
   z.avail_in = static_cast<uInt>(size);
   unsigned char buf[1 << 16];
@@ -243,12 +243,129 @@ Expected<Volume> read_nrrd(const std::string& path) {
   return v;
 }
 
-Expected<Volume> read_volume(const std::string& path) {
+// MetaImage (.mhd header with a data file, or .mha with the data attached): "Key = Value" lines up
+// to ElementDataFile. Supported: NDims 3, scalar element types, little endian, raw or zlib
+// (CompressedData = True). Geometry is ITK's: Offset is voxel (0,0,0)'s centre, and the i-th triple
+// of TransformMatrix is index axis i's direction, in the LPS frame (converted here to RAS).
+Expected<Volume> read_metaimage(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::map<std::string, std::string> field;
+  std::size_t at = 0, data_start = std::string::npos;
+  while (at < bytes.size()) {
+    std::size_t end = bytes.find('\n', at);
+    if (end == std::string::npos) end = bytes.size();
+    const std::string line = trim(bytes.substr(at, end - at));
+    at = end + 1;
+    if (line.empty()) continue;
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) return bad_input(path, "", "expected \"Key = Value\" header lines, found \"" + line.substr(0, 60) + "\"");
+    const std::string key = trim(line.substr(0, eq));
+    field[key] = trim(line.substr(eq + 1));
+    if (key == "ElementDataFile") { data_start = std::min(at, bytes.size()); break; }
+  }
+  auto need = [&](const char* key) -> Expected<std::string> {
+    auto it = field.find(key);
+    if (it == field.end()) return bad_input(path, key, "missing; this field is required");
+    return it->second;
+  };
+  auto data_file = need("ElementDataFile");
+  if (!data_file) return data_file.error();
+  if (field.count("ObjectType") && field["ObjectType"] != "Image")
+    return bad_input(path, "ObjectType", "expected Image, found " + field["ObjectType"]);
+  auto ndims = need("NDims");
+  if (!ndims) return ndims.error();
+  if (*ndims != "3") return bad_input(path, "NDims", "expected 3, found " + *ndims);
+  if (field.count("ElementNumberOfChannels") && field["ElementNumberOfChannels"] != "1")
+    return bad_input(path, "ElementNumberOfChannels", "expected 1 (a scalar volume), found " + field["ElementNumberOfChannels"]);
+  for (const char* order : {"BinaryDataByteOrderMSB", "ElementByteOrderMSB"})
+    if (field.count(order) && field[order] != "False" && field[order] != "false")
+      return bad_input(path, order, "big-endian data is not supported (expected False)");
+  Volume v;
+  v.file = path;
+  auto dims = need("DimSize");
+  if (!dims) return dims.error();
+  const std::vector<double> n = numbers_in(*dims);
+  if (n.size() != 3) return bad_input(path, "DimSize", "expected 3 sizes, found \"" + *dims + "\"");
+  for (int k = 0; k < 3; ++k) {
+    if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, "DimSize", "expected positive whole sizes, found \"" + *dims + "\"");
+    v.dims[k] = static_cast<std::int64_t>(n[k]);
+  }
+  auto type = need("ElementType");
+  if (!type) return type.error();
+  const std::map<std::string, int> types = {{"MET_UCHAR", 2},  {"MET_CHAR", 256}, {"MET_SHORT", 4},  {"MET_USHORT", 512},
+                                            {"MET_INT", 8},    {"MET_UINT", 768}, {"MET_FLOAT", 16}, {"MET_DOUBLE", 64}};
+  auto t = types.find(*type);
+  if (t == types.end()) return bad_input(path, "ElementType", "unsupported type \"" + *type + "\"");
+  const int datatype = t->second, bytes_per = datatype_bytes(datatype);
+  Vec3 spacing = Vec3::Ones();
+  const char* spacing_key = field.count("ElementSpacing") ? "ElementSpacing" : "ElementSize";
+  if (field.count(spacing_key)) {
+    const std::vector<double> sp = numbers_in(field[spacing_key]);
+    if (sp.size() != 3) return bad_input(path, spacing_key, "expected 3 spacings, found \"" + field[spacing_key] + "\"");
+    spacing = Vec3(sp[0], sp[1], sp[2]);
+  }
+  for (int a = 0; a < 3; ++a)
+    if (!(spacing[a] > 0.0) || !std::isfinite(spacing[a]))
+      return bad_input(path, spacing_key, "expected positive spacings, found \"" + field[spacing_key] + "\"");
+  Mat3 direction = Mat3::Identity();
+  for (const char* key : {"TransformMatrix", "Rotation", "Orientation"}) {
+    if (!field.count(key)) continue;
+    const std::vector<double> d = numbers_in(field[key]);
+    if (d.size() != 9) return bad_input(path, key, "expected 9 numbers, found \"" + field[key] + "\"");
+    for (int axis = 0; axis < 3; ++axis)
+      for (int r = 0; r < 3; ++r) direction(r, axis) = d[static_cast<std::size_t>(3 * axis + r)];
+    if (!(std::abs(direction.determinant()) > 1e-6)) return bad_input(path, key, "the voxel axes are degenerate");
+    break;
+  }
+  for (const char* key : {"Offset", "Position", "Origin"}) {
+    if (!field.count(key)) continue;
+    const std::vector<double> o = numbers_in(field[key]);
+    if (o.size() != 3 || !std::isfinite(o[0] + o[1] + o[2])) return bad_input(path, key, "expected a 3-vector, found \"" + field[key] + "\"");
+    v.origin = Vec3(o[0], o[1], o[2]);
+    break;
+  }
+  v.linear = direction * spacing.asDiagonal();
+  v.linear.row(0) *= -1, v.linear.row(1) *= -1, v.origin.x() *= -1, v.origin.y() *= -1;  // LPS -> RAS
+  v.linear *= kMillimetre;
+  v.origin *= kMillimetre;
+  std::string payload;
+  if (*data_file == "LOCAL") {
+    payload = bytes.substr(data_start);
+  } else {
+    const auto file = (std::filesystem::path(path).parent_path() / *data_file).string();
+    std::ifstream d(file, std::ios::binary);
+    if (!d) return bad_input(path, "ElementDataFile", "cannot read " + file);
+    payload.assign((std::istreambuf_iterator<char>(d)), std::istreambuf_iterator<char>());
+  }
+  std::vector<unsigned char> raw;
+  const bool compressed = field.count("CompressedData") && (field["CompressedData"] == "True" || field["CompressedData"] == "true");
+  if (compressed) {
+    if (!gunzip(reinterpret_cast<const unsigned char*>(payload.data()), payload.size(), raw))
+      return bad_input(path, "CompressedData", "the zlib data is corrupt or truncated");
+  } else {
+    raw.assign(payload.begin(), payload.end());
+  }
+  const std::size_t want = static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes_per);
+  if (raw.size() < want)
+    return bad_input(path, "", "truncated: expected " + std::to_string(want) + " bytes of voxel data, found " + std::to_string(raw.size()));
+  v.values.resize(static_cast<std::size_t>(v.count()));
+  for (std::int64_t i = 0; i < v.count(); ++i) v.values[static_cast<std::size_t>(i)] = voxel_value(raw.data() + i * bytes_per, datatype);
+  return v;
+}
+
+Expected<Volume> read_volume(const std::string& path, const std::string& series_uid) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) return read_dicom_series(path, series_uid);
+  if (!series_uid.empty()) return bad_input(path, "series", "a series UID applies only to a DICOM folder");
   const std::string name = std::filesystem::path(path).filename().string();
   auto ends = [&](const char* suffix) { const std::string s(suffix); return name.size() >= s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0; };
   if (ends(".nrrd") || ends(".nhdr")) return read_nrrd(path);
   if (ends(".nii") || ends(".nii.gz")) return read_nifti(path);
-  return bad_input(path, "", "unknown volume format: expected .nii, .nii.gz, .nrrd or .nhdr");
+  if (ends(".mhd") || ends(".mha")) return read_metaimage(path);
+  return bad_input(path, "", "unknown volume format: expected .nii, .nii.gz, .nrrd, .nhdr, .mhd, .mha or a DICOM folder");
 }
 
 Expected<Volume> read_nifti(const std::string& path) {

@@ -18,6 +18,7 @@ set(LAPSPH_TESTS
   test_extremes
   test_volume
   test_surface
+  test_dicom
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -36,8 +36,28 @@ Expected<Volume> read_nifti(const std::string& path);
 // LPS "space directions" (LPS is converted to RAS), or "spacings".
 Expected<Volume> read_nrrd(const std::string& path);
 
-// By file name: .nii / .nii.gz (NIfTI), .nrrd / .nhdr (NRRD).
-Expected<Volume> read_volume(const std::string& path);
+// MetaImage (.mhd with a data file, or .mha): raw or zlib, little endian, ITK's LPS geometry
+// (converted to RAS).
+Expected<Volume> read_metaimage(const std::string& path);
+
+// A DICOM series in a folder (one slice per file; any transfer syntax GDCM decodes, JPEG 2000 and
+// JPEG-LS included). Slices are ordered along the slice normal; ImagePositionPatient,
+// ImageOrientationPatient and PixelSpacing give the geometry (LPS, converted to RAS); Rescale
+// Slope/Intercept give HU. A folder with several series needs `series_uid` (SeriesInstanceUID);
+// without it the error lists them.
+Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid);
+
+// Rewrites one DICOM slice with another transfer syntax (JPEG-LS lossless, or uncompressed explicit
+// little endian) and optionally another SeriesInstanceUID: for tests and tools.
+struct DicomCopy {
+  bool jpeg_ls = false;
+  std::string series_uid;  // "" keeps it
+};
+Status copy_dicom_slice(const std::string& in, const std::string& out, const DicomCopy& how);
+
+// By file name: .nii / .nii.gz (NIfTI), .nrrd / .nhdr (NRRD), .mhd / .mha (MetaImage), a folder
+// (a DICOM series: `series_uid` picks one when the folder holds several).
+Expected<Volume> read_volume(const std::string& path, const std::string& series_uid = "");
 
 // Writes a NIfTI-1 (.nii or .nii.gz) with an sform: for tests and tools.
 Status write_nifti(const std::string& path, const Volume& volume, std::int16_t datatype);
@@ -49,10 +69,30 @@ struct OrganMask {
   std::int64_t voxels = 0;
   double volume_m3 = 0.0;            // voxels * voxel volume
   Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();  // patient-frame bounds of the selected voxels (centres +- half a voxel)
+
+  bool contains(const Vec3& p) const;  // is the voxel nearest p selected?
+  Vec3 centroid() const;               // of the selected voxels' centres, m
 };
+
+// Recounts voxels, volume and bounds after `inside` changed.
+void update_mask_measures(OrganMask& mask);
 
 // `path` is the JSON path for messages; an absent label lists the labels that are present.
 Expected<OrganMask> select_label(const Volume& volume, int label, const std::string& scene_file, const std::string& path);
+
+// Voxels with lo <= value <= hi (HU for CT), then one 6-connected component: all of them, the
+// largest (ties: the first in voxel order), or the one holding the seed point.
+struct WindowSelection {
+  double lo = 0.0, hi = 0.0;
+  enum Component { kAll, kLargest, kSeed } component = kLargest;
+  Vec3 seed = Vec3::Zero();  // m, patient frame (kSeed)
+};
+Expected<OrganMask> select_window(const Volume& volume, const WindowSelection& window, const std::string& scene_file, const std::string& path);
+
+// Morphological clean-up with a 6-connected structuring element of the given radius (voxels): an
+// opening (erode, then dilate) removes specks and thin bridges; a closing (dilate, then erode) fills
+// pinholes and narrow gaps. Refused when nothing is left.
+Status clean_mask(OrganMask& mask, int opening, int closing, const std::string& scene_file, const std::string& path);
 
 // Particles filling a mask on a cubic lattice of `spacing` (m) aligned with the patient axes. Each
 // lattice cell's coverage f (the fraction inside the mask) is estimated at sub-voxel resolution; a

@@ -1,52 +1,11 @@
-// Organ selection from a label map and particle sampling of the selected voxels (paper Sec. 2).
+// Particle sampling of an organ mask (paper Sec. 2).
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
-#include <set>
-#include <sstream>
 
 #include "lapsph/volume.h"
 
 namespace lapsph {
-
-Expected<OrganMask> select_label(const Volume& v, int label, const std::string& scene_file, const std::string& path) {
-  OrganMask m;
-  m.volume = &v;
-  m.inside.assign(static_cast<std::size_t>(v.count()), 0);
-  std::array<std::int64_t, 3> lo{v.dims}, hi{-1, -1, -1};
-  for (std::int64_t k = 0; k < v.dims[2]; ++k)
-    for (std::int64_t j = 0; j < v.dims[1]; ++j)
-      for (std::int64_t i = 0; i < v.dims[0]; ++i) {
-        const std::int64_t at = v.index(i, j, k);
-        if (std::lround(v.values[static_cast<std::size_t>(at)]) != label) continue;
-        m.inside[static_cast<std::size_t>(at)] = 1;
-        ++m.voxels;
-        const std::int64_t idx[3] = {i, j, k};
-        for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], idx[a]), hi[a] = std::max(hi[a], idx[a]);
-      }
-  if (m.voxels == 0) {
-    std::set<long> present;
-    for (float x : v.values) present.insert(std::lround(x));
-    std::ostringstream s;
-    s << "label " << label << " is not in " << v.file << " (an empty mask); labels present: ";
-    int shown = 0;
-    for (long p : present) {
-      if (shown++ == 40) { s << ", ..."; break; }
-      s << (shown > 1 ? ", " : "") << p;
-    }
-    return bad_input(scene_file, path, s.str());
-  }
-  m.volume_m3 = static_cast<double>(m.voxels) * v.voxel_volume();
-  // patient-frame bounds of the selected voxels' corners
-  m.lo = Vec3::Constant(1e300), m.hi = Vec3::Constant(-1e300);
-  for (int c = 0; c < 8; ++c) {
-    const Vec3 corner((c & 1 ? hi[0] : lo[0]) + (c & 1 ? 0.5 : -0.5), (c & 2 ? hi[1] : lo[1]) + (c & 2 ? 0.5 : -0.5),
-                      (c & 4 ? hi[2] : lo[2]) + (c & 4 ? 0.5 : -0.5));
-    const Vec3 p = v.position(corner.x(), corner.y(), corner.z());
-    m.lo = m.lo.cwiseMin(p), m.hi = m.hi.cwiseMax(p);
-  }
-  return m;
-}
 
 MaskSample sample_mask(const OrganMask& mask, double spacing) {
   const Volume& v = *mask.volume;

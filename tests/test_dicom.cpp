@@ -1,0 +1,234 @@
+// DICOM series (JPEG 2000 and JPEG-LS via GDCM) and MetaImage readers, and the agreement of the
+// DICOM CT with its NIfTI label map in the patient frame (issue: "one organ read from the DICOM
+// series and from its NIfTI label map lands in the same place").
+//
+// Data: tests/data/totalseg-ct-dicom (8 of the 20 JPEG 2000 slices of TotalSegmentator's example
+// series, and the full label map made from that series; Apache-2.0, LICENSE.md beside it).
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "lapsph/volume.h"
+
+namespace fs = std::filesystem;
+using namespace lapsph;
+
+namespace {
+
+const std::string kData = std::string(LAPSPH_SOURCE_DIR) + "/tests/data/totalseg-ct-dicom";
+const std::string kSlices = kData + "/slices";
+const std::string kLabels = kData + "/example_seg_dicom.nii.gz";
+
+fs::path scratch_dir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("lapsph_test_dicom_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+std::vector<fs::path> slice_files() {
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(kSlices)) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  return files;
+}
+
+}  // namespace
+
+TEST(Dicom, ReadsTheJpeg2000SeriesWithItsGeometry) {
+  auto ct = read_volume(kSlices);
+  ASSERT_TRUE(ct) << ct.error().what();
+  EXPECT_EQ(ct->dims[0], 512);
+  EXPECT_EQ(ct->dims[1], 512);
+  EXPECT_EQ(ct->dims[2], 8);
+  // SOURCE.md: PixelSpacing 0.9765625 mm, slice step 2 mm, orientation 1\0\0\0\1\0 (LPS)
+  const Vec3 s = ct->spacing();
+  EXPECT_NEAR(s.x(), 0.9765625e-3, 1e-12);
+  EXPECT_NEAR(s.y(), 0.9765625e-3, 1e-12);
+  EXPECT_NEAR(s.z(), 2e-3, 1e-9);
+  // LPS +x (towards the patient's left) is RAS -x; +y (posterior) is RAS -y; slices ascend in z
+  EXPECT_LT(ct->linear(0, 0), 0.0);
+  EXPECT_LT(ct->linear(1, 1), 0.0);
+  EXPECT_GT(ct->linear(2, 2), 0.0);
+  // the lowest of the 8 shipped slices (InstanceNumber 278) has ImagePositionPatient z = -788.5 mm
+  EXPECT_NEAR(ct->origin.z(), -0.7885, 1e-9);
+  // HU after RescaleIntercept -1024: air near -1000, bone above +300
+  const auto [lo, hi] = std::minmax_element(ct->values.begin(), ct->values.end());
+  EXPECT_LE(*lo, -1000.0f);
+  EXPECT_GE(*hi, 300.0f);
+}
+
+TEST(Dicom, AgreesWithItsNiftiLabelMapOnTheLiver) {
+  auto ct = read_volume(kSlices);
+  auto labels = read_volume(kLabels);
+  ASSERT_TRUE(ct) << ct.error().what();
+  ASSERT_TRUE(labels) << labels.error().what();
+  const Mat3 to_label = labels->linear.inverse();
+  // every CT voxel centre falls on a label voxel centre: the two grids coincide
+  double worst = 0.0;
+  for (std::int64_t k = 0; k < ct->dims[2]; ++k)
+    for (std::int64_t c = 0; c < 4; ++c) {
+      const double i = (c & 1) ? ct->dims[0] - 1 : 0, j = (c & 2) ? ct->dims[1] - 1 : 0;
+      const Vec3 f = to_label * (ct->position(i, j, static_cast<double>(k)) - labels->origin);
+      worst = std::max(worst, (f - f.array().round().matrix()).cwiseAbs().maxCoeff());
+    }
+  EXPECT_LT(worst, 1e-3) << "CT voxel centres miss the label grid by " << worst << " voxel";
+
+  // the label's slice at the lowest CT slice's height is the same slice of the same series
+  const Vec3 lowest = to_label * (ct->origin - labels->origin);
+  EXPECT_NEAR(labels->position(0, 0, std::round(lowest.z())).z(), -0.7885, 1e-9);
+
+  // Anatomy: the liver label, carried into the CT through the patient frame, lands on liver-like HU
+  // (50..150; the label's mean is about 90 HU). Shifting the label by d voxels along an axis shows
+  // where it fits best. In plane, the fit peaks within one voxel of zero shift. Along z the signal is
+  // too flat to locate (3 mm thick slices every 2 mm; measured: the fraction changes by 0.3 % over
+  // +-2 slices), so z rests on the geometric check above. A reader that mirrored the image (the
+  // classic LPS/RAS slip) puts the label on the spine and the spleen side: far below.
+  auto liver = select_label(*labels, 5, "test", "label");
+  ASSERT_TRUE(liver);
+  auto in_window_fraction = [&](int axis, double shift, bool mirror) {
+    long in = 0, all = 0;
+    for (std::int64_t k = 0; k < ct->dims[2]; ++k)
+      for (std::int64_t j = 0; j < ct->dims[1]; ++j)
+        for (std::int64_t i = 0; i < ct->dims[0]; ++i) {
+          Vec3 at(static_cast<double>(mirror ? ct->dims[0] - 1 - i : i), static_cast<double>(j), static_cast<double>(k));
+          at[axis] += shift;
+          if (!liver->contains(ct->position(at.x(), at.y(), at.z()))) continue;
+          const float hu = ct->values[static_cast<std::size_t>(ct->index(i, j, k))];
+          ++all, in += hu >= 50.0f && hu <= 150.0f;
+        }
+    return all ? static_cast<double>(in) / static_cast<double>(all) : 0.0;
+  };
+  const double aligned = in_window_fraction(0, 0.0, false);
+  EXPECT_GT(aligned, 0.9);
+  for (int axis = 0; axis < 2; ++axis) {
+    int best = 0;
+    double best_fraction = 0.0;
+    for (int d = -3; d <= 3; ++d)
+      if (const double f = in_window_fraction(axis, d, false); f > best_fraction) best = d, best_fraction = f;
+    EXPECT_LE(std::abs(best), 1) << "axis " << axis << ": the label fits the CT best at a shift of " << best << " voxels";
+  }
+  // measured: 0.96 aligned, 0.56 mirrored
+  EXPECT_LT(in_window_fraction(0, 0.0, true), aligned - 0.2) << "a mirrored image would fit as well: the test could not see a flip";
+}
+
+TEST(Dicom, ReadsJpegLsSlicesAsTheSameHu) {
+  // JPEG-LS lossless copies of two slices decode to exactly the JPEG 2000 values
+  const fs::path dir = scratch_dir("jpegls");
+  const auto files = slice_files();
+  for (int s = 0; s < 2; ++s) {
+    Status st = copy_dicom_slice(files[static_cast<std::size_t>(s)].string(), (dir / files[static_cast<std::size_t>(s)].filename()).string(), {true, ""});
+    ASSERT_TRUE(st) << st.error().what();
+  }
+  std::ifstream probe(dir / files[0].filename(), std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(probe)), std::istreambuf_iterator<char>());
+  EXPECT_NE(bytes.find("1.2.840.10008.1.2.4.80"), std::string::npos) << "the copy is not JPEG-LS lossless";
+  auto ls = read_volume(dir.string());
+  ASSERT_TRUE(ls) << ls.error().what();
+  // the reference: the same two slices as JPEG 2000
+  const fs::path j2k = scratch_dir("j2k");
+  for (int s = 0; s < 2; ++s) fs::copy_file(files[static_cast<std::size_t>(s)], j2k / files[static_cast<std::size_t>(s)].filename());
+  auto ref = read_volume(j2k.string());
+  ASSERT_TRUE(ref) << ref.error().what();
+  EXPECT_EQ(ls->dims, ref->dims);
+  EXPECT_EQ(ls->values, ref->values);
+  EXPECT_TRUE(ls->linear.isApprox(ref->linear, 1e-12));
+  EXPECT_TRUE(ls->origin.isApprox(ref->origin, 1e-12));
+}
+
+TEST(Dicom, AFolderWithTwoSeriesIsRefusedWithTheListOrReadByUid) {
+  const fs::path dir = scratch_dir("two_series");
+  const auto files = slice_files();
+  for (int s = 0; s < 3; ++s) fs::copy_file(files[static_cast<std::size_t>(s)], dir / files[static_cast<std::size_t>(s)].filename());
+  const std::string other = "1.2.826.0.1.3680043.2.1125.42";
+  for (int s = 3; s < 5; ++s) {
+    Status st = copy_dicom_slice(files[static_cast<std::size_t>(s)].string(), (dir / ("other" + std::to_string(s))).string(), {false, other});
+    ASSERT_TRUE(st) << st.error().what();
+  }
+  std::ofstream(dir / "README.txt") << "not DICOM";
+  auto both = read_volume(dir.string());
+  ASSERT_FALSE(both);
+  const std::string m = both.error().what();
+  EXPECT_NE(m.find("2 series"), std::string::npos) << m;
+  EXPECT_NE(m.find(other + " (CT"), std::string::npos) << m;
+  EXPECT_NE(m.find("3 files"), std::string::npos) << m;
+  auto picked = read_volume(dir.string(), other);
+  ASSERT_TRUE(picked) << picked.error().what();
+  EXPECT_EQ(picked->dims[2], 2);
+  auto missing = read_volume(dir.string(), "1.2.3");
+  ASSERT_FALSE(missing);
+  EXPECT_NE(missing.error().what().find("series 1.2.3 is not in the folder"), std::string::npos) << missing.error().what();
+}
+
+TEST(Dicom, AGapInTheSeriesAndAnEmptyFolderAreRefused) {
+  const fs::path dir = scratch_dir("gap");
+  const auto files = slice_files();
+  for (int s : {0, 1, 3}) fs::copy_file(files[static_cast<std::size_t>(s)], dir / files[static_cast<std::size_t>(s)].filename());
+  auto gap = read_volume(dir.string());
+  ASSERT_FALSE(gap);
+  EXPECT_NE(gap.error().what().find("a slice is missing"), std::string::npos) << gap.error().what();
+  EXPECT_NE(gap.error().what().find("ImagePositionPatient"), std::string::npos) << gap.error().what();
+  const fs::path empty = scratch_dir("empty");
+  std::ofstream(empty / "notes.txt") << "hello";
+  auto none = read_volume(empty.string());
+  ASSERT_FALSE(none);
+  EXPECT_NE(none.error().what().find("no DICOM files"), std::string::npos) << none.error().what();
+}
+
+// MetaImage: ITK's LPS geometry. A file written by hand with a known TransformMatrix and Offset
+// lands where the same voxels written as NIfTI (RAS) land.
+TEST(MetaImage, RawAndCompressedHonourOffsetSpacingAndDirection) {
+  const fs::path dir = scratch_dir("mha");
+  const std::int64_t nx = 4, ny = 3, nz = 2;
+  std::vector<std::int16_t> data(nx * ny * nz);
+  for (std::size_t i = 0; i < data.size(); ++i) data[i] = static_cast<std::int16_t>(i * 7 - 20);
+  const std::string header =
+      "ObjectType = Image\nNDims = 3\nBinaryData = True\nBinaryDataByteOrderMSB = False\n"
+      "TransformMatrix = 0 1 0 -1 0 0 0 0 1\nOffset = 10 -20 30\nElementSpacing = 0.5 0.75 2\n"
+      "DimSize = 4 3 2\nElementType = MET_SHORT\n";
+  {
+    std::ofstream f(dir / "a.mha", std::ios::binary);
+    f << header << "ElementDataFile = LOCAL\n";
+    f.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size() * 2));
+  }
+  {
+    std::ofstream f(dir / "b.mhd");
+    f << header << "ElementDataFile = b.raw\n";
+    std::ofstream r(dir / "b.raw", std::ios::binary);
+    r.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size() * 2));
+  }
+  for (const char* name : {"a.mha", "b.mhd"}) {
+    auto v = read_volume((dir / name).string());
+    ASSERT_TRUE(v) << v.error().what();
+    EXPECT_EQ(v->dims, (std::array<std::int64_t, 3>{nx, ny, nz}));
+    EXPECT_EQ(v->values[5], 15.0f);
+    // LPS: axis i runs along +y (posterior) with 0.5 mm, axis j along -x (towards the right) with
+    // 0.75 mm; voxel (0,0,0) at LPS (10, -20, 30) mm = RAS (-10, 20, 30) mm
+    EXPECT_TRUE(v->origin.isApprox(Vec3(-0.010, 0.020, 0.030), 1e-12)) << v->origin.transpose();
+    EXPECT_TRUE(v->position(1, 0, 0).isApprox(Vec3(-0.010, 0.0195, 0.030), 1e-12)) << v->position(1, 0, 0).transpose();
+    EXPECT_TRUE(v->position(0, 1, 0).isApprox(Vec3(-0.00925, 0.020, 0.030), 1e-12)) << v->position(0, 1, 0).transpose();
+    EXPECT_TRUE(v->position(0, 0, 1).isApprox(Vec3(-0.010, 0.020, 0.032), 1e-12));
+  }
+  // truncated data and zero spacing are refused by field
+  {
+    std::ofstream f(dir / "short.mha", std::ios::binary);
+    f << header << "ElementDataFile = LOCAL\n";
+    f.write(reinterpret_cast<const char*>(data.data()), 10);
+  }
+  auto cut = read_volume((dir / "short.mha").string());
+  ASSERT_FALSE(cut);
+  EXPECT_NE(cut.error().what().find("truncated"), std::string::npos) << cut.error().what();
+  {
+    std::ofstream f(dir / "zero.mha", std::ios::binary);
+    std::string h = header;
+    h.replace(h.find("0.5 0.75 2"), 10, "0.5 0 2");
+    f << h << "ElementDataFile = LOCAL\n";
+    f.write(reinterpret_cast<const char*>(data.data()), static_cast<std::streamsize>(data.size() * 2));
+  }
+  auto zero = read_volume((dir / "zero.mha").string());
+  ASSERT_FALSE(zero);
+  EXPECT_NE(zero.error().what().find("ElementSpacing: expected positive spacings"), std::string::npos) << zero.error().what();
+}
