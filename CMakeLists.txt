@@ -38,6 +38,7 @@ add_library(lapsph_core STATIC
   src/build_model.cpp
   src/constraints.cpp
   src/controls.cpp
+  src/decimate.cpp
   src/dicom_io.cpp
   src/elastic_precompute.cpp
   src/elasticity.cpp

@@ -144,3 +144,37 @@ TEST(Skinning, RigidAndAffineMotionMoveTheSurfaceAlike) {
     EXPECT_LT(e0, (M - Mat3::Identity()).norm() * 0.006 * 1.5 + 1e-12);
   }
 }
+
+// Decimation keeps the liver closed and outward, reaches the target, and keeps its shape: the
+// enclosed volume and every vertex stay close to the smoothed full-resolution surface.
+TEST(Surface, DecimationReachesTheTargetAndStaysWatertight) {
+  auto v = read_nifti(kLabels);
+  ASSERT_TRUE(v.ok());
+  auto m = select_label(*v, 5, "t.json", "x");
+  ASSERT_TRUE(m.ok());
+  TriangleMesh full = extract_surface(*m);
+  taubin_smooth(full, 10);
+  const double full_volume = full.enclosed_volume();
+  for (std::int64_t target : {20000LL, 5000LL, 1000LL}) {
+    const TriangleMesh low = decimate(full, target);
+    const double change = low.enclosed_volume() / full_volume - 1;
+    // distance of each kept vertex to the nearest full-resolution vertex (a one-sided Hausdorff bound
+    // up to the full mesh's own vertex spacing, about 1.5 mm here)
+    double worst = 0.0;
+    for (const Vec3& p : target <= 5000 ? low.vertices : std::vector<Vec3>{}) {  // (the costly check where it matters)
+      double best = 1e9;
+      for (const Vec3& q : full.vertices) best = std::min(best, (p - q).squaredNorm());
+      worst = std::max(worst, std::sqrt(best));
+    }
+    std::printf("  liver %zu -> %zu triangles (target %lld): volume %+.3f %%, farthest vertex %.2f mm\n", full.triangles.size(),
+                low.triangles.size(), static_cast<long long>(target), 100 * change, worst * 1e3);
+    EXPECT_LE(static_cast<std::int64_t>(low.triangles.size()), target);
+    EXPECT_GE(static_cast<std::int64_t>(low.triangles.size()), target - 2) << "each collapse removes two triangles";
+    EXPECT_EQ(low.open_or_inconsistent_edges(), 0) << "watertight after decimation";
+    EXPECT_GT(low.enclosed_volume(), 0.0) << "normals still point outwards";
+    // tolerance: a 3 mm voxel liver of ~1.1 L, 1 % of it is a 0.3 mm layer over its surface
+    EXPECT_LT(std::abs(change), 0.01);
+    EXPECT_LT(worst, 3e-3) << "within one CT voxel (3 mm) of the full surface";
+  }
+  EXPECT_EQ(decimate(full, 5000).vertices, decimate(full, 5000).vertices) << "deterministic";
+}

@@ -28,4 +28,9 @@ TriangleMesh extract_surface(const OrganMask& mask);
 // Taubin smoothing: `iterations` pairs of a shrinking (lambda) and an inflating (mu) Laplacian step.
 void taubin_smooth(TriangleMesh& mesh, int iterations, double lambda = 0.5, double mu = -0.53);
 
+// Quadric-error edge collapses down to `target_triangles` (or until no collapse keeps the mesh a
+// closed, unflipped 2-manifold). A closed, outward-oriented input stays closed and outward-oriented.
+// Deterministic.
+TriangleMesh decimate(const TriangleMesh& mesh, std::int64_t target_triangles);
+
 }  // namespace lapsph
