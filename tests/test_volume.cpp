@@ -83,6 +83,61 @@ TEST(Organs, ParticlesAtThreeLevelsOfDetailKeepTheVolume) {
   }
 }
 
+// Near-surface refinement: the layer within one coarse cell of the surface has eight times the
+// particle density, the deep interior keeps the coarse spacing, and the volumes still sum to the
+// organ's within 2 %.
+TEST(Organs, NearSurfaceRefinementIsDenserAtTheSurfaceAndKeepsTheVolume) {
+  auto v = read_nifti(kLabels);
+  ASSERT_TRUE(v.ok());
+  auto m = select_label(*v, 5, "s.json", "x");
+  ASSERT_TRUE(m.ok());
+  const double dx = std::cbrt(m->volume_m3 / 3000);
+  const MaskSample uniform = sample_mask(*m, dx), refined = sample_mask(*m, dx, true);
+  double sampled = 0;
+  for (double vol : refined.volumes) sampled += vol;
+  // particles per unit volume in the surface layer (within dx of a voxel outside, along an axis) and
+  // in the deep interior (a cube of half-width 2 dx around it, sampled every other voxel, is all
+  // inside); refined cells reach at most about 1.5 dx in, so neither mixes
+  auto densities = [&](const MaskSample& s) {
+    const Volume& vol = *m->volume;
+    const Mat3 to_index = vol.linear.inverse();
+    auto reaches_outside = [&](const Vec3& f, double distance) {
+      const int reach = static_cast<int>(std::ceil(distance / vol.spacing().minCoeff()));
+      for (int d = -reach; d <= reach; ++d)
+        for (int a = 0; a < 3; ++a) {
+          Vec3 q = f;
+          q[a] += d;
+          if (!m->contains(vol.position(q.x(), q.y(), q.z()))) return true;
+        }
+      return false;
+    };
+    auto deep_inside = [&](const Vec3& f, double distance) {
+      const int reach = static_cast<int>(std::ceil(distance / vol.spacing().minCoeff()));
+      for (int c = -reach; c <= reach; c += 2)
+        for (int b = -reach; b <= reach; b += 2)
+          for (int a = -reach; a <= reach; a += 2)
+            if (!m->contains(vol.position(f.x() + a, f.y() + b, f.z() + c))) return false;
+      return true;
+    };
+    double near = 0, deep = 0, near_volume = 0, deep_volume = 0;
+    for (std::size_t p = 0; p < s.points.size(); ++p) {
+      const Vec3 f = to_index * (s.points[p] - vol.origin);
+      if (reaches_outside(f, dx)) near += 1, near_volume += s.volumes[p];
+      else if (deep_inside(f, 2 * dx)) deep += 1, deep_volume += s.volumes[p];
+    }
+    return std::pair<double, double>{near / near_volume, deep / deep_volume};
+  };
+  const auto [u_near, u_deep] = densities(uniform);
+  const auto [r_near, r_deep] = densities(refined);
+  std::printf("  liver at %.2f mm: uniform %zu particles, refined %zu; per mL near the surface %.2f -> %.2f, deep %.2f -> %.2f; volume %+.2f %%\n",
+              dx * 1e3, uniform.points.size(), refined.points.size(), u_near * 1e-6, r_near * 1e-6, u_deep * 1e-6, r_deep * 1e-6,
+              100 * (sampled / m->volume_m3 - 1));
+  EXPECT_LT(std::abs(sampled / m->volume_m3 - 1), 0.02);
+  EXPECT_GT(r_near, 4.0 * u_near) << "the surface layer is refined (8x in full cells, less where cells are cut)";
+  EXPECT_NEAR(r_deep, u_deep, 0.5 * u_deep) << "the deep interior keeps the coarse spacing";
+  EXPECT_EQ(sample_mask(*m, dx, true).points, refined.points) << "deterministic";
+}
+
 TEST(Organs, AbsentLabelListsTheLabelsPresent) {
   auto v = read_nifti(kLabels);
   ASSERT_TRUE(v.ok());

@@ -94,15 +94,15 @@ Expected<OrganMask> select_window(const Volume& volume, const WindowSelection& w
 // pinholes and narrow gaps. Refused when nothing is left.
 Status clean_mask(OrganMask& mask, int opening, int closing, const std::string& scene_file, const std::string& path);
 
-// Particles filling a mask on a cubic lattice of `spacing` (m) aligned with the patient axes. Each
-// lattice cell's coverage f (the fraction inside the mask) is estimated at sub-voxel resolution; a
-// cell with f >= 1/2 is a particle of volume f spacing^3, and a cell with 0 < f < 1/2 gives its
-// volume to the best-covered particle among its 26 neighbours, so the volumes sum to the mask's.
-// Deterministic.
+// Particles filling a mask on a cubic lattice of `spacing` (m) aligned with the patient axes; with
+// `refine_near_surface`, cells that are not deep inside are split into eight of spacing/2. Each
+// lattice cell's coverage (the fraction inside the mask) is estimated at sub-voxel resolution, and
+// thinly covered cells give their volume to a neighbouring particle, so the volumes sum to the
+// mask's. Deterministic. (Details in src/organ_sampling.cpp.)
 struct MaskSample {
   std::vector<Vec3> points;     // m, patient frame
   std::vector<double> volumes;  // m^3
 };
-MaskSample sample_mask(const OrganMask& mask, double spacing);
+MaskSample sample_mask(const OrganMask& mask, double spacing, bool refine_near_surface = false);
 
 }  // namespace lapsph
