@@ -49,6 +49,7 @@ add_library(lapsph_core STATIC
   src/kernels.cpp
   src/loop.cpp
   src/materials.cpp
+  src/mesh_io.cpp
   src/organ_sampling.cpp
   src/output_files.cpp
   src/output_probes.cpp
@@ -65,9 +66,10 @@ add_library(lapsph_core STATIC
   src/step.cpp
   src/threads.cpp
   src/volume_io.cpp
+  src/voxelize.cpp
 )
 target_include_directories(lapsph_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF)
+target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF assimp::assimp)
 
 add_executable(lapsph src/main.cpp)
 target_link_libraries(lapsph PRIVATE lapsph_core)

@@ -19,6 +19,7 @@ set(LAPSPH_TESTS
   test_volume
   test_surface
   test_dicom
+  test_mesh
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -1,0 +1,122 @@
+// Organs and instruments from closed surface meshes: read through assimp, refused when open,
+// voxelised by ray parity and sampled like CT organs.
+//
+// Data: tests/data/openhelp/Kidney_right.stl (OpenHELP phantom via sofa_env, MIT; LICENSE.md beside it).
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "lapsph/mesh.h"
+#include "lapsph/volume.h"
+
+namespace fs = std::filesystem;
+using namespace lapsph;
+
+namespace {
+
+const std::string kKidney = std::string(LAPSPH_SOURCE_DIR) + "/tests/data/openhelp/Kidney_right.stl";
+
+fs::path scratch(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / "lapsph_test_mesh";
+  fs::create_directories(d);
+  return d / name;
+}
+
+// A 2 x 3 x 4 cm box as OBJ, outward (or inward) faces, optionally missing its top (two triangles).
+std::string box_obj(bool inward, bool open_top) {
+  const double X = 20, Y = 30, Z = 40;  // mm
+  std::ostringstream s;
+  for (int c = 0; c < 8; ++c) s << "v " << (c & 1 ? X : 0) << " " << (c & 2 ? Y : 0) << " " << (c & 4 ? Z : 0) << "\n";
+  // outward quads (1-based corner numbers)
+  const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+  for (int q = 0; q < 6; ++q) {
+    if (open_top && q == 1) continue;
+    int a = quads[q][0], b = quads[q][1], c = quads[q][2], d = quads[q][3];
+    if (inward) std::swap(b, d);
+    s << "f " << a << " " << b << " " << c << "\nf " << a << " " << c << " " << d << "\n";
+  }
+  return s.str();
+}
+
+}  // namespace
+
+TEST(Mesh, ClosedBoxInObjAndPlyReadsClosedAndOutward) {
+  for (bool inward : {false, true}) {
+    const fs::path obj = scratch(inward ? "inward.obj" : "box.obj");
+    std::ofstream(obj) << box_obj(inward, false);
+    auto mesh = read_closed_mesh(obj.string(), 1e-3);
+    ASSERT_TRUE(mesh) << mesh.error().what();
+    EXPECT_EQ(mesh->vertices.size(), 8u);
+    EXPECT_EQ(mesh->triangles.size(), 12u);
+    EXPECT_EQ(mesh->open_or_inconsistent_edges(), 0);
+    EXPECT_NEAR(mesh->enclosed_volume(), 0.02 * 0.03 * 0.04, 1e-12) << "outward, in m^3, whichever way the file wound it";
+  }
+  // the same box as ASCII PLY
+  const fs::path ply = scratch("box.ply");
+  {
+    std::ofstream f(ply);
+    f << "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n"
+         "element face 12\nproperty list uchar int vertex_indices\nend_header\n";
+    for (int c = 0; c < 8; ++c) f << (c & 1 ? 20 : 0) << " " << (c & 2 ? 30 : 0) << " " << (c & 4 ? 40 : 0) << "\n";
+    std::istringstream obj(box_obj(false, false));
+    for (std::string line; std::getline(obj, line);)
+      if (line[0] == 'f') {
+        std::istringstream w(line.substr(2));
+        int a, b, c;
+        w >> a >> b >> c;
+        f << "3 " << a - 1 << " " << b - 1 << " " << c - 1 << "\n";
+      }
+  }
+  auto mesh = read_closed_mesh(ply.string(), 1e-3);
+  ASSERT_TRUE(mesh) << mesh.error().what();
+  EXPECT_NEAR(mesh->enclosed_volume(), 2.4e-5, 1e-12);
+}
+
+TEST(Mesh, AnOpenMeshIsRefusedWithItsBoundaryEdgeCount) {
+  const fs::path obj = scratch("open.obj");
+  std::ofstream(obj) << box_obj(false, true);
+  auto mesh = read_closed_mesh(obj.string(), 1e-3);
+  ASSERT_FALSE(mesh);
+  EXPECT_NE(mesh.error().what().find("not closed: 4 boundary edges"), std::string::npos) << mesh.error().what();
+  EXPECT_NE(mesh.error().what().find("open.obj"), std::string::npos);
+  auto missing = read_closed_mesh(scratch("nope.stl").string(), 1e-3);
+  ASSERT_FALSE(missing);
+  EXPECT_NE(missing.error().what().find("no such file"), std::string::npos);
+  const fs::path junk = scratch("junk.stl");
+  std::ofstream(junk) << "solid x\nthis is not an stl\n";
+  auto bad = read_closed_mesh(junk.string(), 1e-3);
+  EXPECT_FALSE(bad);
+}
+
+// Voxelising the box at 1 mm gives its exact volume (its faces lie on voxel boundaries' midpoints
+// only by chance, so allow one voxel layer: 2 % of the 24 mL); the real kidney's voxel volume is
+// within 2 % of the mesh's enclosed volume (the SOURCE documents 191 mL), and its particles too.
+TEST(Mesh, VoxelisedMeshesKeepTheirVolume) {
+  const fs::path obj = scratch("box2.obj");
+  std::ofstream(obj) << box_obj(false, false);
+  auto box = read_closed_mesh(obj.string(), 1e-3);
+  ASSERT_TRUE(box);
+  const Volume vb = voxelize(*box, 1e-3);
+  auto mb = select_label(vb, 1, "t", "x");
+  ASSERT_TRUE(mb);
+  EXPECT_NEAR(mb->volume_m3, 2.4e-5, 0.02 * 2.4e-5);
+
+  auto kidney = read_closed_mesh(kKidney, 1e-3);
+  ASSERT_TRUE(kidney) << kidney.error().what();
+  EXPECT_EQ(kidney->triangles.size(), 6952u);
+  const double enclosed = kidney->enclosed_volume();
+  EXPECT_NEAR(enclosed, 191e-6, 1e-6) << "the documented 191 mL";
+  for (double voxel : {2e-3, 1e-3}) {
+    const Volume v = voxelize(*kidney, voxel);
+    auto m = select_label(v, 1, "t", "x");
+    ASSERT_TRUE(m);
+    const MaskSample s = sample_mask(*m, 4e-3);
+    double sampled = 0;
+    for (double x : s.volumes) sampled += x;
+    std::printf("  kidney voxelised at %.0f mm: %.2f mL (mesh %.2f mL), %zu particles at 4 mm, %.2f mL\n", voxel * 1e3, m->volume_m3 * 1e6,
+                enclosed * 1e6, s.points.size(), sampled * 1e6);
+    EXPECT_NEAR(m->volume_m3, enclosed, 0.02 * enclosed);
+    EXPECT_NEAR(sampled, enclosed, 0.02 * enclosed);
+  }
+}
