@@ -50,11 +50,14 @@ add_library(lapsph_core STATIC
   src/loop.cpp
   src/materials.cpp
   src/mesh_io.cpp
+  src/model_file.cpp
   src/organ_sampling.cpp
   src/output_files.cpp
   src/output_probes.cpp
   src/output_summary.cpp
   src/output_vtk.cpp
+  src/prepare.cpp
+  src/progress.cpp
   src/report.cpp
   src/sampling.cpp
   src/scene_json.cpp

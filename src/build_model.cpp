@@ -10,6 +10,7 @@
 #include "lapsph/model.h"
 #include "lapsph/report.h"
 #include "lapsph/sampling.h"
+#include "lapsph/prepare.h"
 #include "lapsph/volume.h"
 
 namespace lapsph {
@@ -43,7 +44,7 @@ struct BodySource {
   double spacing = 0.0;            // m
   double volume = 0.0;             // m^3, of the shape or the selected voxels
   double lattice_points = 0.0;     // points the sampler visits
-  std::optional<OrganMask> mask;   // volume bodies
+  std::optional<PreparedOrgan> organ;  // organ bodies (prepared, or read from a model file)
 };
 
 // Refuses a scene whose particles would not fit, before any are allocated.
@@ -73,28 +74,29 @@ Status check_memory(const SceneDesc& scene, const std::vector<BodySource>& sourc
   return Ok{};
 }
 
-// Reads each label map once, selects the organs, and fixes every body's spacing.
-Status resolve_sources(const SceneDesc& scene, std::map<std::string, Volume>& volumes, std::vector<BodySource>& out) {
+// Prepares each organ body (through the cache) or reads its model file, and fixes every body's
+// spacing. Organs are prepared under a particle limit from the memory budget, so an absurd spacing
+// is refused before it is sampled.
+Status resolve_sources(const SceneDesc& scene, const BuildLimits& limits, std::vector<BodySource>& out) {
+  const auto max_particles = static_cast<std::uint64_t>(static_cast<double>(memory_budget(limits)) /
+                                                        static_cast<double>(bytes_per_particle(scene.elasticity)));
   for (const BodyDesc& d : scene.bodies) {
     BodySource src;
-    if (!d.volume) {
+    if (d.organ || !d.model_file.empty()) {
+      Expected<PreparedOrgan> organ = d.organ ? prepare_cached(*d.organ, limits.cache_dir, scene.file, d.json_path,
+                                                               limits.progress ? [&](const std::string& stage, double f) { limits.progress(d.name, stage, f); }
+                                                                               : ProgressFn{},
+                                                               nullptr, max_particles)
+                                              : read_prepared(d.model_file);
+      if (!organ) return d.organ ? organ.error() : bad_input(scene.file, d.json_path + ".model", organ.error().what());
+      src.volume = organ->organ_volume;
+      src.spacing = organ->spacing;
+      src.lattice_points = static_cast<double>(organ->points.size());
+      src.organ = std::move(organ.value());
+    } else {
       src.spacing = d.spacing;
       src.volume = d.shape.volume();
       src.lattice_points = lattice_count_bound(d.shape, d.spacing);
-    } else {
-      auto it = volumes.find(d.volume->file);
-      if (it == volumes.end()) {
-        auto v = read_volume(d.volume->file);
-        if (!v) return bad_input(scene.file, d.json_path + ".volume.file", v.error().what());
-        it = volumes.emplace(d.volume->file, std::move(v.value())).first;
-      }
-      auto mask = select_label(it->second, d.volume->label, scene.file, d.json_path + ".volume.label");
-      if (!mask) return mask.error();
-      src.volume = mask->volume_m3;
-      src.spacing = d.particles ? std::cbrt(src.volume / static_cast<double>(d.particles)) : d.spacing;
-      const Vec3 extent = mask->hi - mask->lo;
-      src.lattice_points = (extent.x() / src.spacing + 2) * (extent.y() / src.spacing + 2) * (extent.z() / src.spacing + 2);
-      src.mask = std::move(mask.value());
     }
     out.push_back(std::move(src));
   }
@@ -194,9 +196,8 @@ std::uint64_t bytes_per_particle(const ElasticityDesc& elasticity) {
 }
 
 Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
-  std::map<std::string, Volume> volumes;
   std::vector<BodySource> sources;
-  if (Status s = resolve_sources(scene, volumes, sources); !s) return s.error();
+  if (Status s = resolve_sources(scene, limits, sources); !s) return s.error();
   if (Status s = check_memory(scene, sources, limits); !s) return s.error();
 
   Model m;
@@ -225,10 +226,9 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
     const double dx = src.spacing;
     std::vector<Vec3> points;
     std::vector<double> volumes_of;
-    if (src.mask) {
-      MaskSample sample = sample_mask(*src.mask, dx);
-      points = std::move(sample.points);
-      volumes_of = std::move(sample.volumes);
+    if (src.organ) {
+      points = src.organ->points;
+      volumes_of = src.organ->volumes;
     } else {
       points = sample_lattice(d.shape, dx);
       volumes_of.assign(points.size(), dx * dx * dx);
@@ -243,9 +243,13 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
     body.sampled_volume = 0.0;
     for (double v : volumes_of) body.sampled_volume += v;
     body.mass = mat.density * body.sampled_volume;
-    body.shape = src.mask ? "label " + std::to_string(d.volume->label) + " of " + d.volume->file + " (" +
-                                std::to_string(src.mask->voxels) + " voxels)"
-                          : d.shape.describe();
+    body.shape = src.organ ? src.organ->recipe + " (" + std::to_string(src.organ->organ_voxels) + " voxels, " +
+                                 num(src.organ->organ_volume * 1e6) + " mL)"
+                           : d.shape.describe();
+    if (src.organ) {
+      body.surface = src.organ->surface;
+      body.skin = src.organ->skin;
+    }
     for (std::size_t k = 0; k < points.size(); ++k) {
       m.rest_position.push_back(points[k]);
       m.volume.push_back(volumes_of[k]);

@@ -301,6 +301,73 @@ void read_region(Obj& o, RegionSelection& r, const std::set<std::string>& bodies
   r.region = read_shape(o.file(), o.require("region"), o.at("region"));
 }
 
+// An organ body's source ("volume" or "mesh") and its preparation settings.
+OrganRecipe read_organ(Obj& b, const std::string& directory) {
+  const std::string& file = b.file();
+  OrganRecipe r;
+  OrganSource& src = r.source;
+  const bool volume = b.has("volume");
+  Obj v(file, b.require(volume ? "volume" : "mesh"), b.at(volume ? "volume" : "mesh"));
+  src.kind = volume ? OrganSource::kVolume : OrganSource::kMesh;
+  src.file = (std::filesystem::path(directory) / v.string("file")).lexically_normal().string();
+  if (volume) {
+    src.series = v.string("series", "");
+    if (v.has("label") == v.has("window"))
+      fail(file, v.path(), "expected exactly one of \"label\" (a label value) or \"window\" ([low, high], e.g. HU)");
+    if (v.has("label")) {
+      const double label = v.number("label");
+      if (label != std::floor(label) || label < 0 || label > 1e6)
+        fail(file, v.at("label"), "expected a non-negative whole label value, found " + fmt(label));
+      src.label = static_cast<int>(label);
+    } else {
+      const json& w = v.require("window");
+      if (!w.is_array() || w.size() != 2 || !w[0].is_number() || !w[1].is_number())
+        fail(file, v.at("window"), "expected [low, high] (two numbers), found " + found(w));
+      WindowSelection sel;
+      sel.lo = w[0].get<double>(), sel.hi = w[1].get<double>();
+      if (!(sel.lo <= sel.hi)) fail(file, v.at("window"), "expected low <= high, found [" + fmt(sel.lo) + ", " + fmt(sel.hi) + "]");
+      sel.component = static_cast<WindowSelection::Component>(v.choice("component", {"all", "largest", "seed"}, 1));
+      if (sel.component == WindowSelection::kSeed) sel.seed = v.vec3("seed");
+      else if (v.has("seed")) fail(file, v.at("seed"), "a seed needs \"component\": \"seed\"");
+      src.window = sel;
+    }
+    auto radius = [&](const char* key) {
+      const double x = v.non_negative(key, "radius in voxels", 0);
+      if (x != std::floor(x) || x > 50) fail(file, v.at(key), "expected a whole radius of 0 to 50 voxels, found " + fmt(x));
+      return static_cast<int>(x);
+    };
+    src.opening = radius("opening");
+    src.closing = radius("closing");
+  } else {
+    src.mesh_scale = v.positive("scale", "scale from the file's units to m", 1e-3);
+    src.voxel = v.non_negative("voxel", "voxel edge in m", 0.0);
+  }
+  v.done();
+  if (b.has("spacing") == b.has("particles"))
+    fail(file, b.path(), "an organ body needs exactly one of \"spacing\" (m) or \"particles\" (a target count)");
+  if (b.has("spacing")) {
+    r.spacing = b.positive("spacing", "particle spacing in m");
+  } else {
+    const double n = b.positive("particles", "particle count");
+    if (n != std::floor(n) || n > 2e9) fail(file, b.at("particles"), "expected a whole number of particles up to 2e9, found " + fmt(n));
+    r.particles = static_cast<long long>(n);
+  }
+  r.near_surface = b.boolean("near_surface", false);
+  if (const json* surface = b.get("surface")) {
+    Obj o(file, *surface, b.at("surface"));
+    const double smoothing = o.non_negative("smoothing", "number of Taubin iterations", r.smoothing);
+    if (smoothing != std::floor(smoothing) || smoothing > 1000) fail(file, o.at("smoothing"), "expected a whole number up to 1000, found " + fmt(smoothing));
+    r.smoothing = static_cast<int>(smoothing);
+    const double triangles = o.non_negative("triangles", "triangle count", 0);
+    if (triangles != std::floor(triangles) || (triangles > 0 && triangles < 8) || triangles > 1e8)
+      fail(file, o.at("triangles"), "expected 0 (keep all) or a whole count from 8 to 1e8, found " + fmt(triangles));
+    r.triangles = static_cast<long long>(triangles);
+    r.skin_support = o.positive("skin_support", "skin kernel support in spacings", r.skin_support);
+    o.done();
+  }
+  return r;
+}
+
 OutputDesc read_outputs(const std::string& file, const json* j, double haptic_rate) {
   OutputDesc d;
   if (!j) return d;
@@ -402,30 +469,19 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
       for (auto& m : s.materials) names.push_back(m.name);
       fail(file, b.at("material"), "expected one of the materials " + Obj::list(names) + ", found \"" + d.material + "\"");
     }
-    if (b.has("volume") == b.has("shape"))
-      fail(file, d.json_path, "expected exactly one of \"shape\" (a primitive) or \"volume\" (an organ from a label map)");
+    const int kinds = b.has("shape") + b.has("volume") + b.has("mesh") + b.has("model");
+    if (kinds != 1)
+      fail(file, d.json_path, "expected exactly one of \"shape\" (a primitive), \"volume\" (an organ from a CT or label map), "
+                              "\"mesh\" (an organ from a closed surface mesh) or \"model\" (a file made by `lapsph prepare`)");
     if (b.has("shape")) {
       d.spacing = b.positive("spacing", "particle spacing in m");
       d.shape = read_shape(file, b.require("shape"), b.at("shape"));
+    } else if (b.has("model")) {
+      d.model_file = (std::filesystem::path(s.directory) / b.string("model")).lexically_normal().string();
     } else {
-      Obj v(file, *b.get("volume"), b.at("volume"));
-      VolumeSource src;
-      const std::string rel = v.string("file");
-      src.file = (std::filesystem::path(s.directory) / rel).lexically_normal().string();
-      const double label = v.number("label");
-      if (label != std::floor(label) || label < 0 || label > 1e6)
-        fail(file, v.at("label"), "expected a non-negative whole label value, found " + fmt(label));
-      src.label = static_cast<int>(label);
-      v.done();
-      d.volume = src;
-      if (b.has("spacing") == b.has("particles"))
-        fail(file, d.json_path, "a volume body needs exactly one of \"spacing\" (m) or \"particles\" (a target count)");
-      if (b.has("spacing")) d.spacing = b.positive("spacing", "particle spacing in m");
-      else {
-        const double n = b.positive("particles", "particle count");
-        if (n != std::floor(n) || n > 2e9) fail(file, b.at("particles"), "expected a whole number of particles up to 2e9, found " + fmt(n));
-        d.particles = static_cast<long long>(n);
-      }
+      d.organ = read_organ(b, s.directory);
+      d.spacing = d.organ->spacing;
+      d.particles = d.organ->particles;
     }
     d.velocity = b.vec3("velocity", Vec3::Zero());
     b.done();

@@ -4,12 +4,14 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "lapsph/kernels.h"
 #include "lapsph/materials.h"
 #include "lapsph/scene.h"
+#include "lapsph/prepare.h"
 
 namespace lapsph {
 
@@ -22,7 +24,9 @@ struct BodyModel {
   double shape_volume = 0.0;     // analytic volume of the primitive, m^3
   double sampled_volume = 0.0;   // sum of particle volumes, m^3
   double mass = 0.0;             // kg
-  std::string shape;             // human-readable description of the primitive
+  std::string shape;             // human-readable description of the primitive or the organ's recipe
+  TriangleMesh surface;          // organs: the display surface at rest (empty for primitives)
+  SkinWeights skin;              // organs: surface vertex -> this body's particles (local indices), eq. 12
 };
 
 // A distributed load: particle k of the load gets weight[k] * factor(t) * total_force.
@@ -108,6 +112,9 @@ struct Model {
 // Limits checked before any particle is allocated.
 struct BuildLimits {
   std::uint64_t memory_budget_bytes = 0;  // 0 = ask the system (80 % of available memory)
+  std::string cache_dir = default_cache_dir();  // prepared organs ("" = no cache)
+  // Called while organs are prepared: (body name, stage, fraction).
+  std::function<void(const std::string&, const std::string&, double)> progress;
 };
 
 // Bytes the built model, state and scratch need per particle (used by the memory estimate).

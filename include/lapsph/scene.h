@@ -50,19 +50,50 @@ struct MaterialDesc {
 };
 
 // An organ from a label map: the voxels of `file` equal to `label`.
-struct VolumeSource {
-  std::string file;              // resolved against the scene's folder
-  int label = 0;
+
+// Voxels with lo <= value <= hi (HU for CT), then one 6-connected component: all of them, the
+// largest (ties: the first in voxel order), or the one holding the seed point.
+struct WindowSelection {
+  double lo = 0.0, hi = 0.0;
+  enum Component { kAll, kLargest, kSeed } component = kLargest;
+  Vec3 seed = Vec3::Zero();  // m, patient frame (kSeed)
+};
+// Where an organ comes from and how it is selected.
+struct OrganSource {
+  enum Kind { kVolume, kMesh } kind = kVolume;
+  std::string file;                       // a volume file, a DICOM folder, or a mesh
+  std::string series;                     // DICOM SeriesInstanceUID ("" = the folder's only series)
+  std::optional<int> label;               // volume: the voxels of this label ...
+  std::optional<WindowSelection> window;  // ... or of this intensity window and component
+  int opening = 0, closing = 0;           // morphological clean-up radii, voxels
+  double mesh_scale = 1e-3;               // mesh units -> m (files in mm)
+  double voxel = 0.0;                     // mesh voxelisation edge, m (0: a quarter of the spacing)
+};
+
+// Everything that determines a prepared organ.
+struct OrganRecipe {
+  OrganSource source;
+  double spacing = 0.0;                   // particle lattice spacing, m ...
+  long long particles = 0;                // ... or a target count (sets the coarse spacing)
+  bool near_surface = false;              // refine the lattice in the surface layer (8x density)
+  int smoothing = 10;                     // Taubin iteration pairs on a CT surface
+  long long triangles = 0;                // decimate the display surface to this many (0: keep all)
+  double skin_support = 2.0;              // skin kernel support h, in spacings
+
+  // One line holding every field, in a fixed order: the cache key's parameter part, and the
+  // provenance stored in the model file.
+  std::string describe() const;
 };
 
 struct BodyDesc {
   std::string name;
   std::string material;          // key into SceneDesc::materials
   int material_index = -1;       // resolved by the parser
-  Shape shape;                   // a primitive, unless `volume` is set
-  std::optional<VolumeSource> volume;
+  Shape shape;                   // a primitive, unless `organ` or `model_file` is set
+  std::optional<OrganRecipe> organ;  // an organ prepared from a CT ("volume") or a mesh ("mesh"), cached
+  std::string model_file;        // an organ prepared by `lapsph prepare` ("model")
   double spacing = 0.0;          // lattice spacing dx, m (0: from `particles`)
-  long long particles = 0;       // target particle count for a volume body (instead of spacing)
+  long long particles = 0;       // target particle count for an organ body (instead of spacing)
   Vec3 velocity = Vec3::Zero();  // initial velocity, m/s
   std::string json_path;         // "bodies[2]", for messages raised after parsing
 };

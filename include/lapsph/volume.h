@@ -80,13 +80,7 @@ void update_mask_measures(OrganMask& mask);
 // `path` is the JSON path for messages; an absent label lists the labels that are present.
 Expected<OrganMask> select_label(const Volume& volume, int label, const std::string& scene_file, const std::string& path);
 
-// Voxels with lo <= value <= hi (HU for CT), then one 6-connected component: all of them, the
-// largest (ties: the first in voxel order), or the one holding the seed point.
-struct WindowSelection {
-  double lo = 0.0, hi = 0.0;
-  enum Component { kAll, kLargest, kSeed } component = kLargest;
-  Vec3 seed = Vec3::Zero();  // m, patient frame (kSeed)
-};
+// Voxels in an intensity window, then one 6-connected component (WindowSelection, in scene.h).
 Expected<OrganMask> select_window(const Volume& volume, const WindowSelection& window, const std::string& scene_file, const std::string& path);
 
 // Morphological clean-up with a 6-connected structuring element of the given radius (voxels): an
