@@ -16,6 +16,7 @@ namespace lapsph {
 namespace {
 
 using Quadric = Eigen::Matrix4d;
+constexpr std::size_t kMaxValence = 12;
 
 struct Candidate {
   double cost;
@@ -113,6 +114,9 @@ TriangleMesh decimate(const TriangleMesh& in, std::int64_t target_triangles) {
     shared.clear();
     std::set_intersection(ring_keep.begin(), ring_keep.end(), ring_drop.begin(), ring_drop.end(), std::back_inserter(shared));
     if (shared.size() != 2) continue;
+    // bounded valence: flat regions cost nothing to collapse, and would otherwise fan out around
+    // one vertex into slivers (and make every later ring walk long)
+    if (ring_keep.size() + ring_drop.size() - 4 > kMaxValence) continue;
     // no face may flip or collapse to a sliver
     bool flips = false;
     for (std::size_t end : {k, d}) {

@@ -1,5 +1,7 @@
 // The lapsph command line. Exit codes: 0 ok, 2 bad input, 1 internal failure.
 #include <charconv>
+#include <chrono>
+#include <memory>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -11,6 +13,8 @@
 
 #include "lapsph/loop.h"
 #include "lapsph/output.h"
+#include "lapsph/prepare.h"
+#include "lapsph/progress.h"
 #include "lapsph/report.h"
 #include "lapsph/version.h"
 
@@ -34,6 +38,23 @@ usage:
                        (default: as fast as possible)
   lapsph validate SCENE
       Check a scene and print what it would build: bodies, particle counts, time steps, stages.
+  lapsph prepare SOURCE --out MODEL.lapm SELECTION SAMPLING [SURFACE]
+      Turn a CT or label map (.nii, .nii.gz, .nrrd, .nhdr, .mhd, .mha, or a DICOM folder) or a closed
+      mesh (.stl, .obj, .ply, .gltf, .glb, .off) into a model file that scenes reference with
+      "model": particles, volumes, display surface, skin weights, and the source and parameters.
+        selection (a CT or label map; a mesh needs none):
+          --label N                  the voxels of label N
+          --window LO HI             voxels with LO <= value <= HI (HU for CT) ...
+          --component largest|all|seed   ... then one 6-connected component (default largest)
+          --seed X Y Z               the component holding this point (m, RAS patient frame)
+          --series UID               a DICOM folder's series (SeriesInstanceUID)
+          --opening R, --closing R   morphological clean-up, radius in voxels
+          --scale S                  mesh units to m (default 0.001: files in mm)
+          --voxel M                  mesh voxelisation edge in m (default spacing / 4)
+        sampling: --particles N (a target count) or --spacing M; --near-surface refines the
+          surface layer (8x density)
+        surface: --smoothing K (Taubin iterations, default 10), --triangles T (decimate to T)
+      A progress bar is drawn when stderr is a terminal.
   lapsph --version
   lapsph --help
 
@@ -48,6 +69,23 @@ int report_error(const Error& e) {
 int usage_error(const std::string& what) {
   std::cerr << "lapsph: " << what << "\n(see lapsph --help)\n";
   return kExitBadInput;
+}
+
+// Draws one progress bar per organ while a scene's organs are prepared.
+struct OrganProgress {
+  std::unique_ptr<ProgressBar> bar;
+  std::string body;
+  void operator()(const std::string& name, const std::string& stage, double fraction) {
+    if (!bar || name != body) bar = std::make_unique<ProgressBar>(stderr, "preparing " + name), body = name;
+    bar->update(stage, fraction);
+    if (fraction >= 1.0) bar.reset();
+  }
+};
+
+BuildLimits build_limits(OrganProgress& progress) {
+  BuildLimits limits;
+  limits.progress = [&progress](const std::string& name, const std::string& stage, double f) { progress(name, stage, f); };
+  return limits;
 }
 
 struct RunArgs {
@@ -106,7 +144,8 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
 int cmd_validate(const RunArgs& args) {
   auto scene = load_scene(args.scene);
   if (!scene) return report_error(scene.error());
-  auto model = build_model(*scene);
+  OrganProgress progress;
+  auto model = build_model(*scene, build_limits(progress));
   if (!model) return report_error(model.error());
   std::cout << describe_model(*model) << "ok: " << args.scene << " is a valid scene\n";
   return kExitOk;
@@ -116,7 +155,8 @@ int cmd_run(const RunArgs& args) {
   auto scene = load_scene(args.scene);
   if (!scene) return report_error(scene.error());
   if (args.duration) scene->simulation.duration = *args.duration;
-  auto built = build_model(*scene);
+  OrganProgress progress;
+  auto built = build_model(*scene, build_limits(progress));
   if (!built) return report_error(built.error());
   const Model& model = *built;
 
@@ -177,16 +217,143 @@ int cmd_run(const RunArgs& args) {
   return kExitOk;
 }
 
+
+bool parse_double(const std::string& flag, const std::string& text, double& out, std::string& error) {
+  auto res = std::from_chars(text.data(), text.data() + text.size(), out);
+  if (res.ec != std::errc() || res.ptr != text.data() + text.size() || !std::isfinite(out)) {
+    error = flag + ": expected a number, found '" + text + "'";
+    return false;
+  }
+  return true;
+}
+
+bool is_mesh_file(const std::string& path) {
+  std::string ext = fs::path(path).extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".stl" || ext == ".obj" || ext == ".ply" || ext == ".gltf" || ext == ".glb" || ext == ".off" || ext == ".dae" || ext == ".fbx";
+}
+
+int cmd_prepare(const std::vector<std::string>& a) {
+  OrganRecipe r;
+  std::string out, error;
+  std::optional<std::string> component;
+  bool has_seed = false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const std::string& s = a[i];
+    auto values = [&](std::size_t n, double* into) {
+      if (i + n >= a.size()) { error = s + ": expected " + std::to_string(n) + " value(s)"; return false; }
+      for (std::size_t k = 0; k < n; ++k)
+        if (!parse_double(s, a[++i], into[k], error)) return false;
+      return true;
+    };
+    auto whole = [&](double lo, double hi, long long& into) {
+      double x = 0;
+      if (!values(1, &x)) return false;
+      if (x != std::floor(x) || x < lo || x > hi) { error = s + ": expected a whole number from " + std::to_string(static_cast<long long>(lo)) + " to " + std::to_string(static_cast<long long>(hi)) + ", found '" + a[i] + "'"; return false; }
+      into = static_cast<long long>(x);
+      return true;
+    };
+    long long n = 0;
+    double x[3] = {0, 0, 0};
+    if (s == "--out" || s == "-o") {
+      if (i + 1 >= a.size()) return usage_error("prepare: --out: expected a file");
+      out = a[++i];
+    } else if (s == "--label") {
+      if (!whole(0, 1e6, n)) return usage_error("prepare: " + error);
+      r.source.label = static_cast<int>(n);
+    } else if (s == "--window") {
+      if (!values(2, x)) return usage_error("prepare: " + error);
+      if (!(x[0] <= x[1])) return usage_error("prepare: --window: expected LO <= HI");
+      WindowSelection w;
+      w.lo = x[0], w.hi = x[1];
+      r.source.window = w;
+    } else if (s == "--component") {
+      if (i + 1 >= a.size()) return usage_error("prepare: --component: expected largest, all or seed");
+      component = a[++i];
+    } else if (s == "--seed") {
+      if (!values(3, x)) return usage_error("prepare: " + error);
+      has_seed = true;
+      if (!r.source.window) r.source.window = WindowSelection{};
+      r.source.window->seed = Vec3(x[0], x[1], x[2]);
+    } else if (s == "--series") {
+      if (i + 1 >= a.size()) return usage_error("prepare: --series: expected a SeriesInstanceUID");
+      r.source.series = a[++i];
+    } else if (s == "--opening" || s == "--closing") {
+      if (!whole(0, 50, n)) return usage_error("prepare: " + error);
+      (s == "--opening" ? r.source.opening : r.source.closing) = static_cast<int>(n);
+    } else if (s == "--scale" || s == "--voxel" || s == "--spacing") {
+      if (!values(1, x)) return usage_error("prepare: " + error);
+      if (!(x[0] > 0)) return usage_error("prepare: " + s + ": expected a positive number, found '" + a[i] + "'");
+      (s == "--scale" ? r.source.mesh_scale : s == "--voxel" ? r.source.voxel : r.spacing) = x[0];
+    } else if (s == "--particles") {
+      if (!whole(1, 2e9, n)) return usage_error("prepare: " + error);
+      r.particles = n;
+    } else if (s == "--near-surface") {
+      r.near_surface = true;
+    } else if (s == "--smoothing") {
+      if (!whole(0, 1000, n)) return usage_error("prepare: " + error);
+      r.smoothing = static_cast<int>(n);
+    } else if (s == "--triangles") {
+      if (!whole(8, 1e8, n)) return usage_error("prepare: " + error);
+      r.triangles = n;
+    } else if (!s.empty() && s[0] == '-') {
+      return usage_error("prepare: unknown option '" + s + "'");
+    } else if (r.source.file.empty()) {
+      r.source.file = s;
+    } else {
+      return usage_error("prepare: unexpected argument '" + s + "'");
+    }
+  }
+  if (r.source.file.empty()) return usage_error("prepare: expected a CT, label map, DICOM folder or mesh");
+  if (out.empty()) return usage_error("prepare: expected --out MODEL.lapm");
+  if ((r.spacing > 0) == (r.particles > 0)) return usage_error("prepare: expected exactly one of --particles N or --spacing M");
+  r.source.kind = is_mesh_file(r.source.file) ? OrganSource::kMesh : OrganSource::kVolume;
+  if (r.source.kind == OrganSource::kVolume) {
+    if (r.source.label.has_value() == r.source.window.has_value())
+      return usage_error("prepare: a volume needs exactly one of --label N or --window LO HI");
+    if (r.source.window) {
+      const std::string c = component.value_or(has_seed ? "seed" : "largest");
+      if (c != "largest" && c != "all" && c != "seed") return usage_error("prepare: --component: expected largest, all or seed, found '" + c + "'");
+      r.source.window->component = c == "all" ? WindowSelection::kAll : c == "seed" ? WindowSelection::kSeed : WindowSelection::kLargest;
+      if ((r.source.window->component == WindowSelection::kSeed) != has_seed)
+        return usage_error("prepare: --component seed and --seed X Y Z go together");
+    }
+  } else if (r.source.label || r.source.window || r.source.opening || r.source.closing || !r.source.series.empty()) {
+    return usage_error("prepare: --label, --window, --series, --opening and --closing apply to volumes, not meshes");
+  }
+
+  const auto start = std::chrono::steady_clock::now();
+  ProgressBar bar(stderr, "preparing " + fs::path(r.source.file).filename().string());
+  auto organ = prepare_organ(r, "lapsph prepare", "", [&](const std::string& stage, double f) { bar.update(stage, f); });
+  bar.finish();
+  if (!organ) return report_error(organ.error());
+  if (Status st = write_prepared(out, *organ); !st) return report_error(st.error());
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  double sampled = 0;
+  for (double v : organ->volumes) sampled += v;
+  std::printf("organ: %lld voxels, %.1f mL\n", static_cast<long long>(organ->organ_voxels), organ->organ_volume * 1e6);
+  std::printf("particles: %zu at %.2f mm%s, volumes sum to %.1f mL (%+.2f %%)\n", organ->points.size(), organ->spacing * 1e3,
+              r.near_surface ? " (refined near the surface)" : "", sampled * 1e6, 100 * (sampled / organ->organ_volume - 1));
+  std::printf("surface: %zu vertices, %zu triangles, %lld open or flipped edges, encloses %.1f mL\n", organ->surface.vertices.size(),
+              organ->surface.triangles.size(), static_cast<long long>(organ->surface.open_or_inconsistent_edges()),
+              organ->surface.enclosed_volume() * 1e6);
+  std::printf("skin weights: %zu weights, %d vertices bound to their nearest particles (none within h = %.2f mm)\n",
+              organ->skin.weight.size(), organ->skin.fallback_vertices, organ->skin_h * 1e3);
+  std::printf("wrote %s in %.2f s\n", out.c_str(), seconds);
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
     std::vector<std::string> args(argv + 1, argv + argc);
-    if (args.empty()) return usage_error("expected a command: run, validate, --help or --version");
+    if (args.empty()) return usage_error("expected a command: run, validate, prepare, --help or --version");
     const std::string cmd = args[0];
     args.erase(args.begin());
     if (cmd == "--help" || cmd == "-h" || cmd == "help") { std::cout << kUsage; return kExitOk; }
     if (cmd == "--version") { std::cout << "lapsph " << kVersion << "\n"; return kExitOk; }
+    if (cmd == "prepare") return cmd_prepare(args);
     if (cmd != "run" && cmd != "validate") return usage_error("unknown command '" + cmd + "'");
     std::string error;
     auto parsed = parse_run_args(args, cmd == "run", error);

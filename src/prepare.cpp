@@ -20,6 +20,9 @@ std::string num(double v) {
   return s.str();
 }
 
+// "bodies[1]" + "volume" -> "bodies[1].volume"; from the command line (no path) just "volume"
+std::string join(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }
+
 void report(const ProgressFn& progress, const char* stage, double fraction) {
   if (progress) progress(stage, fraction);
 }
@@ -78,7 +81,7 @@ Expected<std::string> source_digest(const std::string& path) {
 Expected<PreparedOrgan> prepare_organ(const OrganRecipe& r, const std::string& scene_file, const std::string& json_path,
                                       const ProgressFn& progress, std::uint64_t max_particles) {
   const OrganSource& o = r.source;
-  const std::string at = json_path + (o.kind == OrganSource::kVolume ? ".volume" : ".mesh");
+  const std::string at = join(json_path, o.kind == OrganSource::kVolume ? "volume" : "mesh");
   PreparedOrgan out;
   out.recipe = r.describe();
   auto digest = source_digest(o.file);
@@ -123,13 +126,13 @@ Expected<PreparedOrgan> prepare_organ(const OrganRecipe& r, const std::string& s
   const double expected = out.organ_volume / std::pow(out.spacing, 3) * (r.near_surface ? 8.0 : 1.0);
   const Vec3 box = (mask->hi - mask->lo) / out.spacing;
   if (expected > static_cast<double>(max_particles) || box.prod() > 4e9)
-    return bad_input(scene_file, json_path + (r.particles ? ".particles" : ".spacing"),
+    return bad_input(scene_file, join(json_path, r.particles ? "particles" : "spacing"),
                      "the spacing " + num(out.spacing) + " m would make about " + num(std::round(expected)) +
                          " particles, over the limit of " + std::to_string(max_particles) + "; give a coarser spacing");
   report(progress, "sampling", 0.35);
   MaskSample sample = sample_mask(*mask, out.spacing, r.near_surface);
   if (sample.points.empty())
-    return bad_input(scene_file, json_path + (r.particles ? ".particles" : ".spacing"),
+    return bad_input(scene_file, join(json_path, r.particles ? "particles" : "spacing"),
                      "sampled no particles: the spacing " + num(out.spacing) + " m is coarser than the organ");
   out.points = std::move(sample.points);
   out.volumes = std::move(sample.volumes);

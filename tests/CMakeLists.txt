@@ -20,6 +20,7 @@ set(LAPSPH_TESTS
   test_surface
   test_dicom
   test_mesh
+  test_prepare
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)
