@@ -170,6 +170,11 @@ void plan_stages(const SceneDesc& scene, Model& m) {
   add("probe_output", !m.probes.empty() && m.outputs.probes_csv,
       m.probes.empty() ? "no probes" : (m.outputs.probes_csv ? "probes.csv every tick" : "outputs.probes_csv is false"));
   add("particle_output", m.outputs.particles_vtk, m.outputs.particles_vtk ? "VTK series every frame" : "outputs.particles_vtk is false");
+  bool any_surface = false;
+  for (const BodyModel& b : m.bodies) any_surface |= !b.surface.triangles.empty();
+  add("surface_output", m.outputs.surfaces_vtk && any_surface,
+      !any_surface ? "no body has a display surface (organs have; primitives do not)"
+                   : m.outputs.surfaces_vtk ? "skinned organ surfaces (eq. 12), VTK series every frame" : "outputs.surfaces_vtk is false");
 }
 
 }  // namespace

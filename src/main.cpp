@@ -178,10 +178,14 @@ int cmd_run(const RunArgs& args) {
     observers.push_back(probes.get());
     info.outputs.push_back("probes.csv");
   }
-  std::optional<VtkSeriesWriter> vtk;
+  std::optional<VtkSeriesWriter> vtk, surfaces;
   if (model.stage_built("particle_output")) {
     vtk.emplace(out, "particles");
     observers.push_back(&*vtk);
+  }
+  if (model.stage_built("surface_output")) {
+    surfaces.emplace(out, "surfaces", true);
+    observers.push_back(&*surfaces);
   }
 
   std::cout << "lapsph " << kVersion << ": running " << model.scene_name << ": " << model.particle_count()
@@ -191,10 +195,11 @@ int cmd_run(const RunArgs& args) {
   RunReport report = run_loop(model, state, scratch, pool, {model.ticks_total, args.realtime}, clock, observers);
   probes.reset();  // flush and close probes.csv before the summary says the run is done
 
-  if (vtk) {
-    if (Status st = vtk->finish(); !st) return report_error(st.error());
-    info.outputs.push_back("particles.pvd");
-    for (const std::string& f : vtk->files()) info.outputs.push_back(f);
+  for (auto* series : {&vtk, &surfaces}) {
+    if (!*series) continue;
+    if (Status st = (*series)->finish(); !st) return report_error(st.error());
+    info.outputs.push_back(series == &vtk ? "particles.pvd" : "surfaces.pvd");
+    for (const std::string& f : (*series)->files()) info.outputs.push_back(f);
   }
   info.outputs.push_back("summary.json");
   if (Status st = write_summary((fs::path(out) / "summary.json").string(), model, report, info); !st)

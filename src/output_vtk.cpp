@@ -1,9 +1,11 @@
-// VTK XML output for ParaView: one UnstructuredGrid (.vtu) per frame with every particle as a
-// VTK_VERTEX cell, and a .pvd collection that gives each frame its simulated time.
+// VTK XML output for ParaView: per frame, one UnstructuredGrid (.vtu) with every particle as a
+// VTK_VERTEX cell, or one PolyData (.vtp) with the organs' skinned surfaces; and a .pvd collection
+// that gives each frame its simulated time.
 #include <cstdio>
 #include <filesystem>
 
 #include "lapsph/output.h"
+#include "lapsph/skinning.h"
 #include "output_files.h"
 
 namespace lapsph {
@@ -45,10 +47,52 @@ Status write_vtu(const std::string& path, const Model& model, const State& state
   return write_file_atomically(path, s);
 }
 
+Status write_surfaces_vtp(const std::string& path, const Model& model, const State& state) {
+  // every organ's display surface, skinned to its particles by eq. 12 (u_v = sum_j w_vj u_j)
+  std::vector<Vec3> points, displacement, skinned, rest, moved;
+  std::vector<std::array<std::int64_t, 3>> triangles;
+  std::vector<std::int32_t> body_of_triangle;
+  for (std::size_t b = 0; b < model.bodies.size(); ++b) {
+    const BodyModel& body = model.bodies[b];
+    if (body.surface.triangles.empty()) continue;
+    rest.assign(model.rest_position.begin() + body.first, model.rest_position.begin() + body.first + body.count);
+    moved.assign(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
+    skin_vertices(body.skin, body.surface.vertices, rest, moved, {}, skinned);
+    const auto offset = static_cast<std::int64_t>(points.size());
+    for (std::size_t v = 0; v < skinned.size(); ++v) points.push_back(skinned[v]), displacement.push_back(skinned[v] - body.surface.vertices[v]);
+    for (const auto& t : body.surface.triangles) {
+      triangles.push_back({offset + t[0], offset + t[1], offset + t[2]});
+      body_of_triangle.push_back(static_cast<std::int32_t>(b));
+    }
+  }
+  std::string s;
+  s.reserve(points.size() * 120 + triangles.size() * 40 + 1024);
+  s += "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<PolyData>\n";
+  s += "<Piece NumberOfPoints=\"" + std::to_string(points.size()) + "\" NumberOfPolys=\"" + std::to_string(triangles.size()) + "\">\n";
+  auto vectors = [&](const char* name, const std::vector<Vec3>& v) {
+    s += std::string("<DataArray type=\"Float64\" Name=\"") + name + "\" NumberOfComponents=\"3\" format=\"ascii\">\n";
+    for (const Vec3& x : v) append_number(s, x.x()), s += ' ', append_number(s, x.y()), s += ' ', append_number(s, x.z()), s += '\n';
+    s += "</DataArray>\n";
+  };
+  s += "<Points>\n";
+  vectors("position", points);
+  s += "</Points>\n<PointData Vectors=\"displacement\">\n";
+  vectors("displacement", displacement);
+  s += "</PointData>\n<CellData Scalars=\"body\">\n<DataArray type=\"Int32\" Name=\"body\" format=\"ascii\">\n";
+  for (std::int32_t b : body_of_triangle) s += std::to_string(b) + '\n';
+  s += "</DataArray>\n</CellData>\n<Polys>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n";
+  for (const auto& t : triangles) s += std::to_string(t[0]) + ' ' + std::to_string(t[1]) + ' ' + std::to_string(t[2]) + '\n';
+  s += "</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n";
+  for (std::size_t t = 0; t < triangles.size(); ++t) s += std::to_string(3 * (t + 1)) + '\n';
+  s += "</DataArray>\n</Polys>\n</Piece>\n</PolyData>\n</VTKFile>\n";
+  return write_file_atomically(path, s);
+}
+
 Status VtkSeriesWriter::on_frame(const Model& model, const State& state) {
   char name[64];
-  std::snprintf(name, sizeof name, "%s_%06lld.vtu", stem_.c_str(), static_cast<long long>(files_.size()));
-  if (Status st = write_vtu((std::filesystem::path(dir_) / name).string(), model, state); !st) return st;
+  std::snprintf(name, sizeof name, "%s_%06lld.%s", stem_.c_str(), static_cast<long long>(files_.size()), surfaces_ ? "vtp" : "vtu");
+  const std::string path = (std::filesystem::path(dir_) / name).string();
+  if (Status st = surfaces_ ? write_surfaces_vtp(path, model, state) : write_vtu(path, model, state); !st) return st;
   files_.push_back(name);
   times_.push_back(state_time(model, state));
   return Ok{};

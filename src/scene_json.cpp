@@ -379,6 +379,7 @@ OutputDesc read_outputs(const std::string& file, const json* j, double haptic_ra
                                        " Hz) into a whole number of ticks, found " + fmt(d.frame_rate) + " Hz (" + fmt(k) + " ticks)");
   d.probes_csv = o.boolean("probes_csv", d.probes_csv);
   d.particles_vtk = o.boolean("particles_vtk", d.particles_vtk);
+  d.surfaces_vtk = o.boolean("surfaces_vtk", d.surfaces_vtk);
   o.done();
   return d;
 }

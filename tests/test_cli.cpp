@@ -79,7 +79,7 @@ TEST(Cli, MissingSceneFile) {
 
 TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
   fs::path dir = fresh_dir("bad");
-  std::string text = slurp(kDefault);
+  std::string text = slurp(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
   text.replace(text.find("\"spacing\": 0.004"), 16, "\"spacing\": -1");
   std::ofstream(dir / "bad.json") << text;
   Result r = lapsph("run " + (dir / "bad.json").string() + " --out " + (dir / "out").string());
@@ -91,12 +91,55 @@ TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
 }
 
 TEST(Cli, ValidateDescribesWhatItWouldBuild) {
-  Result r = lapsph("validate " + kDefault);
+  Result r = lapsph("validate " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
   ASSERT_EQ(r.code, 0) << r.output;
   for (const char* s : {"particles: 3000", "liver_block", "[off]   contact_grid: one body and no instrument",
                         "[off]   renderer: no image outputs", "[built] constraints", "[built] elasticity: total-Lagrangian SPH",
-                        "substeps: 15 per tick at rest"})
+                        "substeps: 15 per tick at rest", "[off]   surface_output: no body has a display surface"})
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
+}
+
+// The shipped default scene is the CT liver and right kidney, with display surfaces.
+TEST(Cli, DefaultSceneIsTheCtLiverAndKidney) {
+  Result r = lapsph("validate " + kDefault);
+  ASSERT_EQ(r.code, 0) << r.output;
+  for (const char* s : {"bodies: 2", "liver: volume file=example_seg_fast_force_split.nii.gz label=5", "(41692 voxels, 1126 mL)",
+                        "kidney_right: volume file=example_seg_fast_force_split.nii.gz label=2", "(7134 voxels, 192.6 mL)",
+                        "[built] surface_output: skinned organ surfaces"})
+    EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
+}
+
+// lapsph prepare: a label map and a mesh become model files; bad sources exit 2 naming the problem.
+TEST(Cli, PrepareWritesAModelFileAndRefusesBadSources) {
+  fs::path dir = fresh_dir("prepare");
+  const std::string labels = std::string(LAPSPH_SOURCE_DIR) + "/assets/data/totalseg/example_seg_fast_force_split.nii.gz";
+  Result ok = lapsph("prepare " + labels + " --label 2 --particles 1000 --triangles 2000 --out " + (dir / "k.lapm").string());
+  ASSERT_EQ(ok.code, 0) << ok.output;
+  EXPECT_NE(ok.output.find("organ: 7134 voxels, 192.6 mL"), std::string::npos) << "the selected organ's volume is printed\n" << ok.output;
+  EXPECT_NE(ok.output.find("0 open or flipped edges"), std::string::npos) << ok.output;
+  EXPECT_EQ(ok.output.find("\r"), std::string::npos) << "no progress bar when the output is not a terminal";
+  EXPECT_EQ(slurp(dir / "k.lapm").rfind("LAPSPH-ORGAN\n", 0), 0u) << "a model file";
+  Result absent = lapsph("prepare " + labels + " --label 250 --particles 1000 --out " + (dir / "x.lapm").string());
+  EXPECT_EQ(absent.code, 2);
+  EXPECT_NE(absent.output.find("labels present: 0, 1, 2, 3"), std::string::npos) << absent.output;
+  std::ofstream(dir / "open.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n";
+  Result open = lapsph("prepare " + (dir / "open.obj").string() + " --spacing 0.0002 --out " + (dir / "o.lapm").string());
+  EXPECT_EQ(open.code, 2);
+  EXPECT_NE(open.output.find("not closed: 3 boundary edges"), std::string::npos) << open.output;
+  // a truncated .nii.gz
+  {
+    std::ifstream in(labels, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::ofstream(dir / "cut.nii.gz", std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  }
+  Result cut = lapsph("prepare " + (dir / "cut.nii.gz").string() + " --label 5 --particles 100 --out " + (dir / "c.lapm").string());
+  EXPECT_EQ(cut.code, 2);
+  EXPECT_NE(cut.output.find("cut.nii.gz"), std::string::npos) << cut.output;
+  EXPECT_NE(cut.output.find("truncated"), std::string::npos) << cut.output;
+  Result usage = lapsph("prepare " + labels + " --particles 100 --out " + (dir / "u.lapm").string());
+  EXPECT_EQ(usage.code, 2);
+  EXPECT_NE(usage.output.find("exactly one of --label N or --window LO HI"), std::string::npos) << usage.output;
+  fs::remove_all(dir);
 }
 
 TEST(Cli, RunDefaultSceneWritesEveryOutputAndTheSummaryLast) {

@@ -145,12 +145,15 @@ TEST(Prepare, CacheHitsOnTheSameContentAndMissesOnAChange) {
   auto other = prepare_cached(r, cache, "t", "x", {}, &hit);
   ASSERT_TRUE(other);
   EXPECT_FALSE(hit) << "a changed parameter";
-  // the same name, other content: the label map of the DICOM test series
-  fs::copy_file(std::string(LAPSPH_SOURCE_DIR) + "/tests/data/totalseg-ct-dicom/example_seg_dicom.nii.gz", copy, fs::copy_options::overwrite_existing);
+  // the same name, other content: one liver voxel relabelled
+  auto labels = read_volume(kLabels);
+  ASSERT_TRUE(labels);
+  *std::find(labels->values.begin(), labels->values.end(), 5.0f) = 0.0f;
+  ASSERT_TRUE(write_nifti(copy.string(), *labels, 2));
   auto changed = prepare_cached(r, cache, "t", "x", {}, &hit);
   ASSERT_TRUE(changed) << changed.error().what();
   EXPECT_FALSE(hit) << "a changed source file";
-  EXPECT_NE(changed->organ_voxels, other->organ_voxels);
+  EXPECT_EQ(changed->organ_voxels, other->organ_voxels - 1);
   // a corrupt cache entry is prepared again, not trusted
   for (const auto& e : fs::directory_iterator(cache)) {
     std::string b = bytes_of(e.path());

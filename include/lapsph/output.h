@@ -2,6 +2,7 @@
 //   probes.csv               time and displacement of every probe, one row per tick
 //   particles.pvd            ParaView collection of the frames below, with their times
 //   particles_NNNNNN.vtu     VTK XML unstructured grid: particles as vertices, with point data
+//   surfaces.pvd, surfaces_NNNNNN.vtp   the organs' display surfaces, skinned (eq. 12), per frame
 //   summary.json             counts, rates, stage timings, warnings, final state hash; written
 //                            last and atomically, so a folder without it is not a finished run
 #pragma once
@@ -34,19 +35,26 @@ class ProbeCsvWriter final : public RunObserver {
 
 class VtkSeriesWriter final : public RunObserver {
  public:
-  VtkSeriesWriter(std::string dir, std::string stem) : dir_(std::move(dir)), stem_(std::move(stem)) {}
+  // `surfaces`: the skinned organ surfaces (.vtp) instead of the particles (.vtu)
+  VtkSeriesWriter(std::string dir, std::string stem, bool surfaces = false)
+      : dir_(std::move(dir)), stem_(std::move(stem)), surfaces_(surfaces) {}
   Status on_frame(const Model& model, const State& state) override;
   Status finish();  // writes the .pvd collection for the frames written so far
   const std::vector<std::string>& files() const { return files_; }
 
  private:
   std::string dir_, stem_;
+  bool surfaces_ = false;
   std::vector<std::string> files_;
   std::vector<double> times_;
 };
 
 // One .vtu with particle positions and point data (displacement, velocity, body, clamped).
 Status write_vtu(const std::string& path, const Model& model, const State& state);
+
+// One .vtp with every organ's display surface skinned to its particles (eq. 12), with the vertex
+// displacement and each triangle's body.
+Status write_surfaces_vtp(const std::string& path, const Model& model, const State& state);
 
 struct SummaryInfo {
   std::string version;

@@ -159,6 +159,7 @@ struct OutputDesc {
   double frame_rate = 50.0;               // Hz of simulated time for frame outputs
   bool probes_csv = true;                 // probes.csv, one row per tick
   bool particles_vtk = true;              // particles.pvd + particles_NNNNNN.vtu per frame
+  bool surfaces_vtk = true;               // surfaces.pvd + surfaces_NNNNNN.vtp per frame (organ bodies)
 };
 
 struct SceneDesc {
