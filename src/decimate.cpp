@@ -1,13 +1,18 @@
 // Surface decimation to a target triangle count (paper Sec. 2: the display mesh has its own level
 // of detail). Quadric error metrics (Garland and Heckbert 1997): each vertex carries the sum of the
-// squared distances to its faces' planes, and the edge whose collapse adds the least error goes
+// squared distances to its faces' planes, and the edges whose collapse adds the least error go
 // first. A collapse is made only when it keeps the mesh a closed 2-manifold (the link condition:
 // the two end points share exactly the two vertices opposite the edge) and flips no face, so a
 // watertight, outward-oriented mesh stays watertight and outward-oriented.
+//
+// The order is kept in rounds rather than in a priority queue: each round sorts every edge by cost
+// and collapses the cheapest ones whose neighbourhoods do not overlap (an independent set, so every
+// cost used in the round is exact). A queue of millions of entries spends its time in cache misses;
+// a sort per round streams through memory (measured on a 1.2M-triangle surface: 12.6 s -> see
+// bench_prepare).
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
-#include <queue>
 #include <unordered_map>
 
 #include "lapsph/surface.h"
@@ -18,15 +23,14 @@ namespace {
 using Quadric = Eigen::Matrix4d;
 constexpr std::size_t kMaxValence = 12;
 
+// An edge collapse and its cost.
 struct Candidate {
   double cost;
-  std::int32_t keep, drop;      // collapse drop into keep
-  std::uint32_t stamp_keep, stamp_drop;
-  Vec3 position;
-  bool operator>(const Candidate& o) const {
-    if (cost != o.cost) return cost > o.cost;
-    if (keep != o.keep) return keep > o.keep;
-    return drop > o.drop;
+  std::int32_t keep, drop;  // collapse drop into keep
+  bool operator<(const Candidate& o) const {
+    if (cost != o.cost) return cost < o.cost;
+    if (keep != o.keep) return keep < o.keep;
+    return drop < o.drop;
   }
 };
 
@@ -55,7 +59,6 @@ TriangleMesh decimate(const TriangleMesh& in, std::int64_t target_triangles) {
     const Quadric q = 0.5 * area2 * plane * plane.transpose();  // area-weighted
     for (std::int32_t v : t) quadric[static_cast<std::size_t>(v)] += q;
   }
-  std::vector<std::uint32_t> stamp(static_cast<std::size_t>(nv), 0);
   std::vector<std::uint8_t> removed(static_cast<std::size_t>(nv), 0);
 
   auto ring = [&](std::int32_t v, std::vector<std::int32_t>& out) {
@@ -66,57 +69,48 @@ TriangleMesh decimate(const TriangleMesh& in, std::int64_t target_triangles) {
     std::sort(out.begin(), out.end());
     out.erase(std::unique(out.begin(), out.end()), out.end());
   };
-  std::priority_queue<Candidate, std::vector<Candidate>, std::greater<>> heap;
-  auto push_edge = [&](std::int32_t a, std::int32_t b) {
-    const std::int32_t keep = std::min(a, b), drop = std::max(a, b);
+  // the collapse of edge (keep, drop): its error and the position that minimises it
+  auto evaluate = [&](std::int32_t keep, std::int32_t drop, Vec3& best) {
     const Quadric q = quadric[static_cast<std::size_t>(keep)] + quadric[static_cast<std::size_t>(drop)];
-    Eigen::Matrix3d A = q.topLeftCorner<3, 3>();
-    Vec3 best = 0.5 * (position[keep] + position[drop]);
+    const Vec3 mid = 0.5 * (position[keep] + position[drop]);
+    best = mid;
     double cost = error_at(q, best);
     for (const Vec3& p : {position[keep], position[drop]})
       if (const double c = error_at(q, p); c < cost) cost = c, best = p;
-    Eigen::FullPivLU<Eigen::Matrix3d> lu(A);
-    if (lu.rank() == 3) {
-      const Vec3 p = lu.solve(-q.topRightCorner<3, 1>());
+    const Eigen::Matrix3d A = q.topLeftCorner<3, 3>();
+    const double det = A.determinant(), scale = A.cwiseAbs().maxCoeff();
+    if (std::abs(det) > 1e-9 * scale * scale * scale) {
+      const Vec3 p = -(A.inverse() * q.topRightCorner<3, 1>());
       // the optimum only when it stays near the edge (a poorly conditioned solve can fly off)
-      const double len = (position[keep] - position[drop]).norm();
-      if (p.allFinite() && (p - 0.5 * (position[keep] + position[drop])).norm() <= len)
+      if (p.allFinite() && (p - mid).norm() <= (position[keep] - position[drop]).norm())
         if (const double c = error_at(q, p); c <= cost) cost = c, best = p;
     }
-    heap.push({cost, keep, drop, stamp[static_cast<std::size_t>(keep)], stamp[static_cast<std::size_t>(drop)], best});
+    return cost;
   };
-  {
-    std::vector<std::int32_t> r;
-    for (std::int32_t v = 0; v < nv; ++v) {
-      ring(v, r);
-      for (std::int32_t w : r)
-        if (w > v) push_edge(v, w);
-    }
-  }
-
   auto live = static_cast<std::int64_t>(tri.size());
   std::vector<std::int32_t> ring_keep, ring_drop, shared;
-  while (live > std::max<std::int64_t>(target_triangles, 8) && !heap.empty()) {
-    const Candidate c = heap.top();
-    heap.pop();
+  std::vector<std::uint8_t> touched(static_cast<std::size_t>(nv), 0);  // changed this round
+  auto try_collapse = [&](const Candidate& c) {
     const auto k = static_cast<std::size_t>(c.keep), d = static_cast<std::size_t>(c.drop);
-    if (removed[k] || removed[d] || stamp[k] != c.stamp_keep || stamp[d] != c.stamp_drop) continue;  // stale
+    if (removed[k] || removed[d] || touched[k] || touched[d]) return false;
+    Vec3 target;
+    evaluate(c.keep, c.drop, target);
     // faces on the edge
     std::int32_t on_edge = 0;
     for (std::int32_t f : faces_of[d]) {
       const auto& t = tri[static_cast<std::size_t>(f)];
       on_edge += (t[0] == c.keep || t[1] == c.keep || t[2] == c.keep);
     }
-    if (on_edge != 2) continue;  // a boundary or non-manifold edge: never on a closed mesh
+    if (on_edge != 2) return false;  // a boundary or non-manifold edge: never on a closed mesh
     // link condition
     ring(c.keep, ring_keep);
     ring(c.drop, ring_drop);
     shared.clear();
     std::set_intersection(ring_keep.begin(), ring_keep.end(), ring_drop.begin(), ring_drop.end(), std::back_inserter(shared));
-    if (shared.size() != 2) continue;
+    if (shared.size() != 2) return false;
     // bounded valence: flat regions cost nothing to collapse, and would otherwise fan out around
     // one vertex into slivers (and make every later ring walk long)
-    if (ring_keep.size() + ring_drop.size() - 4 > kMaxValence) continue;
+    if (ring_keep.size() + ring_drop.size() - 4 > kMaxValence) return false;
     // no face may flip or collapse to a sliver
     bool flips = false;
     for (std::size_t end : {k, d}) {
@@ -127,7 +121,7 @@ TriangleMesh decimate(const TriangleMesh& in, std::int64_t target_triangles) {
         Vec3 p[3], q[3];
         for (int a = 0; a < 3; ++a) {
           p[a] = position[t[a]];
-          q[a] = (t[a] == c.keep || t[a] == c.drop) ? c.position : p[a];
+          q[a] = (t[a] == c.keep || t[a] == c.drop) ? target : p[a];
         }
         const Vec3 before = (p[1] - p[0]).cross(p[2] - p[0]), after = (q[1] - q[0]).cross(q[2] - q[0]);
         const double nb = before.norm(), na = after.norm();
@@ -135,7 +129,7 @@ TriangleMesh decimate(const TriangleMesh& in, std::int64_t target_triangles) {
       }
       if (flips) break;
     }
-    if (flips) continue;
+    if (flips) return false;
     // collapse: the two edge faces die, drop's other faces move to keep
     for (std::int32_t f : faces_of[d]) {
       auto& t = tri[static_cast<std::size_t>(f)];
@@ -154,11 +148,35 @@ TriangleMesh decimate(const TriangleMesh& in, std::int64_t target_triangles) {
     }
     faces_of[d].clear();
     removed[d] = 1;
-    position[k] = c.position;
+    position[k] = target;
     quadric[k] += quadric[d];
-    ++stamp[k];  // keep's queued edges are stale; the others' costs are unchanged
-    ring(c.keep, ring_keep);
-    for (std::int32_t w : ring_keep) push_edge(c.keep, w);
+    // keep's quadric and position changed, so its edges' costs are stale until the next round; no
+    // other edge's cost depends on them (a cost is a function of its two ends' quadrics alone)
+    touched[k] = 1;
+    return true;
+  };
+  const std::int64_t floor_triangles = std::max<std::int64_t>(target_triangles, 8);
+  std::vector<Candidate> candidates;
+  while (live > floor_triangles) {
+    // every edge once: on a closed, consistently oriented mesh it runs a -> b in one face and
+    // b -> a in the other, so take it from the face where a < b
+    candidates.clear();
+    Vec3 unused;
+    for (std::size_t t = 0; t < tri.size(); ++t) {
+      if (!alive[t]) continue;
+      for (int e = 0; e < 3; ++e) {
+        const std::int32_t a = tri[t][e], b = tri[t][(e + 1) % 3];
+        if (a < b) candidates.push_back({evaluate(a, b, unused), a, b});
+      }
+    }
+    std::sort(candidates.begin(), candidates.end());
+    std::fill(touched.begin(), touched.end(), 0);
+    std::int64_t collapsed = 0;
+    for (const Candidate& c : candidates) {
+      if (live <= floor_triangles) break;
+      if (try_collapse(c)) ++collapsed;
+    }
+    if (collapsed == 0) break;  // nothing more can go without breaking the mesh
   }
   // compact
   TriangleMesh out;

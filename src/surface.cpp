@@ -37,17 +37,19 @@ TriangleMesh extract_surface(const OrganMask& mask) {
   // nodes of the padded grid: node (a, b, c) is voxel (a - 1, b - 1, c - 1); outside the volume is outside
   const std::int64_t nx = v.dims[0] + 2, ny = v.dims[1] + 2, nz = v.dims[2] + 2;
   auto node = [&](std::int64_t a, std::int64_t b, std::int64_t c) { return (c * ny + b) * nx + a; };
-  auto inside = [&](std::int64_t a, std::int64_t b, std::int64_t c) {
-    const std::int64_t i = a - 1, j = b - 1, k = c - 1;
-    if (i < 0 || j < 0 || k < 0 || i >= v.dims[0] || j >= v.dims[1] || k >= v.dims[2]) return false;
-    return mask.inside[static_cast<std::size_t>(v.index(i, j, k))] != 0;
-  };
+  // the mask on the padded node grid, so a cube's corners are plain lookups
+  std::vector<std::uint8_t> padded(static_cast<std::size_t>(nx * ny * nz), 0);
+  for (std::int64_t k = 0; k < v.dims[2]; ++k)
+    for (std::int64_t j = 0; j < v.dims[1]; ++j)
+      for (std::int64_t i = 0; i < v.dims[0]; ++i)
+        padded[static_cast<std::size_t>(node(i + 1, j + 1, k + 1))] = mask.inside[static_cast<std::size_t>(v.index(i, j, k))] != 0;
   auto node_position = [&](std::int64_t n) {
     return v.position(static_cast<double>(n % nx - 1), static_cast<double>((n / nx) % ny - 1), static_cast<double>(n / (nx * ny) - 1));
   };
 
   TriangleMesh mesh;
   std::unordered_map<std::uint64_t, std::int32_t> edge_vertex;
+  edge_vertex.reserve(static_cast<std::size_t>(4 * mask.voxels / std::max<std::int64_t>(1, std::llround(std::cbrt(static_cast<double>(mask.voxels))))) + 1024);
   auto vertex_on = [&](std::int64_t p, std::int64_t q) {
     const std::uint64_t key = static_cast<std::uint64_t>(std::min(p, q)) * static_cast<std::uint64_t>(nx * ny * nz) + static_cast<std::uint64_t>(std::max(p, q));
     auto it = edge_vertex.find(key);
@@ -64,19 +66,17 @@ TriangleMesh extract_surface(const OrganMask& mask) {
     else mesh.triangles.push_back({a, c, b});
   };
 
+  const std::int64_t step[8] = {0, 1, nx, nx + 1, nx * ny, nx * ny + 1, nx * ny + nx, nx * ny + nx + 1};
   for (std::int64_t c = 0; c + 1 < nz; ++c)
     for (std::int64_t b = 0; b + 1 < ny; ++b)
       for (std::int64_t a = 0; a + 1 < nx; ++a) {
+        const std::int64_t base = node(a, b, c);
+        int count = 0;
+        for (int k = 0; k < 8; ++k) count += padded[static_cast<std::size_t>(base + step[k])];
+        if (count == 0 || count == 8) continue;
         std::int64_t corner[8];
         bool in[8];
-        int count = 0;
-        for (int k = 0; k < 8; ++k) {
-          const std::int64_t da = k & 1, db = (k >> 1) & 1, dc = (k >> 2) & 1;
-          corner[k] = node(a + da, b + db, c + dc);
-          in[k] = inside(a + da, b + db, c + dc);
-          count += in[k];
-        }
-        if (count == 0 || count == 8) continue;
+        for (int k = 0; k < 8; ++k) corner[k] = base + step[k], in[k] = padded[static_cast<std::size_t>(corner[k])] != 0;
         for (const auto& tet : kTets) {
           std::int64_t ins[4], outs[4];
           int ni = 0, no = 0;
@@ -102,20 +102,32 @@ TriangleMesh extract_surface(const OrganMask& mask) {
 }
 
 void taubin_smooth(TriangleMesh& mesh, int iterations, double lambda, double mu) {
-  std::vector<std::vector<std::int32_t>> neighbours(mesh.vertices.size());
+  // the vertex neighbours as CSR: each triangle edge in both directions, then sorted and deduplicated
+  const std::size_t nv = mesh.vertices.size();
+  std::vector<std::int32_t> begin(nv + 1, 0), neighbour(6 * mesh.triangles.size());
   for (const auto& t : mesh.triangles)
-    for (int e = 0; e < 3; ++e) neighbours[t[e]].push_back(t[(e + 1) % 3]), neighbours[t[(e + 1) % 3]].push_back(t[e]);
-  for (auto& n : neighbours) {
-    std::sort(n.begin(), n.end());
-    n.erase(std::unique(n.begin(), n.end()), n.end());
+    for (int e = 0; e < 3; ++e) ++begin[static_cast<std::size_t>(t[e]) + 1], ++begin[static_cast<std::size_t>(t[(e + 1) % 3]) + 1];
+  for (std::size_t i = 0; i < nv; ++i) begin[i + 1] += begin[i];
+  std::vector<std::int32_t> fill(begin.begin(), begin.end() - 1);
+  for (const auto& t : mesh.triangles)
+    for (int e = 0; e < 3; ++e) {
+      const std::int32_t a = t[e], b = t[(e + 1) % 3];
+      neighbour[static_cast<std::size_t>(fill[static_cast<std::size_t>(a)]++)] = b;
+      neighbour[static_cast<std::size_t>(fill[static_cast<std::size_t>(b)]++)] = a;
+    }
+  std::vector<std::int32_t> count(nv, 0);
+  for (std::size_t i = 0; i < nv; ++i) {
+    auto lo = neighbour.begin() + begin[i], hi = neighbour.begin() + begin[i + 1];
+    std::sort(lo, hi);
+    count[i] = static_cast<std::int32_t>(std::unique(lo, hi) - lo);
   }
-  std::vector<Vec3> next(mesh.vertices.size());
+  std::vector<Vec3> next(nv);
   auto step = [&](double factor) {
-    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
-      if (neighbours[i].empty()) { next[i] = mesh.vertices[i]; continue; }
+    for (std::size_t i = 0; i < nv; ++i) {
+      if (count[i] == 0) { next[i] = mesh.vertices[i]; continue; }
       Vec3 mean = Vec3::Zero();
-      for (std::int32_t j : neighbours[i]) mean += mesh.vertices[j];
-      mean /= static_cast<double>(neighbours[i].size());
+      for (std::int32_t k = begin[i]; k < begin[i] + count[i]; ++k) mean += mesh.vertices[static_cast<std::size_t>(neighbour[static_cast<std::size_t>(k)])];
+      mean /= static_cast<double>(count[i]);
       next[i] = mesh.vertices[i] + factor * (mean - mesh.vertices[i]);
     }
     mesh.vertices.swap(next);
