@@ -211,10 +211,15 @@ TEST(Cli, EveryShippedSceneValidatesAndRuns) {
   fs::remove_all(dir);
 }
 
-// Every ```jsonc block in README.md is a scene: it must validate and run.
+// Every ```jsonc block in README.md is a scene: it must validate and run. Their paths are written as
+// from assets/scenes/, so the examples sit in a copy of that layout whose data links to the tree's.
 TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
   const std::string readme = slurp(std::string(LAPSPH_SOURCE_DIR) + "/README.md");
-  fs::path dir = fresh_dir("readme");
+  const fs::path root = fresh_dir("readme");
+  fs::create_directories(root / "assets" / "scenes");
+  fs::create_directory_symlink(std::string(LAPSPH_SOURCE_DIR) + "/assets/data", root / "assets" / "data");
+  fs::create_directory_symlink(std::string(LAPSPH_SOURCE_DIR) + "/tests", root / "tests");
+  const fs::path dir = root / "assets" / "scenes";
   int count = 0;
   const std::string fence = "```jsonc\n";
   for (std::size_t at = readme.find(fence); at != std::string::npos; at = readme.find(fence, at), ++count) {
@@ -229,6 +234,6 @@ TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
     EXPECT_EQ(r.code, 0) << "README example " << count << ":\n" << r.output;
     at = end + 3;
   }
-  EXPECT_GE(count, 1) << "README.md documents the scene format with an example";
-  fs::remove_all(dir);
+  EXPECT_GE(count, 2) << "README.md documents the scene format and organ bodies with examples";
+  fs::remove_all(root);
 }
