@@ -25,6 +25,8 @@ find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)
 set(GDCM_SKIP_USE_VTK ON)  # the C++ libraries only
 find_package(GDCM REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)  # OpenGL and EGL entry points (Debian's GLEW is GLX-only)
 
 add_compile_options(-Wall -Wextra)
 if(LAPSPH_SANITIZE)
@@ -36,6 +38,7 @@ configure_file(include/lapsph/version.h.in ${CMAKE_BINARY_DIR}/generated/lapsph/
 
 add_library(lapsph_core STATIC
   src/build_model.cpp
+  src/camera.cpp
   src/constraints.cpp
   src/controls.cpp
   src/decimate.cpp
@@ -44,7 +47,9 @@ add_library(lapsph_core STATIC
   src/elasticity.cpp
   src/error.cpp
   src/external_forces.cpp
+  src/gl_context.cpp
   src/hourglass.cpp
+  src/image_io.cpp
   src/integrate.cpp
   src/kernels.cpp
   src/loop.cpp
@@ -53,11 +58,13 @@ add_library(lapsph_core STATIC
   src/model_file.cpp
   src/organ_sampling.cpp
   src/output_files.cpp
+  src/output_frames.cpp
   src/output_probes.cpp
   src/output_summary.cpp
   src/output_vtk.cpp
   src/prepare.cpp
   src/progress.cpp
+  src/renderer.cpp
   src/report.cpp
   src/sampling.cpp
   src/scene_json.cpp
@@ -72,7 +79,8 @@ add_library(lapsph_core STATIC
   src/voxelize.cpp
 )
 target_include_directories(lapsph_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF assimp::assimp)
+target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF assimp::assimp PkgConfig::EPOXY ${OpenCV_LIBS})
+target_compile_definitions(lapsph_core PRIVATE LAPSPH_BUILD_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 
 add_executable(lapsph src/main.cpp)
 target_link_libraries(lapsph PRIVATE lapsph_core)

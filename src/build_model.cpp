@@ -11,6 +11,7 @@
 #include "lapsph/report.h"
 #include "lapsph/sampling.h"
 #include "lapsph/prepare.h"
+#include "lapsph/render.h"
 #include "lapsph/volume.h"
 
 namespace lapsph {
@@ -166,7 +167,13 @@ void plan_stages(const SceneDesc& scene, Model& m) {
     add("contact_grid", false, "needed (" + std::to_string(m.bodies.size()) + " bodies can touch) but contact is not in this build yet");
     m.warnings.push_back("bodies can touch but contact handling is not in this build yet: they pass through each other");
   }
-  add("renderer", false, "no image outputs");
+  add("renderer", scene.render.enabled,
+      scene.render.enabled ? std::to_string(scene.render.width) + "x" + std::to_string(scene.render.height) + ", " +
+                                 (scene.render.camera.kind == CameraDesc::kLaparoscope
+                                      ? std::to_string(static_cast<int>(scene.render.camera.optic_deg)) + "-degree laparoscope"
+                                      : std::string("free camera")) +
+                                 (scene.render.png ? ", PNG frames" : "") + (scene.render.video.empty() ? "" : ", video " + scene.render.video)
+                           : "no \"render\" section");
   add("probe_output", !m.probes.empty() && m.outputs.probes_csv,
       m.probes.empty() ? "no probes" : (m.outputs.probes_csv ? "probes.csv every tick" : "outputs.probes_csv is false"));
   add("particle_output", m.outputs.particles_vtk, m.outputs.particles_vtk ? "VTK series every frame" : "outputs.particles_vtk is false");
@@ -210,6 +217,7 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
   m.scene_name = scene.name;
   m.materials = scene.materials;
   m.outputs = scene.outputs;
+  m.render = scene.render;
   m.gravity = scene.simulation.gravity;
   m.integrator = scene.simulation.integrator;
 
@@ -255,6 +263,7 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
       body.surface = src.organ->surface;
       body.skin = src.organ->skin;
     }
+    body.color = body_color(&d, d.name, b);
     for (std::size_t k = 0; k < points.size(); ++k) {
       m.rest_position.push_back(points[k]);
       m.volume.push_back(volumes_of[k]);

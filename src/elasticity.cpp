@@ -25,13 +25,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // pass 1: deformation gradient (eq. 4), strain (eq. 5), stress (eqs. 3, 8-10) per particle
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
-      // grad u_i = sum_j V_j (u_j - u_i) grad W_ij^T B_i (eq. 4, corrected); displacements, not
-      // positions, so the rest state gives F = I exactly with or without correction
-      const Vec3 ui = w.displacement[i];
-      Mat3 G = Mat3::Zero();
-      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a)
-        G.noalias() += (w.displacement[e.neighbor[a]] - ui) * e.vgrad[a].transpose();
-      const Mat3 F = Mat3::Identity() + G * e.correction[i];
+      const Mat3 F = deformation_gradient(e, w.displacement, i);
       const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
       double modulus = 0.0;
       const Mat3 S = second_piola_stress(law, F, measure, &modulus);

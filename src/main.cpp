@@ -15,6 +15,8 @@
 #include "lapsph/output.h"
 #include "lapsph/prepare.h"
 #include "lapsph/progress.h"
+#include "lapsph/image.h"
+#include "lapsph/render.h"
 #include "lapsph/report.h"
 #include "lapsph/version.h"
 
@@ -36,6 +38,7 @@ usage:
                        for every N
         --realtime     pace ticks against the wall clock and report missed deadlines
                        (default: as fast as possible)
+        --resolution WxH   rendered frame size, overriding render.width and render.height
   lapsph validate SCENE
       Check a scene and print what it would build: bodies, particle counts, time steps, stages.
   lapsph prepare SOURCE --out MODEL.lapm SELECTION SAMPLING [SURFACE]
@@ -55,10 +58,15 @@ usage:
           surface layer (8x density)
         surface: --smoothing K (Taubin iterations, default 10), --triangles T (decimate to T)
       A progress bar is drawn when stderr is a terminal.
+  lapsph compare A.png B.png [--threshold T] [--max-abs N] [--max-fraction F] [--min-psnr DB]
+                 [--min-ssim S] [--diff DIFF.png]
+      Compare two images: prints max-abs-diff, the fraction of pixels differing by more than T (default
+      0), PSNR and SSIM; writes |A - B| (x4) to DIFF.png; exits 3 when a given bound is exceeded.
   lapsph --version
   lapsph --help
 
-exit codes: 0 ok, 2 bad input (the message names the file, the field and the reason), 1 internal failure
+exit codes: 0 ok, 2 bad input (the message names the file, the field and the reason), 1 internal failure,
+            3 images differ beyond the given bounds (compare)
 )";
 
 int report_error(const Error& e) {
@@ -94,6 +102,7 @@ struct RunArgs {
   std::optional<double> duration;
   int threads = 0;
   bool realtime = false;
+  int width = 0, height = 0;  // --resolution overrides render.width/height
 };
 
 std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool allow_options, std::string& error) {
@@ -125,6 +134,21 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
         return std::nullopt;
       }
       r.threads = n;
+    } else if (allow_options && s == "--resolution") {
+      auto v = value("--resolution"); if (!v) return std::nullopt;
+      int w = 0, h = 0;
+      const auto x = v->find('x');
+      bool ok = x != std::string::npos;
+      if (ok) {
+        auto a = std::from_chars(v->data(), v->data() + x, w);
+        auto b = std::from_chars(v->data() + x + 1, v->data() + v->size(), h);
+        ok = a.ec == std::errc() && a.ptr == v->data() + x && b.ec == std::errc() && b.ptr == v->data() + v->size();
+      }
+      if (!ok || w < 1 || h < 1 || w > 8192 || h > 8192) {
+        error = "--resolution: expected WIDTHxHEIGHT with each from 1 to 8192 pixels, found '" + *v + "'";
+        return std::nullopt;
+      }
+      r.width = w, r.height = h;
     } else if (allow_options && s == "--realtime") {
       r.realtime = true;
     } else if (!s.empty() && s[0] == '-') {
@@ -155,6 +179,7 @@ int cmd_run(const RunArgs& args) {
   auto scene = load_scene(args.scene);
   if (!scene) return report_error(scene.error());
   if (args.duration) scene->simulation.duration = *args.duration;
+  if (args.width) scene->render.width = args.width, scene->render.height = args.height;
   OrganProgress progress;
   auto built = build_model(*scene, build_limits(progress));
   if (!built) return report_error(built.error());
@@ -169,7 +194,7 @@ int cmd_run(const RunArgs& args) {
   Scratch scratch = make_scratch(model);
 
   std::vector<RunObserver*> observers;
-  SummaryInfo info{kVersion, threads, {}};
+  SummaryInfo info{kVersion, threads, {}, {}};
   std::unique_ptr<ProbeCsvWriter> probes;
   if (model.stage_built("probe_output")) {
     auto w = ProbeCsvWriter::open(model, (fs::path(out) / "probes.csv").string());
@@ -187,6 +212,26 @@ int cmd_run(const RunArgs& args) {
     surfaces.emplace(out, "surfaces", true);
     observers.push_back(&*surfaces);
   }
+  // rendering: when EGL or the shaders cannot start, the simulation still runs, with rendering off
+  std::unique_ptr<Renderer> renderer;
+  std::unique_ptr<FrameWriter> frames;
+  std::vector<std::string> render_warnings;
+  if (model.stage_built("renderer")) {
+    auto r = Renderer::create(model, model.render, default_shader_dir());
+    if (!r) {
+      render_warnings.push_back("rendering is off: " + r.error().what());
+    } else {
+      renderer = std::move(*r);
+      auto w = FrameWriter::open(model, out, *renderer, info.render);
+      if (!w) return report_error(w.error());
+      frames = std::move(*w);
+      observers.push_back(frames.get());
+      if (!info.render.video_note.empty()) render_warnings.push_back(info.render.video_note);
+      std::cout << "rendering " << model.render.width << "x" << model.render.height << " on " << renderer->gl_renderer() << " ("
+                << renderer->gl_version() << ")\n";
+    }
+  }
+  for (const std::string& w : render_warnings) std::cerr << "lapsph: warning: " << w << "\n";
 
   std::cout << "lapsph " << kVersion << ": running " << model.scene_name << ": " << model.particle_count()
             << " particles, " << model.ticks_total << " ticks, " << threads << " thread(s)"
@@ -195,6 +240,11 @@ int cmd_run(const RunArgs& args) {
   RunReport report = run_loop(model, state, scratch, pool, {model.ticks_total, args.realtime}, clock, observers);
   probes.reset();  // flush and close probes.csv before the summary says the run is done
 
+  if (frames) {
+    frames->finish();
+    for (const std::string& f : frames->files()) info.outputs.push_back(f);
+    if (!info.render.video.empty()) info.outputs.push_back(info.render.video);
+  }
   for (auto* series : {&vtk, &surfaces}) {
     if (!*series) continue;
     if (Status st = (*series)->finish(); !st) return report_error(st.error());
@@ -348,6 +398,48 @@ int cmd_prepare(const std::vector<std::string>& a) {
   return kExitOk;
 }
 
+int cmd_compare(const std::vector<std::string>& a) {
+  std::vector<std::string> files;
+  std::string diff_path, error;
+  double threshold = 0, max_abs = -1, max_fraction = -1, min_psnr = -1, min_ssim = -2;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const std::string& s = a[i];
+    auto number = [&](double& into) {
+      if (i + 1 >= a.size()) { error = s + ": expected a value"; return false; }
+      return parse_double(s, a[++i], into, error);
+    };
+    if (s == "--diff") {
+      if (i + 1 >= a.size()) return usage_error("compare: --diff: expected a file");
+      diff_path = a[++i];
+    } else if (s == "--threshold" || s == "--max-abs" || s == "--max-fraction" || s == "--min-psnr" || s == "--min-ssim") {
+      double& into = s == "--threshold" ? threshold : s == "--max-abs" ? max_abs : s == "--max-fraction" ? max_fraction : s == "--min-psnr" ? min_psnr : min_ssim;
+      if (!number(into)) return usage_error("compare: " + error);
+    } else if (!s.empty() && s[0] == '-') {
+      return usage_error("compare: unknown option '" + s + "'");
+    } else {
+      files.push_back(s);
+    }
+  }
+  if (files.size() != 2) return usage_error("compare: expected two images, A.png and B.png");
+  auto A = read_png(files[0]);
+  if (!A) return report_error(A.error());
+  auto B = read_png(files[1]);
+  if (!B) return report_error(B.error());
+  auto d = compare_images(*A, *B, static_cast<int>(threshold));
+  if (!d) return report_error(bad_input(files[1], "", d.error().message));
+  std::printf("max_abs_diff %d\nfraction_differing %.6f\npsnr_db %s\nssim %.6f\n", d->max_abs, d->fraction_differing,
+              std::isinf(d->psnr_db) ? "inf" : std::to_string(d->psnr_db).c_str(), d->ssim);
+  if (!diff_path.empty())
+    if (Status st = write_png(diff_path, d->diff); !st) return report_error(st.error());
+  std::vector<std::string> over;
+  if (max_abs >= 0 && d->max_abs > max_abs) over.push_back("max_abs_diff " + std::to_string(d->max_abs) + " > " + std::to_string(static_cast<int>(max_abs)));
+  if (max_fraction >= 0 && d->fraction_differing > max_fraction) over.push_back("fraction_differing " + std::to_string(d->fraction_differing) + " > " + std::to_string(max_fraction));
+  if (min_psnr >= 0 && d->psnr_db < min_psnr) over.push_back("psnr_db " + std::to_string(d->psnr_db) + " < " + std::to_string(min_psnr));
+  if (min_ssim > -2 && d->ssim < min_ssim) over.push_back("ssim " + std::to_string(d->ssim) + " < " + std::to_string(min_ssim));
+  for (const std::string& o : over) std::fprintf(stderr, "lapsph: compare: %s\n", o.c_str());
+  return over.empty() ? kExitOk : 3;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -359,6 +451,7 @@ int main(int argc, char** argv) {
     if (cmd == "--help" || cmd == "-h" || cmd == "help") { std::cout << kUsage; return kExitOk; }
     if (cmd == "--version") { std::cout << "lapsph " << kVersion << "\n"; return kExitOk; }
     if (cmd == "prepare") return cmd_prepare(args);
+    if (cmd == "compare") return cmd_compare(args);
     if (cmd != "run" && cmd != "validate") return usage_error("unknown command '" + cmd + "'");
     std::string error;
     auto parsed = parse_run_args(args, cmd == "run", error);

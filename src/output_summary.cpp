@@ -1,5 +1,6 @@
 // summary.json: the run's record, written last (atomically) so its presence means the run ended.
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 
 #include "lapsph/output.h"
@@ -88,6 +89,19 @@ Status write_summary(const std::string& path, const Model& model, const RunRepor
          ", \"calls\": " + std::to_string(calls) + ", \"ms_per_call\": " + number(calls ? 1e3 * sec / static_cast<double>(calls) : 0.0) + "}";
   }
   s += "\n  },\n";
+  if (info.render.rendered) {
+    const RenderInfo& ri = info.render;
+    auto stats = [&](const std::vector<double>& v) {
+      double total = 0, worst = 0;
+      for (double x : v) total += x, worst = std::max(worst, x);
+      return "{\"mean_ms\": " + number(v.empty() ? 0.0 : 1e3 * total / static_cast<double>(v.size())) + ", \"max_ms\": " + number(1e3 * worst) + "}";
+    };
+    s += "  \"render\": {\"gl_renderer\": " + quote(ri.gl_renderer) + ", \"gl_version\": " + quote(ri.gl_version) +
+         ", \"width\": " + std::to_string(ri.width) + ", \"height\": " + std::to_string(ri.height) +
+         ", \"frames\": " + std::to_string(ri.frame_seconds.size()) + ", \"frame_time\": " + stats(ri.frame_seconds) +
+         ", \"skin_time\": " + stats(ri.skin_seconds) + ", \"draw_and_readback_time\": " + stats(ri.draw_seconds) +
+         ", \"video\": " + quote(ri.video) + ", \"video_codec\": " + quote(ri.video_codec) + ", \"video_note\": " + quote(ri.video_note) + "},\n";
+  }
   s += "  \"warnings\": [";
   for (std::size_t k = 0; k < model.warnings.size(); ++k) s += std::string(k ? ", " : "") + quote(model.warnings[k]);
   s += "],\n";

@@ -368,6 +368,82 @@ OrganRecipe read_organ(Obj& b, const std::string& directory) {
   return r;
 }
 
+// The "render" section: frames drawn off-screen through EGL (see include/lapsph/render.h).
+RenderDesc read_render(const std::string& file, const json* j) {
+  RenderDesc d;
+  if (!j) return d;
+  d.enabled = true;
+  d.json_path = "render";
+  Obj o(file, *j, "render");
+  auto pixels = [&](const char* key, int fallback) {
+    const double x = o.number(key, fallback);
+    if (x != std::floor(x) || x < 1 || x > 8192)
+      fail(file, o.at(key), "expected a whole number of pixels from 1 to 8192, found " + fmt(x));
+    return static_cast<int>(x);
+  };
+  d.width = pixels("width", d.width);
+  d.height = pixels("height", d.height);
+  d.png = o.boolean("png", d.png);
+  d.video = o.string("video", "");
+  if (!d.video.empty()) {
+    const auto ext = std::filesystem::path(d.video).extension().string();
+    if (ext != ".mp4" && ext != ".avi") fail(file, o.at("video"), "expected a file name ending .mp4 or .avi, found \"" + d.video + "\"");
+    if (std::filesystem::path(d.video).has_parent_path()) fail(file, o.at("video"), "expected a file name (it is written into the output folder), found \"" + d.video + "\"");
+  }
+  d.organs = o.boolean("organs", d.organs);
+  d.particles = static_cast<RenderDesc::ParticleView>(o.choice("particles", {"none", "strain"}, 0));
+  d.grid = o.boolean("grid", d.grid);
+  d.force_arrow = o.boolean("force_arrow", d.force_arrow);
+  if (const json* c = o.get("camera")) {
+    Obj cam(file, *c, o.at("camera"));
+    CameraDesc& k = d.camera;
+    k.json_path = cam.path();
+    k.kind = static_cast<CameraDesc::Kind>(cam.choice("type", {"laparoscope", "free"}));
+    k.fov_deg = cam.positive("fov", "field of view in degrees", k.fov_deg);
+    if (k.fov_deg >= 170) fail(file, cam.at("fov"), "expected a field of view under 170 degrees, found " + fmt(k.fov_deg));
+    if (k.kind == CameraDesc::kLaparoscope) {
+      k.trocar = cam.vec3("trocar");
+      k.direction = cam.vec3("direction", k.direction);
+      if (!(k.direction.norm() > 0)) fail(file, cam.at("direction"), "expected a non-zero direction");
+      k.direction.normalize();
+      k.up = cam.vec3("up", k.up);
+      if ((k.up - k.up.dot(k.direction) * k.direction).norm() < 1e-6 * k.up.norm() || !(k.up.norm() > 0))
+        fail(file, cam.at("up"), "expected an up vector that is not along the shaft direction");
+      k.optic_deg = cam.number("optic", 0.0);
+      if (k.optic_deg != 0.0 && k.optic_deg != 30.0) fail(file, cam.at("optic"), "expected a 0 or 30 degree optic, found " + fmt(k.optic_deg));
+      k.light_range = cam.positive("light_range", "distance in m", k.light_range);
+      const json& keys = array_at(cam, "keyframes", false);
+      for (std::size_t i = 0; i < keys.size(); ++i) {
+        Obj f(file, keys[i], index_path(cam.at("keyframes"), i));
+        ScopeKeyframe kf;
+        kf.time = f.non_negative("time", "time in s", 0.0);
+        kf.insertion = f.non_negative("insertion", "depth in m", kf.insertion);
+        kf.pitch = f.number("pitch", 0.0);
+        kf.yaw = f.number("yaw", 0.0);
+        kf.roll = f.number("roll", 0.0);
+        for (double a : {kf.pitch, kf.yaw})
+          if (std::abs(a) > 1.4) fail(file, f.path(), "expected pivot angles within +-1.4 rad (80 degrees) of the trocar axis");
+        f.done();
+        if (!k.keyframes.empty() && !(kf.time > k.keyframes.back().time))
+          fail(file, f.at("time"), "keyframes must be in increasing time order: " + fmt(kf.time) + " s follows " + fmt(k.keyframes.back().time) + " s");
+        k.keyframes.push_back(kf);
+      }
+      if (k.keyframes.empty()) k.keyframes.push_back({});
+    } else {
+      k.eye = cam.vec3("eye");
+      k.target = cam.vec3("target");
+      k.up = cam.vec3("up", Vec3(0, 0, 1));
+      if (!((k.target - k.eye).norm() > 0)) fail(file, cam.at("target"), "expected a target away from the eye");
+      if ((k.target - k.eye).normalized().cross(k.up).norm() < 1e-6) fail(file, cam.at("up"), "expected an up vector that is not along the view");
+    }
+    cam.done();
+  } else {
+    fail(file, o.at("camera"), "missing; a render section needs a camera (\"laparoscope\" or \"free\")");
+  }
+  o.done();
+  return d;
+}
+
 OutputDesc read_outputs(const std::string& file, const json* j, double haptic_rate) {
   OutputDesc d;
   if (!j) return d;
@@ -485,6 +561,11 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
       d.particles = d.organ->particles;
     }
     d.velocity = b.vec3("velocity", Vec3::Zero());
+    if (b.has("color")) {
+      const Vec3 c = b.vec3("color");
+      if ((c.array() < 0).any() || (c.array() > 1).any()) fail(file, b.at("color"), "expected red, green and blue in [0, 1]");
+      d.color = c;
+    }
     b.done();
     s.bodies.push_back(d);
   }
@@ -528,6 +609,7 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
   }
 
   s.outputs = read_outputs(file, o.get("outputs"), s.simulation.haptic_rate);
+  s.render = read_render(file, o.get("render"));
   o.done();
   return s;
 }

@@ -15,6 +15,16 @@ void precompute_elastic(Model& model, const SceneDesc& scene);
 //   F_i = I + sum_j V_j (u_j - u_i) grad W_ij^T B_i                eq. 4, corrected
 //   S_i = C(eps_i) eps_i (or the hyperelastic law), P_i = F_i S_i   eqs. 3, 5, 8-10
 //   f_i += V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij              eqs. 6-7, gathered
+// F_i = I + (sum_j V_j (u_j - u_i) grad W_ij^T) B_i: eq. 4 with the Bonet-Lok correction, from the
+// displacements u = x - X (so the rest state gives F = I exactly).
+inline Mat3 deformation_gradient(const ElasticModel& e, const std::vector<Vec3>& displacement, std::int64_t i) {
+  const Vec3 ui = displacement[static_cast<std::size_t>(i)];
+  Mat3 G = Mat3::Zero();
+  for (std::int32_t a = e.neighbor_begin[static_cast<std::size_t>(i)]; a < e.neighbor_begin[static_cast<std::size_t>(i) + 1]; ++a)
+    G.noalias() += (displacement[static_cast<std::size_t>(e.neighbor[static_cast<std::size_t>(a)])] - ui) * e.vgrad[static_cast<std::size_t>(a)].transpose();
+  return Mat3::Identity() + G * e.correction[static_cast<std::size_t>(i)];
+}
+
 void accumulate_elastic_forces(const Model& model, const State& state, Scratch& scratch, ThreadPool& pool);
 
 // (model.elastic, state.position, scratch.deformation) => (scratch.force +=)

@@ -27,6 +27,7 @@ struct BodyModel {
   std::string shape;             // human-readable description of the primitive or the organ's recipe
   TriangleMesh surface;          // organs: the display surface at rest (empty for primitives)
   SkinWeights skin;              // organs: surface vertex -> this body's particles (local indices), eq. 12
+  Vec3 color = Vec3::Ones();     // display colour, linear RGB
 };
 
 // A distributed load: particle k of the load gets weight[k] * factor(t) * total_force.
@@ -103,6 +104,7 @@ struct Model {
   ElasticModel elastic;
   std::vector<Stage> stages;
   OutputDesc outputs;
+  RenderDesc render;             // frames drawn off-screen (render.enabled)
   std::vector<std::string> warnings;    // found while building; copied to the run summary
 
   std::int32_t particle_count() const { return static_cast<std::int32_t>(rest_position.size()); }

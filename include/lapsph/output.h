@@ -3,6 +3,7 @@
 //   particles.pvd            ParaView collection of the frames below, with their times
 //   particles_NNNNNN.vtu     VTK XML unstructured grid: particles as vertices, with point data
 //   surfaces.pvd, surfaces_NNNNNN.vtp   the organs' display surfaces, skinned (eq. 12), per frame
+//   frame_NNNNNN.png         rendered frames (a "render" section), and the video it names
 //   summary.json             counts, rates, stage timings, warnings, final state hash; written
 //                            last and atomically, so a folder without it is not a finished run
 #pragma once
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "lapsph/loop.h"
+#include "lapsph/render.h"
 
 namespace lapsph {
 
@@ -49,6 +51,39 @@ class VtkSeriesWriter final : public RunObserver {
   std::vector<double> times_;
 };
 
+// What the renderer reports for the summary (empty when the scene renders nothing).
+struct RenderInfo {
+  bool rendered = false;
+  std::string gl_renderer, gl_version;
+  int width = 0, height = 0;
+  std::vector<double> frame_seconds;  // skinning + upload + draw + read-back, per frame
+  std::vector<double> skin_seconds, draw_seconds;
+  std::string video, video_codec, video_note;
+};
+
+class VideoOutput;
+
+// Renders every frame; writes frame_NNNNNN.png and adds the frame to the video.
+class FrameWriter final : public RunObserver {
+ public:
+  static Expected<std::unique_ptr<FrameWriter>> open(const Model& model, const std::string& dir, Renderer& renderer, RenderInfo& info);
+  ~FrameWriter() override;
+  Status on_frame(const Model& model, const State& state) override;
+  void finish();  // closes the video
+  const std::vector<std::string>& files() const { return files_; }
+  const Image& last_frame() const { return image_; }
+
+ private:
+  FrameWriter(std::string dir, Renderer& renderer, RenderInfo& info);
+  std::string dir_;
+  Renderer& renderer_;
+  RenderInfo& info_;
+  bool png_ = true;
+  std::unique_ptr<VideoOutput> video_;
+  std::vector<std::string> files_;
+  Image image_;
+};
+
 // One .vtu with particle positions and point data (displacement, velocity, body, clamped).
 Status write_vtu(const std::string& path, const Model& model, const State& state);
 
@@ -60,6 +95,7 @@ struct SummaryInfo {
   std::string version;
   int threads = 1;
   std::vector<std::string> outputs;   // files written, relative to the folder
+  RenderInfo render;
 };
 
 // summary.json, written to a temporary file and renamed into place.

@@ -95,6 +95,7 @@ struct BodyDesc {
   double spacing = 0.0;          // lattice spacing dx, m (0: from `particles`)
   long long particles = 0;       // target particle count for an organ body (instead of spacing)
   Vec3 velocity = Vec3::Zero();  // initial velocity, m/s
+  std::optional<Vec3> color;     // display colour, linear RGB in [0, 1] (default: by name, then a palette)
   std::string json_path;         // "bodies[2]", for messages raised after parsing
 };
 
@@ -162,6 +163,44 @@ struct OutputDesc {
   bool surfaces_vtk = true;               // surfaces.pvd + surfaces_NNNNNN.vtp per frame (organ bodies)
 };
 
+// The laparoscope's script: at `time`, the controls of a scope through its trocar. Between keyframes
+// the controls are interpolated linearly; before the first and after the last they are held.
+struct ScopeKeyframe {
+  double time = 0.0;         // s
+  double insertion = 0.05;   // m: trocar to scope tip along the shaft
+  double pitch = 0.0;        // rad: pivot about the trocar, up/down
+  double yaw = 0.0;          // rad: pivot about the trocar, left/right
+  double roll = 0.0;         // rad: about the shaft (turns a 30-degree optic's view around it)
+};
+
+struct CameraDesc {
+  enum Kind { kLaparoscope, kFree } kind = kLaparoscope;
+  double fov_deg = 70.0;      // vertical field of view
+  // laparoscope: the shaft passes through the trocar; at zero pivot it points along `direction`
+  Vec3 trocar = Vec3::Zero();
+  Vec3 direction = Vec3(0, 0, -1);  // into the body, unit
+  Vec3 up = Vec3(0, 1, 0);          // the image's up at zero roll (projected off the shaft)
+  double optic_deg = 0.0;           // 0 or 30: the view is tilted this far from the shaft, towards image-down
+  std::vector<ScopeKeyframe> keyframes;
+  double light_range = 0.08;        // m: the tip light has fallen to half at this distance
+  // free camera
+  Vec3 eye = Vec3(0, -0.3, 0), target = Vec3::Zero();
+  std::string json_path;
+};
+
+struct RenderDesc {
+  bool enabled = false;             // a "render" section turns frame outputs on
+  int width = 640, height = 480;    // pixels
+  bool png = true;                  // frame_NNNNNN.png per frame
+  std::string video;                // "" (none) or a file name ending .mp4 or .avi
+  CameraDesc camera;
+  enum ParticleView { kNone, kStrain } particles = kNone;  // debug: particles as point sprites
+  bool organs = true;               // draw the organs' skinned surfaces
+  bool grid = false;                // debug: the occupied cells of a uniform grid of the particles (paper Fig. 4)
+  bool force_arrow = false;         // debug: the total load force, drawn at its particles' centre
+  std::string json_path;
+};
+
 struct SceneDesc {
   std::string file;                       // the scene file as given
   std::string directory;                  // its folder, for relative paths
@@ -175,6 +214,7 @@ struct SceneDesc {
   std::vector<LoadDesc> loads;
   std::vector<ProbeDesc> probes;
   OutputDesc outputs;
+  RenderDesc render;
 };
 
 inline constexpr const char* kSceneFormat = "lapsph-scene";
