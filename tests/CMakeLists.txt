@@ -21,6 +21,7 @@ set(LAPSPH_TESTS
   test_dicom
   test_mesh
   test_prepare
+  test_render
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -237,3 +237,70 @@ TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
   EXPECT_GE(count, 2) << "README.md documents the scene format and organ bodies with examples";
   fs::remove_all(root);
 }
+
+// Image regression: each golden in tests/golden/ is re-rendered headless (the last frame of 0.1 s at
+// 320x240, as tools/refresh-goldens.sh made it) and compared: exact when the renderer is the one
+// that made the goldens (RENDERER.txt), and within tolerance always. The tolerance (PSNR >= 38 dB,
+// SSIM >= 0.985, under 0.5 % of pixels off by more than 8 levels) is for another rasteriser's edge
+// pixels; it is not loose enough for a moved camera: a trocar 1 mm to the side measured 0.75 % of
+// pixels, 34.7 dB and SSIM 0.978 on the kidney, and must fail it.
+TEST(Cli, GoldenImagesRenderHeadlessAndMatch) {
+  const std::string golden = std::string(LAPSPH_SOURCE_DIR) + "/tests/golden";
+  std::string renderer = slurp(golden + "/RENDERER.txt");
+  while (!renderer.empty() && (renderer.back() == '\n' || renderer.back() == ' ')) renderer.pop_back();
+  fs::path dir = fresh_dir("golden");
+  setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
+  for (const std::string scene : {"default", "fig3_block", "kidney_mesh"}) {
+    const fs::path out = dir / scene;
+    Result r = lapsph("run " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/" + scene + ".json --duration 0.1 --resolution 320x240 --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.output;
+    ASSERT_TRUE(fs::exists(out / "frame_000005.png")) << scene << ": " << r.output;
+    auto j = nlohmann::json::parse(slurp(out / "summary.json"));
+    const std::string made_by = j["render"]["gl_renderer"].get<std::string>() + " | " + j["render"]["gl_version"].get<std::string>();
+    Result exact = lapsph("compare " + golden + "/" + scene + ".png " + (out / "frame_000005.png").string() + " --diff " + (out / "diff.png").string());
+    std::printf("  %s (%s):\n%s", scene.c_str(), made_by.c_str(), exact.output.c_str());
+    if (made_by == renderer) {
+      EXPECT_NE(exact.output.find("max_abs_diff 0\n"), std::string::npos) << scene << ": the same renderer must give the same pixels";
+    }
+    Result near = lapsph("compare " + golden + "/" + scene + ".png " + (out / "frame_000005.png").string() +
+                         " --threshold 8 --max-fraction 0.005 --min-psnr 38 --min-ssim 0.985");
+    EXPECT_EQ(near.code, 0) << scene << ":\n" << near.output;
+  }
+  // the tolerance can fail: the kidney seen from a trocar 1 mm to the side
+  fs::create_directories(dir / "assets" / "scenes");
+  fs::create_directory_symlink(std::string(LAPSPH_SOURCE_DIR) + "/assets/data", dir / "assets" / "data");
+  std::string text = slurp(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/kidney_mesh.json");
+  const std::string trocar = "\"trocar\": [-0.20, 0.02, 0.089]";
+  ASSERT_NE(text.find(trocar), std::string::npos);
+  text.replace(text.find(trocar), trocar.size(), "\"trocar\": [-0.20, 0.021, 0.089]");
+  std::ofstream(dir / "assets" / "scenes" / "moved.json") << text;
+  Result r = lapsph("run " + (dir / "assets" / "scenes" / "moved.json").string() + " --duration 0.1 --resolution 320x240 --out " + (dir / "moved").string());
+  ASSERT_EQ(r.code, 0) << r.output;
+  Result moved = lapsph("compare " + golden + "/kidney_mesh.png " + (dir / "moved" / "frame_000005.png").string() +
+                        " --threshold 8 --max-fraction 0.005 --min-psnr 38 --min-ssim 0.985");
+  EXPECT_EQ(moved.code, 3) << "a 1 mm camera move must fail the tolerance:\n" << moved.output;
+  fs::remove_all(dir);
+}
+
+// When EGL cannot start or a shader is missing, the simulation still runs, with rendering off and a
+// warning that names the platform or the file.
+TEST(Cli, RenderingFailsSoftlyWithTheReason) {
+  fs::path dir = fresh_dir("norender");
+  const std::string scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json";
+  setenv("LAPSPH_EGL_PLATFORM", "bogus", 1);
+  Result egl = lapsph("run " + scene + " --duration 0.01 --out " + (dir / "a").string());
+  unsetenv("LAPSPH_EGL_PLATFORM");
+  EXPECT_EQ(egl.code, 0) << egl.output;
+  EXPECT_NE(egl.output.find("warning: rendering is off: LAPSPH_EGL_PLATFORM: expected surfaceless or device"), std::string::npos) << egl.output;
+  EXPECT_FALSE(fs::exists(dir / "a" / "frame_000000.png"));
+  EXPECT_TRUE(fs::exists(dir / "a" / "summary.json"));
+  setenv("LAPSPH_SHADER_DIR", (dir / "no_shaders").c_str(), 1);
+  Result shaders = lapsph("run " + scene + " --duration 0.01 --out " + (dir / "b").string());
+  unsetenv("LAPSPH_SHADER_DIR");
+  EXPECT_EQ(shaders.code, 0) << shaders.output;
+  EXPECT_NE(shaders.output.find("organ.vert: missing shader file"), std::string::npos) << shaders.output;
+  Result bad = lapsph("run " + scene + " --resolution 0x240 --out " + (dir / "c").string());
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.output.find("--resolution: expected WIDTHxHEIGHT"), std::string::npos) << bad.output;
+  fs::remove_all(dir);
+}
