@@ -94,7 +94,7 @@ TEST(Cli, ValidateDescribesWhatItWouldBuild) {
   Result r = lapsph("validate " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
   ASSERT_EQ(r.code, 0) << r.output;
   for (const char* s : {"particles: 3000", "liver_block", "[off]   contact_grid: one body and no instrument",
-                        "[off]   renderer: no image outputs", "[built] constraints", "[built] elasticity: total-Lagrangian SPH",
+                        "[built] renderer: 640x480, free camera, PNG frames", "[built] constraints", "[built] elasticity: total-Lagrangian SPH",
                         "substeps: 15 per tick at rest", "[off]   surface_output: no body has a display surface"})
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
 }
