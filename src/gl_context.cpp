@@ -100,6 +100,10 @@ Expected<std::unique_ptr<GlContext>> GlContext::create() {
   return internal_error("", "EGL could not start: " + tried);
 }
 
+bool GlContext::make_current() const {
+  return eglGetCurrentContext() == context_ || eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, context_);
+}
+
 GlContext::~GlContext() {
   if (!display_) return;
   eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);

@@ -17,6 +17,8 @@ class GlContext {
   GlContext(const GlContext&) = delete;
   GlContext& operator=(const GlContext&) = delete;
   const std::string& platform() const { return platform_; }
+  // Makes this context current on the calling thread (several renderers may live in one process).
+  bool make_current() const;
 
  private:
   GlContext() = default;

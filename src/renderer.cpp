@@ -92,11 +92,13 @@ struct Renderer::Impl {
   std::vector<OrganMesh> organs;
   GLuint points_vao = 0, points_vbo = 0, lines_vao = 0, lines_vbo = 0;
   std::vector<float> point_data, line_data;
+  std::size_t grid_lines = 0;  // line_data: the grid's lines first, then the arrows'
+  double point_size = 0;       // sprite pixels at 1 m
   std::vector<Vec3> displacement;
   double skin_s = 0, upload_s = 0, draw_s = 0;
 
   ~Impl() {
-    if (!context) return;
+    if (!context || !context->make_current()) return;
     for (OrganMesh& o : organs) glDeleteBuffers(1, &o.vbo), glDeleteBuffers(1, &o.ebo), glDeleteVertexArrays(1, &o.vao);
     glDeleteBuffers(1, &points_vbo), glDeleteVertexArrays(1, &points_vao);
     glDeleteBuffers(1, &lines_vbo), glDeleteVertexArrays(1, &lines_vao);
@@ -191,6 +193,7 @@ Status Renderer::render(const Model& model, const State& state, Image& out) {
 
 Status Renderer::render(const Model& model, const State& state, const CameraPose& pose, Image& out) {
   Impl& r = *impl_;
+  if (!r.context->make_current()) return internal_error("", "EGL: this renderer's context could not be made current");
   const RenderDesc& d = r.desc;
   // skinning (eq. 12) and area-weighted vertex normals
   auto t0 = Clock::now();
@@ -230,6 +233,9 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
       r.point_data.insert(r.point_data.end(), {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), static_cast<float>(value)});
     }
   }
+  double spacing = 0;
+  for (const BodyModel& b : model.bodies) spacing = std::max(spacing, b.spacing);
+  r.point_size = 0.8 * spacing * 0.5 * d.height;  // a sprite 0.8 spacings across, divided by tan(fov / 2) and w
   r.line_data.clear();
   auto line = [&](const Vec3& a, const Vec3& b) {
     r.line_data.insert(r.line_data.end(), {static_cast<float>(a.x()), static_cast<float>(a.y()), static_cast<float>(a.z()),
@@ -255,6 +261,7 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     }
   }
   const std::size_t grid_lines = r.line_data.size() / 6;
+  r.grid_lines = grid_lines;
   if (d.force_arrow) {
     const double t = static_cast<double>(state.tick) * model.tick_dt;
     for (const LoadModel& l : model.loads) {
@@ -290,7 +297,14 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(r.line_data.size() * sizeof(float)), r.line_data.data(), GL_STREAM_DRAW);
   }
   r.upload_s = seconds_since(t1);
+  return redraw(pose, out);
+}
 
+Status Renderer::redraw(const CameraPose& pose, Image& out) {
+  Impl& r = *impl_;
+  if (!r.context->make_current()) return internal_error("", "EGL: this renderer's context could not be made current");
+  const RenderDesc& d = r.desc;
+  const std::size_t grid_lines = r.grid_lines;
   auto t2 = Clock::now();
   glBindFramebuffer(GL_FRAMEBUFFER, r.framebuffer);
   glViewport(0, 0, d.width, d.height);
@@ -317,11 +331,7 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     glEnable(GL_PROGRAM_POINT_SIZE);
     glUseProgram(r.points_program);
     set_matrix(r.points_program, "view_projection", vp);
-    double spacing = 0;
-    for (const BodyModel& b : model.bodies) spacing = std::max(spacing, b.spacing);
-    // a sprite about 0.8 spacings across: pixels at distance w = 0.8 dx * (height / 2) / tan(fov / 2) / w
-    glUniform1f(glGetUniformLocation(r.points_program, "point_size"),
-                static_cast<float>(0.8 * spacing * 0.5 * d.height / std::tan(0.5 * pose.fov_rad)));
+    glUniform1f(glGetUniformLocation(r.points_program, "point_size"), static_cast<float>(r.point_size / std::tan(0.5 * pose.fov_rad)));
     glBindVertexArray(r.points_vao);
     glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(r.point_data.size() / 4));
   }

@@ -53,12 +53,32 @@ SkinWeights compute_skin_weights(const std::vector<Vec3>& vertices, const std::v
 void skin_vertices(const SkinWeights& w, const std::vector<Vec3>& rest_vertices, const std::vector<Vec3>& rest_particles,
                    const std::vector<Vec3>& particles, const std::vector<Mat3>& deformation, std::vector<Vec3>& out) {
   out.resize(rest_vertices.size());
+  if (deformation.empty()) {
+    // eq. 12, with the weights summing to 1: x_v = X_v + sum_j w_vj u_j, each particle's
+    // displacement u_j = x_j - X_j computed once (a vertex has about 15 weights)
+    thread_local std::vector<double> u;  // x, y, z interleaved with a pad, for aligned gathers
+    u.resize(4 * particles.size());
+    for (std::size_t j = 0; j < particles.size(); ++j) {
+      const Vec3 d = particles[j] - rest_particles[j];
+      u[4 * j] = d.x(), u[4 * j + 1] = d.y(), u[4 * j + 2] = d.z(), u[4 * j + 3] = 0.0;
+    }
+    const double* weight = w.weight.data();
+    const std::int32_t* particle = w.particle.data();
+    for (std::size_t v = 0; v + 1 < w.begin.size(); ++v) {
+      double dx = 0, dy = 0, dz = 0;
+      for (std::int32_t a = w.begin[v]; a < w.begin[v + 1]; ++a) {
+        const double* uj = &u[4 * static_cast<std::size_t>(particle[a])];
+        dx += weight[a] * uj[0], dy += weight[a] * uj[1], dz += weight[a] * uj[2];
+      }
+      out[v] = rest_vertices[v] + Vec3(dx, dy, dz);
+    }
+    return;
+  }
   for (std::size_t v = 0; v + 1 < w.begin.size(); ++v) {
     Vec3 x = Vec3::Zero();
     for (std::int32_t a = w.begin[v]; a < w.begin[v + 1]; ++a) {
       const std::int32_t j = w.particle[a];
-      if (deformation.empty()) x += w.weight[a] * (rest_vertices[v] + particles[j] - rest_particles[j]);  // eq. 12
-      else x += w.weight[a] * (particles[j] + deformation[j] * (rest_vertices[v] - rest_particles[j]));
+      x += w.weight[a] * (particles[j] + deformation[j] * (rest_vertices[v] - rest_particles[j]));
     }
     out[v] = x;
   }

@@ -53,6 +53,10 @@ class Renderer {
   // The same with a given camera pose.
   Status render(const Model& model, const State& state, const CameraPose& pose, Image& out);
 
+  // Draws the meshes as last uploaded, without skinning or upload, and reads the frame back: the
+  // bare draw that benchmarks set beside a full frame.
+  Status redraw(const CameraPose& pose, Image& out);
+
   const std::string& gl_renderer() const;  // GL_RENDERER
   const std::string& gl_version() const;   // GL_VERSION
   // Seconds of the last frame's parts: CPU skinning and normals, upload, draw and read-back.

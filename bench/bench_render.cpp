@@ -1,0 +1,112 @@
+// Rendering on llvmpipe (or a GPU, where EGL finds one), beside the paper's Table 2 integration
+// (surface coupling, i.e. skinning) and rendering columns:
+//   - a 1280x720 frame of the default liver scene (20k + 5k triangles): skinning, upload, draw and
+//     read-back (bar: 25 ms on llvmpipe);
+//   - the bare draw of the same meshes in the same run (our overhead: at most 20 % of the frame);
+//   - skinning 20k vertices on the CPU (bar: 0.5 ms);
+//   - a 320x240 regression frame (bar: 15 ms);
+//   - the frame at two render-mesh levels of detail (the scene's surface.triangles).
+//   ./build/bench/bench_render --benchmark_counters_tabular=true
+#include <benchmark/benchmark.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <map>
+#include <tuple>
+
+#include "lapsph/render.h"
+#include "lapsph/skinning.h"
+
+using namespace lapsph;
+
+namespace {
+
+// Table 2 of the paper (ms): integration (surface coupling) and rendering, 1,000-5,000 particles.
+constexpr double kPaperIntegrationMs = 0.16, kPaperRenderingMs = 0.62;
+
+struct Fixture {
+  Model model;
+  State state;
+  std::unique_ptr<Renderer> renderer;
+};
+
+// The default scene with the liver's display mesh at `liver_triangles`, deformed a little.
+Fixture& fixture(int width, int height, long long liver_triangles) {
+  static std::map<std::tuple<int, int, long long>, Fixture> cache;
+  auto key = std::make_tuple(width, height, liver_triangles);
+  auto it = cache.find(key);
+  if (it != cache.end()) return it->second;
+  auto scene = load_scene(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/default.json");
+  if (!scene) std::abort();
+  scene->render.width = width, scene->render.height = height;
+  scene->bodies[0].organ->triangles = liver_triangles;
+  auto model = build_model(*scene);
+  if (!model) std::abort();
+  Fixture f;
+  f.model = std::move(*model);
+  f.state.position = f.model.rest_position;
+  for (std::size_t i = 0; i < f.state.position.size(); ++i) f.state.position[i].z() -= 0.002 * std::sin(40.0 * f.model.rest_position[i].x());
+  f.state.velocity.assign(f.state.position.size(), Vec3::Zero());
+  auto r = Renderer::create(f.model, f.model.render, default_shader_dir());
+  if (!r) std::abort();
+  f.renderer = std::move(*r);
+  return cache.emplace(key, std::move(f)).first->second;
+}
+
+std::size_t triangles(const Model& m) {
+  std::size_t n = 0;
+  for (const BodyModel& b : m.bodies) n += b.surface.triangles.size();
+  return n;
+}
+
+void BM_Frame(benchmark::State& st) {
+  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2));
+  Image image;
+  double skin = 0, upload = 0, draw = 0;
+  for (auto _ : st) {
+    if (!f.renderer->render(f.model, f.state, image)) st.SkipWithError("render failed");
+    skin += f.renderer->last_skin_seconds(), upload += f.renderer->last_upload_seconds(), draw += f.renderer->last_draw_seconds();
+  }
+  const double n = static_cast<double>(st.iterations());
+  st.counters["triangles"] = static_cast<double>(triangles(f.model));
+  st.counters["skin_ms"] = 1e3 * skin / n;
+  st.counters["upload_ms"] = 1e3 * upload / n;
+  st.counters["draw_readback_ms"] = 1e3 * draw / n;
+  st.counters["overhead_%"] = 100 * (skin + upload) / (skin + upload + draw);
+  st.counters["paper_render_ms"] = kPaperRenderingMs;
+  st.counters["paper_integr_ms"] = kPaperIntegrationMs;
+  st.SetLabel(f.renderer->gl_renderer());
+}
+BENCHMARK(BM_Frame)->Args({1280, 720, 20000})->Args({1280, 720, 5000})->Args({320, 240, 20000})->Unit(benchmark::kMillisecond)->MinTime(1.0);
+
+void BM_BareDraw(benchmark::State& st) {
+  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2));
+  Image image;
+  if (!f.renderer->render(f.model, f.state, image)) st.SkipWithError("render failed");
+  const CameraPose pose = camera_pose(f.model.render.camera, 0.0);
+  for (auto _ : st)
+    if (!f.renderer->redraw(pose, image)) st.SkipWithError("draw failed");
+  st.counters["triangles"] = static_cast<double>(triangles(f.model));
+}
+BENCHMARK(BM_BareDraw)->Args({1280, 720, 20000})->Args({320, 240, 20000})->Unit(benchmark::kMillisecond)->MinTime(1.0);
+
+// CPU skinning (eq. 12) of the liver's display mesh at about 20k vertices (40k triangles).
+void BM_Skin20kVertices(benchmark::State& st) {
+  Fixture& f = fixture(320, 240, 40000);
+  const BodyModel& liver = f.model.bodies[0];
+  const std::vector<Vec3> rest(f.model.rest_position.begin() + liver.first, f.model.rest_position.begin() + liver.first + liver.count);
+  const std::vector<Vec3> moved(f.state.position.begin() + liver.first, f.state.position.begin() + liver.first + liver.count);
+  std::vector<Vec3> out;
+  for (auto _ : st) {
+    skin_vertices(liver.skin, liver.surface.vertices, rest, moved, {}, out);
+    benchmark::DoNotOptimize(out.data());
+  }
+  st.counters["vertices"] = static_cast<double>(liver.surface.vertices.size());
+  st.counters["weights"] = static_cast<double>(liver.skin.weight.size());
+  st.counters["paper_integr_ms"] = kPaperIntegrationMs;
+}
+BENCHMARK(BM_Skin20kVertices)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
