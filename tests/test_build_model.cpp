@@ -118,7 +118,7 @@ TEST(StagePlan, OneBodyNoInstrumentBuildsNoContactGridAndNoRenderer) {
   EXPECT_FALSE(stage(*m, "contact_grid").built);
   EXPECT_EQ(stage(*m, "contact_grid").reason, "one body and no instrument");
   EXPECT_FALSE(stage(*m, "renderer").built);
-  EXPECT_EQ(stage(*m, "renderer").reason, "no image outputs");
+  EXPECT_EQ(stage(*m, "renderer").reason, "no \"render\" section");
   EXPECT_TRUE(stage(*m, "external_forces").built);
   EXPECT_TRUE(stage(*m, "constraints").built);
   EXPECT_TRUE(stage(*m, "probe_output").built);
