@@ -131,6 +131,27 @@ std::vector<double> numbers_in(const std::string& s) {
   return v;
 }
 
+// "4 3 2" -> the volume's dims, refused unless three positive whole numbers.
+Status parse_sizes(const std::string& path, const char* key, const std::string& text, Volume& v) {
+  const std::vector<double> n = numbers_in(text);
+  if (n.size() != 3) return bad_input(path, key, "expected 3 sizes, found \"" + text + "\"");
+  for (int k = 0; k < 3; ++k) {
+    if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, key, "expected positive whole sizes, found \"" + text + "\"");
+    v.dims[k] = static_cast<std::int64_t>(n[k]);
+  }
+  return Ok{};
+}
+
+// The decoded voxel bytes -> v.values, refused when there are fewer than the dims need.
+Status fill_voxels(const std::string& path, const std::vector<unsigned char>& raw, int datatype, int bytes_per, Volume& v) {
+  const std::size_t want = static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes_per);
+  if (raw.size() < want)
+    return bad_input(path, "", "truncated: expected " + std::to_string(want) + " bytes of voxel data, found " + std::to_string(raw.size()));
+  v.values.resize(static_cast<std::size_t>(v.count()));
+  for (std::int64_t i = 0; i < v.count(); ++i) v.values[static_cast<std::size_t>(i)] = voxel_value(raw.data() + i * bytes_per, datatype);
+  return Ok{};
+}
+
 }  // namespace
 
 // NRRD (teem.sourceforge.net/nrrd/format.html): a text header ("NRRD000N", then "field: value"
@@ -168,12 +189,7 @@ Expected<Volume> read_nrrd(const std::string& path) {
   if (*dimension != "3") return bad_input(path, "dimension", "expected 3, found " + *dimension);
   auto sizes = need("sizes");
   if (!sizes) return sizes.error();
-  const std::vector<double> n = numbers_in(*sizes);
-  if (n.size() != 3) return bad_input(path, "sizes", "expected 3 sizes, found \"" + *sizes + "\"");
-  for (int k = 0; k < 3; ++k) {
-    if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, "sizes", "expected positive whole sizes, found \"" + *sizes + "\"");
-    v.dims[k] = static_cast<std::int64_t>(n[k]);
-  }
+  if (Status st = parse_sizes(path, "sizes", *sizes, v); !st) return st.error();
   auto type = need("type");
   if (!type) return type.error();
   const std::map<std::string, int> types = {{"uchar", 2}, {"unsigned char", 2}, {"uint8", 2}, {"signed char", 256}, {"int8", 256},
@@ -235,11 +251,7 @@ Expected<Volume> read_nrrd(const std::string& path) {
   } else {
     return bad_input(path, "encoding", "unsupported encoding \"" + encoding + "\" (expected raw or gzip)");
   }
-  const std::size_t want = static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes_per);
-  if (raw.size() < want)
-    return bad_input(path, "", "truncated: expected " + std::to_string(want) + " bytes of voxel data, found " + std::to_string(raw.size()));
-  v.values.resize(static_cast<std::size_t>(v.count()));
-  for (std::int64_t i = 0; i < v.count(); ++i) v.values[static_cast<std::size_t>(i)] = voxel_value(raw.data() + i * bytes_per, datatype);
+  if (Status st = fill_voxels(path, raw, datatype, bytes_per, v); !st) return st.error();
   return v;
 }
 
@@ -287,12 +299,7 @@ Expected<Volume> read_metaimage(const std::string& path) {
   v.file = path;
   auto dims = need("DimSize");
   if (!dims) return dims.error();
-  const std::vector<double> n = numbers_in(*dims);
-  if (n.size() != 3) return bad_input(path, "DimSize", "expected 3 sizes, found \"" + *dims + "\"");
-  for (int k = 0; k < 3; ++k) {
-    if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, "DimSize", "expected positive whole sizes, found \"" + *dims + "\"");
-    v.dims[k] = static_cast<std::int64_t>(n[k]);
-  }
+  if (Status st = parse_sizes(path, "DimSize", *dims, v); !st) return st.error();
   auto type = need("ElementType");
   if (!type) return type.error();
   const std::map<std::string, int> types = {{"MET_UCHAR", 2},  {"MET_CHAR", 256}, {"MET_SHORT", 4},  {"MET_USHORT", 512},
@@ -348,11 +355,7 @@ Expected<Volume> read_metaimage(const std::string& path) {
   } else {
     raw.assign(payload.begin(), payload.end());
   }
-  const std::size_t want = static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes_per);
-  if (raw.size() < want)
-    return bad_input(path, "", "truncated: expected " + std::to_string(want) + " bytes of voxel data, found " + std::to_string(raw.size()));
-  v.values.resize(static_cast<std::size_t>(v.count()));
-  for (std::int64_t i = 0; i < v.count(); ++i) v.values[static_cast<std::size_t>(i)] = voxel_value(raw.data() + i * bytes_per, datatype);
+  if (Status st = fill_voxels(path, raw, datatype, bytes_per, v); !st) return st.error();
   return v;
 }
 
