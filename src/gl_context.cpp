@@ -108,7 +108,9 @@ GlContext::~GlContext() {
   if (!display_) return;
   eglMakeCurrent(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
   if (context_) eglDestroyContext(display_, context_);
-  eglTerminate(display_);
+  // The display is left initialised: an EGL display is per process (a later context gets the same
+  // one), and terminating it unloads Mesa's driver, whose globals are then the only references to
+  // a few small allocations it keeps, which LeakSanitizer would report as leaks of ours.
 }
 
 }  // namespace lapsph
