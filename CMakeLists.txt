@@ -21,6 +21,8 @@ find_package(assimp REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs videoio)
 find_package(OpenGL REQUIRED COMPONENTS OpenGL EGL)
 find_package(Bullet REQUIRED)
+# Debian's BulletConfig gives a relative include path; find the headers themselves
+find_path(BULLET_HEADER_DIR btBulletCollisionCommon.h PATH_SUFFIXES bullet REQUIRED)
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)
 set(GDCM_SKIP_USE_VTK ON)  # the C++ libraries only
@@ -37,9 +39,12 @@ endif()
 configure_file(include/lapsph/version.h.in ${CMAKE_BINARY_DIR}/generated/lapsph/version.h @ONLY)
 
 add_library(lapsph_core STATIC
+  src/build_contact.cpp
   src/build_model.cpp
   src/camera.cpp
   src/constraints.cpp
+  src/contact.cpp
+  src/contact_grid.cpp
   src/controls.cpp
   src/decimate.cpp
   src/dicom_io.cpp
@@ -48,8 +53,11 @@ add_library(lapsph_core STATIC
   src/error.cpp
   src/external_forces.cpp
   src/gl_context.cpp
+  src/haptics.cpp
   src/hourglass.cpp
   src/image_io.cpp
+  src/instrument.cpp
+  src/instrument_pose.cpp
   src/integrate.cpp
   src/kernels.cpp
   src/loop.cpp
@@ -66,6 +74,7 @@ add_library(lapsph_core STATIC
   src/progress.cpp
   src/renderer.cpp
   src/report.cpp
+  src/rigid_world.cpp
   src/sampling.cpp
   src/scene_json.cpp
   src/segment.cpp
@@ -79,7 +88,9 @@ add_library(lapsph_core STATIC
   src/voxelize.cpp
 )
 target_include_directories(lapsph_core PUBLIC include ${CMAKE_BINARY_DIR}/generated)
-target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF assimp::assimp PkgConfig::EPOXY ${OpenCV_LIBS})
+target_include_directories(lapsph_core SYSTEM PRIVATE ${BULLET_HEADER_DIR})
+target_compile_definitions(lapsph_core PRIVATE ${BULLET_DEFINITIONS})
+target_link_libraries(lapsph_core PUBLIC Eigen3::Eigen Threads::Threads PRIVATE BulletCollision LinearMath nlohmann_json::nlohmann_json ZLIB::ZLIB gdcmMSFF assimp::assimp PkgConfig::EPOXY ${OpenCV_LIBS})
 target_compile_definitions(lapsph_core PRIVATE LAPSPH_BUILD_SHADER_DIR="${PROJECT_SOURCE_DIR}/shaders")
 
 add_executable(lapsph src/main.cpp)

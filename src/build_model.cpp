@@ -8,6 +8,8 @@
 
 #include "lapsph/elastic.h"
 #include "lapsph/model.h"
+
+#include "build_contact.h"
 #include "lapsph/report.h"
 #include "lapsph/sampling.h"
 #include "lapsph/prepare.h"
@@ -154,19 +156,22 @@ void plan_stages(const SceneDesc& scene, Model& m) {
                                                                                         : "symplectic Euler");
   add("constraints", !scene.fixed.empty(),
       scene.fixed.empty() ? "no fixed regions" : std::to_string(scene.fixed.size()) + " fixed region(s)");
-  // bodies that can touch need the contact grid; clamped-only bodies cannot move into each other
-  int movable = 0;
-  for (const BodyModel& b : m.bodies) {
-    bool all_clamped = true;
-    for (std::int32_t i = b.first; i < b.first + b.count && all_clamped; ++i) all_clamped = m.clamped[i] != 0;
-    movable += all_clamped ? 0 : 1;
-  }
-  if (m.bodies.size() < 2 || movable == 0) {
-    add("contact_grid", false, m.bodies.size() < 2 ? "one body and no instrument" : "no body can move");
+  // bodies or instruments that can touch need the contact grid
+  if (!m.contact.enabled) {
+    add("contact_grid", false, !scene.contact.enabled ? "contact.enabled is false"
+                               : m.bodies.size() < 2 && m.instruments.empty() ? "one body and no instrument"
+                                                                                : "no body can move");
   } else {
-    add("contact_grid", false, "needed (" + std::to_string(m.bodies.size()) + " bodies can touch) but contact is not in this build yet");
-    m.warnings.push_back("bodies can touch but contact handling is not in this build yet: they pass through each other");
+    std::ostringstream r;
+    r << "uniform grid, cell " << m.contact.cell << " m; " << m.instruments.size() << " instrument(s)"
+      << (m.contact.organ_organ ? ", organ-organ pairs" : "") << ", impulses with Coulomb friction"
+      << (m.contact.pressure_mask && m.elastic.enabled ? ", pressure mask (eq. 11)" : "");
+    add("contact_grid", true, r.str());
   }
+  if (!m.instruments.empty())
+    add("haptics", true, "force per instrument every tick, clamped to " + num(m.haptics.max_force) + " N, " +
+                             (m.haptics.replay.empty() ? std::string("scripted") : "replayed from " + m.haptics.replay) +
+                             (m.environment.empty() ? "" : ", Bullet walls"));
   add("renderer", scene.render.enabled,
       scene.render.enabled ? std::to_string(scene.render.width) + "x" + std::to_string(scene.render.height) + ", " +
                                  (scene.render.camera.kind == CameraDesc::kLaparoscope
@@ -271,6 +276,7 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
       m.inverse_mass.push_back(1.0 / (mat.density * volumes_of[k]));
       m.body_of.push_back(static_cast<std::int32_t>(b));
       m.clamped.push_back(0);
+      m.fixed_axes.push_back(0);
     }
     if (body.count == 0)
       return bad_input(scene.file, d.json_path + (d.particles ? ".particles" : ".spacing"),
@@ -283,12 +289,15 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
     m.bodies.push_back(body);
   }
 
-  // fixed regions clamp their particles: inverse mass 0, held at rest by the constraints stage
+  // fixed regions hold their particles along their axes; held along all three, a particle is
+  // clamped: inverse mass 0, at rest
   for (const FixedDesc& f : scene.fixed) {
     std::vector<std::int32_t> sel;
     if (Status s = select_or_fail(scene, m, f, sel); !s) return s.error();
-    for (std::int32_t i : sel) m.clamped[i] = 1, m.inverse_mass[i] = 0.0;
+    for (std::int32_t i : sel) m.fixed_axes[i] |= f.axes;
   }
+  for (std::int32_t i = 0; i < m.particle_count(); ++i)
+    if (m.fixed_axes[i] == 7) m.clamped[i] = 1, m.inverse_mass[i] = 0.0;
 
   // loads: the total force spread over the selected particles in proportion to volume
   for (const LoadDesc& l : scene.loads) {
@@ -339,6 +348,7 @@ Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
                      "the stable step at rest, " + num(m.rest_stable_dt) + " s, would need more than 20000 substeps per tick; "
                      "use a softer material, a coarser spacing or a lower haptic_rate");
 
+  if (Status st = build_contact(scene, m); !st) return st.error();
   plan_stages(scene, m);
   return m;
 }

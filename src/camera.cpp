@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
+#include "lapsph/instrument.h"
 #include "lapsph/render.h"
 
 namespace lapsph {
@@ -35,17 +36,11 @@ CameraPose camera_pose(const CameraDesc& c, double time) {
       break;
     }
   }
-  // the trocar frame at zero pivot: shaft d0, image up u0, right r0
-  const Vec3 d0 = c.direction.normalized();
-  const Vec3 u0 = (c.up - c.up.dot(d0) * d0).normalized();
-  const Vec3 r0 = d0.cross(u0);
-  // pivot about the trocar (yaw about up, then pitch about right), then roll about the shaft
-  const Eigen::Matrix3d pivot = (Eigen::AngleAxisd(k.yaw, u0) * Eigen::AngleAxisd(k.pitch, r0)).toRotationMatrix();
-  const Vec3 d = pivot * d0;
-  const Eigen::Matrix3d roll = Eigen::AngleAxisd(k.roll, d).toRotationMatrix();
-  const Vec3 u = roll * (pivot * u0);
+  // the shaft through the trocar (the same remote centre of motion as an instrument's)
+  const ToolPose port = port_pose(c.trocar, c.direction, c.up, {k.insertion, k.pitch, k.yaw, k.roll, 0.0});
+  const Vec3 d = port.rotation.col(2), u = port.rotation.col(1);
   pose.shaft = d;
-  pose.eye = c.trocar + k.insertion * d;  // the scope tip
+  pose.eye = port.origin;  // the scope tip
   pose.light = pose.eye;
   // an angled optic looks off the shaft by optic_deg, towards the image's down side
   const double tilt = c.optic_deg * M_PI / 180.0;

@@ -1,4 +1,4 @@
-// The scene's script for the inputs: load ramps. Instruments add their keyframes here later.
+// The scene's script for the inputs: load ramps, and each instrument's keyframes.
 #include <algorithm>
 
 #include "lapsph/controls.h"
@@ -13,6 +13,7 @@ Controls scripted_controls(const Model& model, double t) {
     if (t >= l.start) f = l.ramp > 0.0 ? std::min(1.0, (t - l.start) / l.ramp) : 1.0;
     c.load_factor.push_back(f);
   }
+  for (const InstrumentModel& tool : model.instruments) c.tool_end.push_back(scripted_tool_controls(tool, t + model.tick_dt));
   return c;
 }
 

@@ -6,6 +6,7 @@
 #include <sstream>
 #include <thread>
 
+#include "lapsph/haptics.h"
 #include "lapsph/step.h"
 
 namespace lapsph {
@@ -56,19 +57,42 @@ RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPoo
     return st;
   };
 
+  ScriptedDevice script;
+  HapticDevice& device = options.device ? *options.device : script;
+  std::vector<Vec3> sent(model.instruments.size());
+  auto send = [&] {
+    for (std::size_t t = 0; t < sent.size(); ++t) sent[t] = state.tools[t].haptic_force;
+    if (!sent.empty()) device.write(state.tick, sent);
+  };
+  // a failed tick: the device's force fades to zero over the fade time (the state is kept as it was)
+  auto fade_out = [&] {
+    if (model.instruments.empty()) return;
+    const auto ticks = static_cast<std::int64_t>(std::ceil(model.haptics.fade / model.tick_dt));
+    for (std::int64_t k = 0; k <= ticks; ++k) {
+      for (ToolState& t : state.tools) haptic_filter(model.haptics, Vec3::Zero(), false, false, model.tick_dt, t);
+      send();
+    }
+  };
+
   if (state.tick % model.ticks_per_frame == 0) {
     if (Status st = output(true); !st) r.failure = st.error().what();
     else ++r.frames;
   }
   for (std::int64_t k = 0; k < options.ticks && r.failure.empty(); ++k) {
-    const Controls controls = scripted_controls(model, state_time(model, state));
+    Controls controls = scripted_controls(model, state_time(model, state));
+    if (!model.instruments.empty() && !device.read(model, state.tick, controls.tool_end)) {
+      r.ended_early = "the recording ends at tick " + std::to_string(state.tick) + " (its last whole record)";
+      break;
+    }
     step_tick(model, controls, state, scratch, pool);
     r.ticks = state.tick - first_tick;
     if (scratch.failure.failed) {
       r.failure = scratch.failure.message;
       r.failure_is_bad_input = scratch.failure.bad_input;
+      fade_out();
       break;
     }
+    send();
     r.substeps += scratch.substeps_last_tick;
 
     // never write a non-finite number: stop before this tick's outputs
@@ -77,6 +101,7 @@ RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPoo
       msg << "tick " << state.tick << ": particle " << bad << " has a non-finite "
           << (state.position[bad].allFinite() ? "velocity" : "position") << "; the run stopped before writing it";
       r.failure = msg.str();
+      fade_out();
       break;
     }
     if (Status st = output(false); !st) { r.failure = st.error().what(); break; }

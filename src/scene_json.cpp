@@ -444,6 +444,144 @@ RenderDesc read_render(const std::string& file, const json* j) {
   return d;
 }
 
+Vec3 unit_direction(Obj& o, const std::string& key, const Vec3& fallback) {
+  Vec3 d = o.vec3(key, fallback);
+  if (!(d.norm() > 0.0)) fail(o.file(), o.at(key), "expected a non-zero direction, found [0, 0, 0]");
+  return d.normalized();
+}
+
+double degrees(Obj& o, const std::string& key, double fallback_rad) {
+  return o.number(key, fallback_rad * 180.0 / M_PI) * M_PI / 180.0;
+}
+
+InstrumentPartDesc read_part(const std::string& file, const json& j, const std::string& path, const std::string& directory) {
+  Obj o(file, j, path, "an instrument part");
+  InstrumentPartDesc p;
+  p.json_path = path;
+  if (o.has("mesh") == o.has("sphere")) fail(file, path, "expected exactly one of \"mesh\" (a closed mesh file) or \"sphere\"");
+  if (o.has("mesh")) {
+    p.kind = InstrumentPartDesc::kMesh;
+    p.file = (std::filesystem::path(directory) / o.string("mesh")).lexically_normal().string();
+    p.scale = o.positive("scale", "scale from file units to m", p.scale);
+  } else {
+    p.kind = InstrumentPartDesc::kSphere;
+    Obj sp(file, o.require("sphere"), o.at("sphere"), "a sphere part");
+    p.radius = sp.positive("radius", "radius in m");
+    p.center = sp.vec3("center", Vec3::Zero());
+    sp.done();
+  }
+  p.jaw = static_cast<InstrumentPartDesc::Jaw>(o.choice("jaw", {"none", "left", "right"}, 0));
+  o.done();
+  return p;
+}
+
+std::vector<InstrumentDesc> read_instruments(const std::string& file, Obj& root, const std::string& directory,
+                                             const std::set<std::string>& body_names) {
+  std::vector<InstrumentDesc> out;
+  std::set<std::string> names;
+  const json& list = array_at(root, "instruments", false);
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    Obj o(file, list[i], index_path("instruments", i), "an instrument");
+    InstrumentDesc d;
+    d.json_path = o.path();
+    d.name = o.string("name");
+    if (d.name.empty() || d.name.find_first_of(", \"\n") != std::string::npos)
+      fail(file, o.at("name"), "expected a non-empty name without commas, quotes or spaces, found \"" + d.name + "\"");
+    if (!names.insert(d.name).second || body_names.count(d.name))
+      fail(file, o.at("name"), "expected a name no other instrument or body has, found \"" + d.name + "\"");
+    const json& parts = array_at(o, "parts", true);
+    if (parts.empty()) fail(file, o.at("parts"), "expected at least one part, found an empty array");
+    for (std::size_t k = 0; k < parts.size(); ++k) d.parts.push_back(read_part(file, parts[k], index_path(o.at("parts"), k), directory));
+    d.trocar = o.vec3("trocar");
+    d.direction = unit_direction(o, "direction", d.direction);
+    d.up = o.vec3("up", d.up);
+    if (!(d.up.norm() > 0) || (d.up - d.up.dot(d.direction) * d.direction).norm() < 1e-6 * d.up.norm())
+      fail(file, o.at("up"), "expected an up vector that is not along the shaft direction");
+    d.spacing = o.positive("spacing", "surface particle spacing in m", d.spacing);
+    if (const json* r = o.get("jaw_range_deg")) {
+      if (!r->is_array() || r->size() != 2 || !(*r)[0].is_number() || !(*r)[1].is_number())
+        fail(file, o.at("jaw_range_deg"), "expected [min, max] in degrees, found " + found(*r));
+      d.jaw_min = (*r)[0].get<double>() * M_PI / 180.0;
+      d.jaw_max = (*r)[1].get<double>() * M_PI / 180.0;
+      if (!(d.jaw_min >= 0.0) || !(d.jaw_max >= d.jaw_min) || d.jaw_max > M_PI)
+        fail(file, o.at("jaw_range_deg"), "expected 0 <= min <= max <= 180 degrees, found [" + fmt((*r)[0].get<double>()) +
+                                              ", " + fmt((*r)[1].get<double>()) + "]");
+    }
+    d.grasp_below = degrees(o, "grasp_below_deg", d.grasp_below);
+    d.friction = o.non_negative("friction", "Coulomb friction coefficient", d.friction);
+    const json& keys = array_at(o, "keyframes", true);
+    if (keys.empty()) fail(file, o.at("keyframes"), "expected at least one keyframe, found an empty array");
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      Obj f(file, keys[k], index_path(o.at("keyframes"), k), "an instrument keyframe");
+      ToolKeyframe kf;
+      kf.time = f.non_negative("time", "time in s", 0.0);
+      kf.insertion = f.number("insertion", kf.insertion);
+      if (!std::isfinite(kf.insertion)) fail(file, f.at("insertion"), "expected a finite depth in m");
+      kf.pitch = f.number("pitch", 0.0);
+      kf.yaw = f.number("yaw", 0.0);
+      kf.roll = f.number("roll", 0.0);
+      for (const char* key : {"pitch", "yaw"})
+        if (std::abs(key[0] == 'p' ? kf.pitch : kf.yaw) > 1.4)
+          fail(file, f.at(key), "expected a pivot angle within +-1.4 rad (80 degrees) of the trocar axis, found " +
+                                    fmt(key[0] == 'p' ? kf.pitch : kf.yaw));
+      const double jaw_deg = f.number("jaw_deg", d.jaw_min * 180.0 / M_PI);
+      kf.jaw = jaw_deg * M_PI / 180.0;
+      if (kf.jaw < d.jaw_min - 1e-12 || kf.jaw > d.jaw_max + 1e-12)
+        fail(file, f.at("jaw_deg"), "expected a jaw opening within the instrument's jaw_range_deg [" + fmt(d.jaw_min * 180.0 / M_PI) +
+                                        ", " + fmt(d.jaw_max * 180.0 / M_PI) + "], found " + fmt(jaw_deg));
+      f.done();
+      if (!d.keyframes.empty() && !(kf.time > d.keyframes.back().time))
+        fail(file, f.at("time"), "keyframes must be in increasing time order: " + fmt(kf.time) + " s follows " +
+                                     fmt(d.keyframes.back().time) + " s");
+      d.keyframes.push_back(kf);
+    }
+    o.done();
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
+std::vector<EnvironmentDesc> read_environment(const std::string& file, Obj& root, const std::string& directory) {
+  std::vector<EnvironmentDesc> out;
+  const json& list = array_at(root, "environment", false);
+  for (std::size_t i = 0; i < list.size(); ++i) {
+    Obj o(file, list[i], index_path("environment", i), "static rigid geometry");
+    EnvironmentDesc d;
+    d.json_path = o.path();
+    d.name = o.string("name", "environment" + std::to_string(i));
+    d.file = (std::filesystem::path(directory) / o.string("mesh")).lexically_normal().string();
+    d.scale = o.positive("scale", "scale from file units to m", d.scale);
+    o.done();
+    out.push_back(std::move(d));
+  }
+  return out;
+}
+
+ContactDesc read_contact(const std::string& file, const json* j) {
+  ContactDesc d;
+  if (!j) return d;
+  Obj o(file, *j, "contact");
+  d.enabled = o.boolean("enabled", d.enabled);
+  d.organ_friction = o.non_negative("organ_friction", "Coulomb friction coefficient", d.organ_friction);
+  d.pressure_mask = o.boolean("pressure_mask", d.pressure_mask);
+  o.done();
+  return d;
+}
+
+HapticsDesc read_haptics(const std::string& file, const json* j, const std::string& directory) {
+  HapticsDesc d;
+  if (!j) return d;
+  Obj o(file, *j, "haptics");
+  d.max_force = o.positive("max_force", "device force limit in N", d.max_force);
+  d.max_rate = o.positive("max_rate", "force rate limit in N/s", d.max_rate);
+  d.ramp = o.non_negative("ramp", "ramp-in time in s", d.ramp);
+  d.fade = o.positive("fade", "fade-out time in s", d.fade);
+  d.environment_stiffness = o.non_negative("environment_stiffness", "stiffness in N/m", d.environment_stiffness);
+  if (o.has("replay")) d.replay = (std::filesystem::path(directory) / o.string("replay")).lexically_normal().string();
+  o.done();
+  return d;
+}
+
 OutputDesc read_outputs(const std::string& file, const json* j, double haptic_rate) {
   OutputDesc d;
   if (!j) return d;
@@ -575,6 +713,14 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
     Obj f(file, fixed[i], index_path("fixed", i));
     FixedDesc d;
     read_region(f, d, body_names);
+    const std::string axes = f.string("axes", "xyz");
+    d.axes = 0;
+    for (char a : axes) {
+      if (a < 'x' || a > 'z' || (d.axes & (1u << (a - 'x'))))
+        fail(file, f.at("axes"), "expected distinct axes from \"xyz\" (for example \"z\"), found \"" + axes + "\"");
+      d.axes |= static_cast<std::uint8_t>(1u << (a - 'x'));
+    }
+    if (d.axes == 0) fail(file, f.at("axes"), "expected at least one axis from \"xyz\", found \"\"");
     f.done();
     s.fixed.push_back(d);
   }
@@ -610,6 +756,10 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
 
   s.outputs = read_outputs(file, o.get("outputs"), s.simulation.haptic_rate);
   s.render = read_render(file, o.get("render"));
+  s.instruments = read_instruments(file, o, s.directory, body_names);
+  s.environment = read_environment(file, o, s.directory);
+  s.contact = read_contact(file, o.get("contact"));
+  s.haptics = read_haptics(file, o.get("haptics"), s.directory);
   o.done();
   return s;
 }

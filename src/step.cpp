@@ -1,12 +1,14 @@
 // The tick, top to bottom. This is the only place the order of the stages is written.
 //
 //   forces(x, v)                                   external, elastic, hourglass
-//   n = max(substeps from max_substep, tick / CFL limit of the current stiffness)
+//   n = max(substeps from max_substep, tick / CFL limit of the current stiffness,
+//           instrument travel / half the smallest particle radius)
 //   for each of the n substeps (dt = tick / n):
-//     velocity Verlet:   kick(dt/2)  drift(dt)  constraints  forces  kick(dt/2)
-//     symplectic Euler:  kick(dt)    drift(dt)  constraints  forces
+//     velocity Verlet:   kick(dt/2)  drift(dt)  constraints  contact  forces  kick(dt/2)
+//     symplectic Euler:  kick(dt)    drift(dt)  constraints  contact  forces
 //     RK2 (midpoint):    from (x0, v0): kick+drift(dt/2), constraints, forces at the midpoint,
-//                        then kick+drift(dt) from (x0, v0), constraints, forces
+//                        then kick+drift(dt) from (x0, v0), constraints, contact, forces
+//   grasps (jaws closing or opening), instruments to the tick's end controls, haptics
 //   check (after the first and the last force pass): the first particle whose F is non-finite,
 //   inverted or absurdly strained stops the run
 //
@@ -14,9 +16,12 @@
 // boundary resumes bit for bit.
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "lapsph/elastic.h"
+#include "lapsph/haptics.h"
+#include "lapsph/rigid.h"
 #include "lapsph/step.h"
 
 namespace lapsph {
@@ -50,6 +55,12 @@ void forces(const Model& m, const Controls& c, const State& s, Scratch& w, Threa
 void constraints(const Model& m, State& s, Scratch& w, ThreadPool& pool) {
   StageTimer t(w, StageId::kConstraints);
   apply_constraints(m, s, pool);
+}
+
+void contact(const Model& m, const Controls& c, int k, int n, double dt, State& s, Scratch& w) {
+  if (!m.contact.enabled) return;
+  StageTimer t(w, StageId::kContact);
+  resolve_contacts(m, c, static_cast<double>(k) / n, static_cast<double>(k + 1) / n, dt, s, w);
 }
 
 std::string num(double v) {
@@ -88,6 +99,23 @@ bool choose_substeps(const Model& m, const State& s, Scratch& w, int& n) {
   return true;
 }
 
+// Substeps that keep every instrument particle within half the smallest particle radius per
+// substep, so that nothing passes through an instrument between two contact passes.
+bool bound_tool_travel(const Model& m, const Controls& c, const State& s, Scratch& w, int& n) {
+  if (m.instruments.empty() || !m.contact.enabled) return true;
+  double r_min = std::numeric_limits<double>::infinity();
+  for (double r : m.contact.radius) r_min = std::min(r_min, r);
+  const double needed = std::ceil(tool_travel(m, c, s) / (0.5 * r_min) - 1e-9);
+  if (needed > kMaxSubstepsPerTick) {
+    fail(w, true, -1, "tick " + std::to_string(s.tick) + ": an instrument moves " + num(tool_travel(m, c, s)) +
+                          " m in one tick, which needs more than " + std::to_string(kMaxSubstepsPerTick) +
+                          " substeps; slow its keyframes down");
+    return false;
+  }
+  n = std::max(n, static_cast<int>(needed));
+  return true;
+}
+
 // The first particle the last force pass marked as broken, with what was wrong.
 bool check_deformation(const Model& m, const State& s, Scratch& w) {
   if (!m.elastic.enabled) return true;
@@ -114,6 +142,8 @@ const char* stage_name(StageId id) {
     case StageId::kHourglass: return "hourglass";
     case StageId::kIntegrate: return "integrate";
     case StageId::kConstraints: return "constraints";
+    case StageId::kContact: return "contact";
+    case StageId::kHaptics: return "haptics";
     case StageId::kOutput: return "output";
     case StageId::kCount: break;
   }
@@ -136,6 +166,8 @@ Scratch make_scratch(const Model& model) {
     s.start_position.assign(n, Vec3::Zero());
     s.start_velocity.assign(n, Vec3::Zero());
   }
+  s.contact.rigid = RigidWorld::create(model);
+  begin_contact_tick(model, s);
   return s;
 }
 
@@ -144,18 +176,22 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
   if (!check_deformation(m, s, w)) return;
   int n = 1;
   if (!choose_substeps(m, s, w, n)) return;
+  if (!bound_tool_travel(m, c, s, w, n)) return;
+  begin_contact_tick(m, w);
   const double dt = m.tick_dt / n;
   for (int k = 0; k < n; ++k) {
     switch (m.integrator) {
       case IntegratorKind::kVelocityVerlet:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, 0.5 * dt, s, pool); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
+        contact(m, c, k, n, dt, s, w);
         forces(m, c, s, w, pool);
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, 0.5 * dt, s, pool); }
         break;
       case IntegratorKind::kSymplecticEuler:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
+        contact(m, c, k, n, dt, s, w);
         if (k + 1 < n) forces(m, c, s, w, pool);
         break;
       case IntegratorKind::kRK2:
@@ -176,12 +212,19 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
           kick(m, w, dt, s, pool);         // v0 + dt a(x_mid)
         }
         constraints(m, s, w, pool);
+        contact(m, c, k, n, dt, s, w);
         if (k + 1 < n) forces(m, c, s, w, pool);
         break;
     }
   }
   w.substeps_last_tick = n;
   w.max_substeps = std::max(w.max_substeps, n);
+  if (!m.instruments.empty()) {
+    StageTimer t(w, StageId::kHaptics);
+    update_grasps(m, c, s, w);
+    for (std::size_t i = 0; i < m.instruments.size(); ++i) s.tools[i].controls = c.tool_end[i];
+    update_haptics(m, s, w);
+  }
   ++s.tick;
   check_deformation(m, s, w);
 }

@@ -22,6 +22,8 @@ set(LAPSPH_TESTS
   test_mesh
   test_prepare
   test_render
+  test_contact
+  test_hertz
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)
@@ -33,7 +35,7 @@ foreach(t ${LAPSPH_TESTS})
   # the cantilever solves are long dynamic relaxations: labelled slow, and left out of the sanitizer
   # run (they exercise the same code as the fast elasticity tests, 50x slower under ASan)
   set(labels fast)
-  if(t STREQUAL "test_cantilever")
+  if(t STREQUAL "test_cantilever" OR t STREQUAL "test_hertz")
     set(labels slow)
   endif()
   gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60

@@ -134,12 +134,17 @@ TEST(StagePlan, StagesFollowTheScene) {
   EXPECT_FALSE(stage(*m, "particle_output").built);
 }
 
-TEST(StagePlan, TwoMovableBodiesNeedContactAndSayItIsMissing) {
+TEST(StagePlan, TwoMovableBodiesBuildTheContactGrid) {
   auto m = build(edit(kBeamScene, "\"bodies\": [", kSecondBody));
   ASSERT_TRUE(m.ok()) << m.error().what();
+  EXPECT_TRUE(stage(*m, "contact_grid").built);
+  EXPECT_NE(stage(*m, "contact_grid").reason.find("organ-organ"), std::string::npos);
+  EXPECT_TRUE(m->contact.organ_organ);
+}
+
+TEST(StagePlan, OneBodyWithoutInstrumentsBuildsNoGrid) {
+  auto m = build(kBeamScene);
+  ASSERT_TRUE(m.ok()) << m.error().what();
   EXPECT_FALSE(stage(*m, "contact_grid").built);
-  EXPECT_NE(stage(*m, "contact_grid").reason.find("needed"), std::string::npos);
-  bool warned = false;
-  for (auto& w : m->warnings) warned |= w.find("pass through each other") != std::string::npos;
-  EXPECT_TRUE(warned);
+  EXPECT_FALSE(m->contact.enabled);
 }

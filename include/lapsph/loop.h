@@ -58,17 +58,23 @@ struct RunReport {
   double min_stable_dt = 0.0;         // s, smallest CFL limit met (0 without elasticity)
   int max_substeps = 0;               // most substeps one tick needed
   std::uint64_t final_hash = 0;
+  std::string ended_early;            // why a completed run stopped before options.ticks (the end of a replay)
   PacingReport pacing;
   StageTimers timers;
 };
 
+class HapticDevice;  // include/lapsph/haptics.h
+
 struct LoopOptions {
   std::int64_t ticks = 0;             // how many ticks to run
   bool realtime = false;
+  HapticDevice* device = nullptr;     // the instruments' controls and forces (null: the scene's keyframes)
 };
 
 // Runs `options.ticks` ticks from `state`. An observer error stops the run (completed = false).
-// A non-finite position or velocity stops it before that tick's output is written.
+// A non-finite position or velocity stops it before that tick's output is written. After every
+// tick the device gets the instruments' filtered forces; when a tick fails, it gets the fade to
+// zero (HapticsDesc::fade) before the loop returns.
 RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPool& pool,
                    const LoopOptions& options, Clock& clock, std::vector<RunObserver*> observers);
 

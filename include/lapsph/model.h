@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "lapsph/instrument.h"
 #include "lapsph/kernels.h"
 #include "lapsph/materials.h"
 #include "lapsph/scene.h"
@@ -73,6 +74,29 @@ struct ElasticModel {
   std::vector<double> youngs_modulus;       // (bodies) small-strain E of the body's law, for hourglass control
 };
 
+// Contact (paper Sec. 4): a uniform grid over the organ particles, rebuilt every substep, finds
+// instrument-organ and organ-organ pairs within its cell edge; impulses with Coulomb friction answer
+// them, spread over each particle's neighbours by the pressure mask (eq. 11).
+struct ContactModel {
+  bool enabled = false;                 // the grid is built: instruments, or bodies that can touch
+  bool organ_organ = false;             // two or more bodies, at least one movable
+  double cell = 0.0;                    // m, grid cell edge = the largest search radius
+  double organ_friction = 0.0;
+  bool pressure_mask = false;
+  std::vector<double> radius;           // (bodies) contact radius of a particle: half its spacing, m
+  std::vector<std::uint8_t> surface;    // (n) 1 for particles on a body's surface (organ-organ pairs)
+  // eq. 11 weights W_ij / sum_j W_ij over i itself and its rest neighbours (rows sum to 1)
+  std::vector<std::int32_t> mask_begin; // (n + 1)
+  std::vector<std::int32_t> mask_particle;
+  std::vector<double> mask_weight;
+};
+
+// Static rigid geometry for Bullet.
+struct EnvironmentModel {
+  std::string name;
+  TriangleMesh mesh;                    // m, world frame
+};
+
 struct Model {
   std::string scene_file;
   std::string scene_name;
@@ -95,7 +119,8 @@ struct Model {
   std::vector<double> mass;             // (n) m, kg
   std::vector<double> inverse_mass;     // (n) 1/m, 0 for clamped particles
   std::vector<std::int32_t> body_of;    // (n) owning body
-  std::vector<std::uint8_t> clamped;    // (n) 1 when inside a fixed region
+  std::vector<std::uint8_t> clamped;    // (n) 1 when inside a fixed region along every axis
+  std::vector<std::uint8_t> fixed_axes; // (n) bit a set: held along axis a (7 for clamped particles)
 
   std::vector<BodyModel> bodies;
   std::vector<MaterialDesc> materials;
@@ -105,6 +130,10 @@ struct Model {
   std::vector<Stage> stages;
   OutputDesc outputs;
   RenderDesc render;             // frames drawn off-screen (render.enabled)
+  std::vector<InstrumentModel> instruments;
+  std::vector<EnvironmentModel> environment;
+  ContactModel contact;
+  HapticsDesc haptics;
   std::vector<std::string> warnings;    // found while building; copied to the run summary
 
   std::int32_t particle_count() const { return static_cast<std::int32_t>(rest_position.size()); }

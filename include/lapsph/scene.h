@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -106,7 +107,11 @@ struct RegionSelection {
   std::string json_path;
 };
 
-struct FixedDesc : RegionSelection {};
+// Particles held at their rest position: along every axis, or only along some ("axes": "z" is a
+// frictionless support, a roller).
+struct FixedDesc : RegionSelection {
+  std::uint8_t axes = 7;         // bit 0: x, bit 1: y, bit 2: z
+};
 
 // A total force spread over the selected particles in proportion to their volume.
 struct LoadDesc : RegionSelection {
@@ -201,6 +206,67 @@ struct RenderDesc {
   std::string json_path;
 };
 
+// One rigid part of an instrument, in the instrument's frame: origin at the jaw pivot, the tip
+// towards +z, the shaft along -z (the frame of the LapGym meshes, which are in mm).
+struct InstrumentPartDesc {
+  enum Kind { kMesh, kSphere } kind = kMesh;
+  std::string file;             // mesh: a closed surface mesh
+  double scale = 1e-3;          // mesh: file units -> m
+  double radius = 0.0;          // sphere: m
+  Vec3 center = Vec3::Zero();   // sphere: m, instrument frame
+  enum Jaw { kFixed, kLeft, kRight } jaw = kFixed;  // jaws turn about the local x axis by +-opening/2
+  std::string json_path;
+};
+
+// An instrument's controls at `time`: interpolated linearly between keyframes, held outside them.
+struct ToolKeyframe {
+  double time = 0.0;            // s
+  double insertion = 0.1;       // m: from the trocar to the instrument's origin along the shaft
+  double pitch = 0.0, yaw = 0.0;  // rad: pivots about the trocar (about its right and up axes)
+  double roll = 0.0;            // rad: about the shaft
+  double jaw = 0.0;             // rad: opening angle between the jaws
+};
+
+// A kinematic instrument through its trocar (a remote centre of motion).
+struct InstrumentDesc {
+  std::string name;
+  std::vector<InstrumentPartDesc> parts;
+  Vec3 trocar = Vec3::Zero();           // m, the port
+  Vec3 direction = Vec3(0, 0, -1);      // unit, the shaft into the body at zero pivot
+  Vec3 up = Vec3(0, 1, 0);              // the instrument's local +y at zero roll
+  double spacing = 1.5e-3;              // m, surface particle spacing
+  double jaw_min = 0.0, jaw_max = 1.0472;  // rad, the jaw opening's range (0..60 degrees)
+  double grasp_below = 0.1745;          // rad: jaws closing below this hold the tissue between them
+  double friction = 0.3;                // Coulomb coefficient, instrument on tissue
+  std::vector<ToolKeyframe> keyframes;
+  std::string json_path;
+};
+
+// Static rigid geometry (for example the abdominal wall): instruments touch it through Bullet.
+struct EnvironmentDesc {
+  std::string name;
+  std::string file;
+  double scale = 1e-3;
+  std::string json_path;
+};
+
+struct ContactDesc {
+  bool enabled = true;
+  double organ_friction = 0.2;          // Coulomb coefficient between organs
+  bool pressure_mask = true;            // eq. 11: spread each contact impulse over the particle's neighbours
+};
+
+// The force sent to the haptic device, one per instrument per tick, after the safety filter.
+struct HapticsDesc {
+  double max_force = 3.3;               // N, clamp (Geomagic Touch continuous force)
+  double max_rate = 1000.0;             // N/s, rate limit
+  double ramp = 0.05;                   // s, ramp-in after first contact
+  double fade = 0.01;                   // s, fade to zero after a failed tick
+  double environment_stiffness = 400.0; // N/m, wall force per metre of penetration into rigid geometry
+  std::string replay;                   // "" (script) or an instruments.csv recording to drive the instruments
+  std::string json_path = "haptics";
+};
+
 struct SceneDesc {
   std::string file;                       // the scene file as given
   std::string directory;                  // its folder, for relative paths
@@ -215,6 +281,10 @@ struct SceneDesc {
   std::vector<ProbeDesc> probes;
   OutputDesc outputs;
   RenderDesc render;
+  std::vector<InstrumentDesc> instruments;
+  std::vector<EnvironmentDesc> environment;
+  ContactDesc contact;
+  HapticsDesc haptics;
 };
 
 inline constexpr const char* kSceneFormat = "lapsph-scene";

@@ -2,8 +2,12 @@
 #pragma once
 
 #include <array>
+#include <limits>
+#include <memory>
 #include <string>
+#include <cmath>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "lapsph/model.h"
@@ -11,7 +15,7 @@
 namespace lapsph {
 
 // The stages of a tick, in the order step_tick runs them (see src/step.cpp).
-enum class StageId : int { kExternalForces = 0, kElasticity, kHourglass, kIntegrate, kConstraints, kOutput, kCount };
+enum class StageId : int { kExternalForces = 0, kElasticity, kHourglass, kIntegrate, kConstraints, kContact, kHaptics, kOutput, kCount };
 const char* stage_name(StageId id);
 
 struct StageTimers {
@@ -27,6 +31,61 @@ struct TickFailure {
   std::string message;
 };
 
+// The uniform grid (paper Sec. 4, Fig. 4): cubic cells of edge `cell` over the box around the organ
+// particles, filled by a counting sort every substep. Cell c holds the particles
+// particle[start[c] .. start[c + 1]); the arrays grow to their largest size and are then reused.
+struct UniformGrid {
+  Vec3 lo = Vec3::Zero();
+  double cell = 0.0;
+  std::array<int, 3> dims{0, 0, 0};
+  std::vector<std::int32_t> start;         // (cells + 1)
+  std::vector<std::int32_t> particle;      // (n) sorted by cell
+  std::vector<std::int32_t> cell_of;       // (n) each particle's cell
+  std::int64_t cells() const { return static_cast<std::int64_t>(dims[0]) * dims[1] * dims[2]; }
+  // The cell coordinate of x along `axis`, clamped into the grid (a non-finite x gives cell 0).
+  int coord(const Vec3& x, int axis) const {
+    const double q = (x[axis] - lo[axis]) / cell;
+    if (!(q >= 0.0)) return 0;
+    return q >= dims[axis] ? dims[axis] - 1 : static_cast<int>(q);
+  }
+  bool inside(const Vec3& x, double margin) const {
+    for (int a = 0; a < 3; ++a)
+      if (x[a] < lo[a] - margin || x[a] > lo[a] + dims[a] * cell + margin) return false;
+    return true;
+  }
+  // Calls f(j) for every particle j in the 27 cells around x.
+  template <class F>
+  void for_each_near(const Vec3& x, F&& f) const {
+    const int cx = coord(x, 0), cy = coord(x, 1), cz = coord(x, 2);
+    for (int z = std::max(0, cz - 1); z <= std::min(dims[2] - 1, cz + 1); ++z)
+      for (int y = std::max(0, cy - 1); y <= std::min(dims[1] - 1, cy + 1); ++y) {
+        const std::int64_t row = (static_cast<std::int64_t>(z) * dims[1] + y) * dims[0];
+        const std::int64_t c0 = row + std::max(0, cx - 1), c1 = row + std::min(dims[0] - 1, cx + 1);
+        for (std::int32_t k = start[c0]; k < start[c1 + 1]; ++k) f(particle[k]);
+      }
+  }
+};
+
+class RigidWorld;  // Bullet, src/rigid_world.cpp
+
+// Contact scratch: the grid, the instruments' particles in world space, the nearest instrument
+// particle of each organ particle, and the impulses summed over a tick.
+struct ContactScratch {
+  UniformGrid grid;
+  std::vector<Vec3> tool_x, tool_v, tool_n;   // (all instrument particles) world position, velocity, normal at the substep's end
+  std::vector<std::int32_t> tool_first;       // (instruments + 1) where each instrument's particles start
+  std::vector<double> best_d2;                // (n) squared distance to the nearest instrument particle (inf: none)
+  std::vector<std::int32_t> nearest;          // (n) that particle
+  std::vector<std::int32_t> touched;          // organ particles with a candidate this substep
+  std::vector<std::uint8_t> held;             // (n) 1 while grasped
+  std::vector<Vec3> tool_impulse;             // (instruments) N s the organs received from each, this tick
+  std::vector<std::int32_t> tool_contacts;    // (instruments) most organ particles touched in one substep
+  std::vector<Vec3> contact_points;           // organ particles touching an instrument in the last substep
+  std::vector<std::pair<std::int32_t, std::int32_t>> jaw_contacts;  // (instrument, particle) touching a jaw, last substep
+  std::int64_t pairs_tested = 0, organ_pairs = 0;  // this tick
+  std::shared_ptr<RigidWorld> rigid;          // instruments and environment in Bullet (null without instruments)
+};
+
 struct Scratch {
   std::vector<Vec3> force;           // (n) total force on each particle, N
   std::vector<Vec3> displacement;    // (n) u = x - X
@@ -40,6 +99,7 @@ struct Scratch {
   double stable_dt_last_tick = 0.0;  // s
   double min_stable_dt = 0.0;        // s, smallest CFL limit seen in the run
   int max_substeps = 0;
+  ContactScratch contact;
   TickFailure failure;
   StageTimers timers;
 };

@@ -30,4 +30,18 @@ void drift(const Model& model, double dt, State& state, Scratch& scratch, Thread
 // (model.clamped) => (state.position, state.velocity): clamped particles held at rest.
 void apply_constraints(const Model& model, State& state, ThreadPool& pool);
 
+// Contact (src/contact_grid.cpp, src/contact.cpp). The grid: (state.position) => (grid).
+void build_grid(const Model& model, const State& state, UniformGrid& grid);
+// Zeroes the tick's impulse sums. (model) => (scratch.contact)
+void begin_contact_tick(const Model& model, Scratch& scratch);
+// One substep's contacts, the instruments moving from fraction f0 to f1 of the tick over dt.
+// (model, controls, state) => (state.position, state.velocity, scratch.contact)
+void resolve_contacts(const Model& model, const Controls& controls, double f0, double f1, double dt, State& state,
+                      Scratch& scratch);
+// After a tick: jaws that closed past grasp_below hold the tissue between them; jaws that opened
+// let it go. (model, controls, scratch.contact) => (state.grasped)
+void update_grasps(const Model& model, const Controls& controls, State& state, Scratch& scratch);
+// The farthest any instrument particle moves over the tick, m (bounds the substep: no tunnelling).
+double tool_travel(const Model& model, const Controls& controls, const State& state);
+
 }  // namespace lapsph

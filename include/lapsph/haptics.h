@@ -1,0 +1,69 @@
+// Haptics (paper Sec. 4 and ../shared/PHYSICS.md Sec. 6): the force on each instrument, every 1 kHz
+// tick, through a safety filter, to a device; and the device interface that supplies the controls.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "lapsph/controls.h"
+#include "lapsph/scratch.h"
+#include "lapsph/state.h"
+
+namespace lapsph {
+
+// The safety filter for one tick of one instrument: `raw` is the physics' reaction force, `valid`
+// false when the tick failed or `raw` is not finite. In order:
+//   failure: the gain falls linearly to 0 over `fade` s and scales the last output down with it;
+//   ramp-in: raw * min(1, time in contact / ramp) from the first contact;
+//   clamp:   |F| <= max_force;
+//   rate:    |F - F_last| <= max_rate * dt.
+// Updates tool.haptic_force, tool.engaged and tool.gain.
+void haptic_filter(const HapticsDesc& limits, const Vec3& raw, bool touching, bool valid, double dt, ToolState& tool);
+
+// Stage: haptics, at the end of a tick. (scratch.contact impulses, Bullet contacts) => (state.tools)
+// contact force = -(impulses given to the organs) / tick + the environment's wall force.
+void update_haptics(const Model& model, State& state, Scratch& scratch);
+
+// Roughness of a force signal: its total variation per second, sum |F_k - F_{k-1}| / (N dt).
+double roughness(const std::vector<Vec3>& force, double dt);
+
+// Where the instruments' controls come from, and where their forces go.
+class HapticDevice {
+ public:
+  virtual ~HapticDevice() = default;
+  // The controls every instrument should reach at the end of tick `tick` (time (tick + 1) dt).
+  // False when the device has no more (the end of a recording): the run ends there.
+  virtual bool read(const Model& model, std::int64_t tick, std::vector<ToolControls>& controls) = 0;
+  // The filtered force of every instrument after tick `tick`.
+  virtual void write(std::int64_t tick, const std::vector<Vec3>& force) = 0;
+};
+
+// The scene's keyframes; it keeps every force it was sent (tests and the mask study read them).
+class ScriptedDevice final : public HapticDevice {
+ public:
+  bool read(const Model& model, std::int64_t tick, std::vector<ToolControls>& controls) override;
+  void write(std::int64_t tick, const std::vector<Vec3>& force) override;
+  std::vector<std::vector<Vec3>> sent;  // (ticks) (instruments)
+};
+
+// A recording: the instruments.csv a run wrote. Rows hold the controls at each tick; a file cut off
+// mid-row replays up to its last whole tick.
+class ReplayDevice final : public HapticDevice {
+ public:
+  // Reads and checks the recording against the model's instruments.
+  static Expected<ReplayDevice> open(const std::string& path, const Model& model);
+  bool read(const Model& model, std::int64_t tick, std::vector<ToolControls>& controls) override;
+  void write(std::int64_t, const std::vector<Vec3>&) override {}
+  std::int64_t last_tick() const { return static_cast<std::int64_t>(rows_.size()) - 1; }  // the last whole tick
+  bool truncated() const { return truncated_; }
+
+ private:
+  std::vector<std::vector<ToolControls>> rows_;  // (ticks) (instruments), from tick 0
+  bool truncated_ = false;
+};
+
+// The header and the rows of instruments.csv (one row per instrument per tick, from tick 0).
+std::string instruments_csv_header();
+std::string instruments_csv_rows(const Model& model, const State& state);
+
+}  // namespace lapsph

@@ -1,0 +1,248 @@
+// Stage: contact (paper Sec. 4). (model, controls, state) => (state.position, state.velocity,
+// scratch.contact)
+//
+// Per substep, after the constraints:
+//   1. instruments: every surface particle at the substep's start and end pose (velocity = the
+//      difference over dt); grasped organ particles follow their instrument's frame
+//   2. grid: counting sort of the organ particles (src/contact_grid.cpp)
+//   3. instrument-organ: each organ particle within the search radius of an instrument particle k
+//      takes the nearest such k; the tool surface there is the plane through x_k with normal n_k,
+//      and an organ particle of radius r = spacing/2 closer than r is pushed out onto it
+//   4. organ-organ: surface particles of different bodies closer than r_i + r_j (or than they were
+//      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass
+// The velocity answer is an inelastic impulse with Coulomb friction (the paper's ref. [9]):
+// J_n = -m v_rel.n (when approaching), |J_t| <= mu J_n. An instrument's impulse on particle i is
+// spread by the pressure mask, eq. 11: particle j of i's neighbourhood gets W_ij / sum W of it.
+// Organ-organ impulses are equal and opposite, so they conserve momentum. Everything runs serially
+// in particle order: the result is the same for any thread count.
+#include <algorithm>
+#include <cmath>
+
+#include "lapsph/step.h"
+
+namespace lapsph {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kReleaseHysteresis = 5.0 * M_PI / 180.0;  // jaws release this far above grasp_below
+
+// Inelastic impulse with Coulomb friction for relative velocity v_rel, normal n and effective mass m.
+Vec3 impulse(const Vec3& v_rel, const Vec3& n, double m, double mu) {
+  const double vn = v_rel.dot(n);
+  if (vn >= 0.0) return Vec3::Zero();  // separating
+  const double jn = -vn * m;
+  const Vec3 vt = v_rel - vn * n;
+  const double vt_norm = vt.norm();
+  Vec3 j = jn * n;
+  if (vt_norm > 0.0) j -= std::min(vt_norm * m, mu * jn) * (vt / vt_norm);
+  return j;
+}
+
+void place_tools(const Model& m, const Controls& c, const State& s, double f0, double f1, double dt, ContactScratch& w) {
+  w.tool_first.assign(1, 0);
+  std::int32_t total = 0;
+  for (const InstrumentModel& t : m.instruments) total += static_cast<std::int32_t>(t.points.size()), w.tool_first.push_back(total);
+  w.tool_x.resize(static_cast<std::size_t>(total));
+  w.tool_v.resize(static_cast<std::size_t>(total));
+  w.tool_n.resize(static_cast<std::size_t>(total));
+  for (std::size_t t = 0; t < m.instruments.size(); ++t) {
+    const InstrumentModel& tool = m.instruments[t];
+    const ToolPose p0 = tool_pose(tool, blend(s.tools[t].controls, c.tool_end[t], f0));
+    const ToolPose p1 = tool_pose(tool, blend(s.tools[t].controls, c.tool_end[t], f1));
+    for (std::size_t part = 0; part < tool.parts.size(); ++part) {
+      const Mat3 r0 = p0.rotation * part_rotation(tool, static_cast<int>(part), p0.jaw);
+      const Mat3 r1 = p1.rotation * part_rotation(tool, static_cast<int>(part), p1.jaw);
+      const InstrumentPartModel& pm = tool.parts[part];
+      for (std::int32_t k = pm.first; k < pm.first + pm.count; ++k) {
+        const std::int32_t g = w.tool_first[t] + k;
+        w.tool_x[g] = p1.origin + r1 * tool.points[k];
+        w.tool_n[g] = r1 * tool.normals[k];
+        w.tool_v[g] = (w.tool_x[g] - (p0.origin + r0 * tool.points[k])) / dt;
+      }
+    }
+  }
+}
+
+// Grasped particles follow the instrument frame; the impulse that makes them do so is the tool's.
+void follow_grasps(const Model& m, const Controls& c, State& s, double f0, double f1, double dt, ContactScratch& w) {
+  for (const GraspedParticle& g : s.grasped) {
+    const InstrumentModel& tool = m.instruments[g.tool];
+    const ToolPose p0 = tool_pose(tool, blend(s.tools[g.tool].controls, c.tool_end[g.tool], f0));
+    const ToolPose p1 = tool_pose(tool, blend(s.tools[g.tool].controls, c.tool_end[g.tool], f1));
+    const Vec3 x1 = p1.origin + p1.rotation * g.local;
+    const Vec3 v = (x1 - (p0.origin + p0.rotation * g.local)) / dt;
+    w.tool_impulse[g.tool] += m.mass[g.particle] * (v - s.velocity[g.particle]);
+    s.position[g.particle] = x1;
+    s.velocity[g.particle] = v;
+  }
+}
+
+void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) {
+  const UniformGrid& grid = w.grid;
+  // the search radius: a particle's radius plus the instrument's spacing (an organ particle can be
+  // at most that far from the nearest instrument particle and still touch the surface)
+  for (std::size_t t = 0; t < m.instruments.size(); ++t) {
+    const InstrumentModel& tool = m.instruments[t];
+    double r_max = 0.0;
+    for (double r : m.contact.radius) r_max = std::max(r_max, r);
+    const double search = r_max + tool.spacing;
+    const double search2 = search * search;
+    w.touched.clear();
+    for (std::int32_t k = w.tool_first[t]; k < w.tool_first[t + 1]; ++k) {
+      const Vec3& p = w.tool_x[k];
+      if (!grid.inside(p, search)) continue;
+      grid.for_each_near(p, [&](std::int32_t j) {
+        ++w.pairs_tested;
+        const double d2 = (s.position[j] - p).squaredNorm();
+        if (d2 >= search2 || d2 >= w.best_d2[j]) return;
+        if (w.best_d2[j] == kInf) w.touched.push_back(j);
+        w.best_d2[j] = d2;
+        w.nearest[j] = k;
+      });
+    }
+    std::sort(w.touched.begin(), w.touched.end());
+    std::int32_t touching = 0;
+    for (std::int32_t j : w.touched) {
+      const std::int32_t k = w.nearest[j];
+      w.best_d2[j] = kInf;
+      if (w.held[j] || m.inverse_mass[j] == 0.0) continue;
+      const Vec3& n = w.tool_n[k];
+      const double r = m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
+      const double phi = (s.position[j] - w.tool_x[k]).dot(n);
+      if (phi >= r) continue;
+      ++touching;
+      s.position[j] += (r - phi) * n;
+      const Vec3 J = impulse(s.velocity[j] - w.tool_v[k], n, m.mass[j], tool.friction);
+      if (m.contact.pressure_mask) {
+        // eq. 11: f_q = W_jq / sum W  f, over j and its neighbours
+        for (std::int32_t e = m.contact.mask_begin[j]; e < m.contact.mask_begin[j + 1]; ++e) {
+          const std::int32_t q = m.contact.mask_particle[e];
+          if (w.held[q] || m.inverse_mass[q] == 0.0) continue;
+          const Vec3 share = m.contact.mask_weight[e] * J;
+          s.velocity[q] += share * m.inverse_mass[q];
+          w.tool_impulse[t] += share;
+        }
+      } else {
+        s.velocity[j] += J * m.inverse_mass[j];
+        w.tool_impulse[t] += J;
+      }
+      if (last_substep) {
+        w.contact_points.push_back(s.position[j]);
+        if (tool.parts[static_cast<std::size_t>(tool.part_of[k - w.tool_first[t]])].jaw != InstrumentPartDesc::kFixed)
+          w.jaw_contacts.emplace_back(static_cast<std::int32_t>(t), j);
+      }
+    }
+    w.tool_contacts[t] = std::max(w.tool_contacts[t], touching);
+  }
+}
+
+void organ_organ(const Model& m, State& s, ContactScratch& w) {
+  const UniformGrid& grid = w.grid;
+  const double mu = m.contact.organ_friction;
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    if (!m.contact.surface[i]) continue;
+    const std::int32_t bi = m.body_of[i];
+    const double ri = m.contact.radius[static_cast<std::size_t>(bi)];
+    grid.for_each_near(s.position[i], [&](std::int32_t j) {
+      if (j <= i || m.body_of[j] == bi || !m.contact.surface[j]) return;
+      const double wi = w.held[i] ? 0.0 : m.inverse_mass[i], wj = w.held[j] ? 0.0 : m.inverse_mass[j];
+      if (wi + wj == 0.0) return;
+      const double reach = ri + m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
+      const Vec3 d = s.position[i] - s.position[j];
+      const double dist2 = d.squaredNorm();
+      if (dist2 >= reach * reach) return;
+      // organs that overlap at rest keep their rest distance: only closer than that is contact
+      const double limit = std::min(reach, (m.rest_position[i] - m.rest_position[j]).norm());
+      const double dist = std::sqrt(dist2);
+      if (dist >= limit || dist == 0.0) return;
+      ++w.organ_pairs;
+      const Vec3 n = d / dist;
+      const Vec3 corr = (limit - dist) / (wi + wj) * n;
+      s.position[i] += wi * corr;
+      s.position[j] -= wj * corr;
+      const Vec3 J = impulse(s.velocity[i] - s.velocity[j], n, 1.0 / (wi + wj), mu);
+      s.velocity[i] += wi * J;
+      s.velocity[j] -= wj * J;
+    });
+  }
+}
+
+}  // namespace
+
+void begin_contact_tick(const Model& m, Scratch& scratch) {
+  ContactScratch& w = scratch.contact;
+  const std::size_t n = m.rest_position.size();
+  if (w.best_d2.size() != n) w.best_d2.assign(n, kInf), w.nearest.assign(n, -1), w.held.assign(n, 0);
+  w.tool_impulse.assign(m.instruments.size(), Vec3::Zero());
+  w.tool_contacts.assign(m.instruments.size(), 0);
+  w.pairs_tested = w.organ_pairs = 0;
+}
+
+void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& scratch) {
+  ContactScratch& w = scratch.contact;
+  const bool last = f1 >= 1.0;
+  if (last) w.contact_points.clear(), w.jaw_contacts.clear();
+  for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 1;
+  if (!m.instruments.empty()) {
+    place_tools(m, c, s, f0, f1, dt, w);
+    follow_grasps(m, c, s, f0, f1, dt, w);
+  }
+  build_grid(m, s, w.grid);
+  if (!m.instruments.empty()) tool_organ(m, s, w, last);
+  if (m.contact.organ_organ) organ_organ(m, s, w);
+  for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 0;
+}
+
+void update_grasps(const Model& m, const Controls& c, State& s, Scratch& scratch) {
+  ContactScratch& w = scratch.contact;
+  for (std::size_t t = 0; t < m.instruments.size(); ++t) {
+    const InstrumentModel& tool = m.instruments[t];
+    if (!tool.can_grasp) continue;
+    const auto tool_id = static_cast<std::int32_t>(t);
+    const bool holding = std::any_of(s.grasped.begin(), s.grasped.end(), [&](const GraspedParticle& g) { return g.tool == tool_id; });
+    const double jaw0 = s.tools[t].controls.jaw, jaw1 = c.tool_end[t].jaw;
+    if (holding && jaw1 > tool.grasp_below + kReleaseHysteresis) {
+      std::erase_if(s.grasped, [&](const GraspedParticle& g) { return g.tool == tool_id; });
+      continue;
+    }
+    if (holding || !(jaw1 <= tool.grasp_below && jaw0 > tool.grasp_below)) continue;
+    // the jaws just closed past grasp_below: hold what lies in the wedge between them, and what
+    // touches them
+    const ToolPose pose = tool_pose(tool, c.tool_end[t]);
+    const double half_tan = std::tan(0.5 * tool.grasp_below);
+    std::vector<std::int32_t> take;
+    for (const auto& [ti, j] : w.jaw_contacts)
+      if (ti == tool_id) take.push_back(j);
+    for (std::int32_t j = 0; j < m.particle_count(); ++j) {
+      const Vec3 q = pose.rotation.transpose() * (s.position[j] - pose.origin);
+      const double r = m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
+      if (q.z() > 0.0 && q.z() <= tool.jaw_length && std::abs(q.x()) <= tool.jaw_half_width + r &&
+          std::abs(q.y()) <= q.z() * half_tan + r)
+        take.push_back(j);
+    }
+    std::sort(take.begin(), take.end());
+    take.erase(std::unique(take.begin(), take.end()), take.end());
+    for (std::int32_t j : take) {
+      if (m.inverse_mass[j] == 0.0) continue;
+      s.grasped.push_back({tool_id, j, pose.rotation.transpose() * (s.position[j] - pose.origin)});
+    }
+  }
+}
+
+double tool_travel(const Model& m, const Controls& c, const State& s) {
+  double travel = 0.0;
+  for (std::size_t t = 0; t < m.instruments.size(); ++t) {
+    const InstrumentModel& tool = m.instruments[t];
+    const ToolPose p0 = tool_pose(tool, s.tools[t].controls), p1 = tool_pose(tool, c.tool_end[t]);
+    for (std::size_t part = 0; part < tool.parts.size(); ++part) {
+      const Mat3 r0 = p0.rotation * part_rotation(tool, static_cast<int>(part), p0.jaw);
+      const Mat3 r1 = p1.rotation * part_rotation(tool, static_cast<int>(part), p1.jaw);
+      const InstrumentPartModel& pm = tool.parts[part];
+      for (std::int32_t k = pm.first; k < pm.first + pm.count; ++k)
+        travel = std::max(travel, (p1.origin + r1 * tool.points[k] - p0.origin - r0 * tool.points[k]).squaredNorm());
+    }
+  }
+  return std::sqrt(travel);
+}
+
+}  // namespace lapsph
