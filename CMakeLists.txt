@@ -60,6 +60,7 @@ add_library(lapsph_core STATIC
   src/instrument_pose.cpp
   src/integrate.cpp
   src/kernels.cpp
+  src/mask_study.cpp
   src/loop.cpp
   src/materials.cpp
   src/mesh_io.cpp
@@ -67,6 +68,7 @@ add_library(lapsph_core STATIC
   src/organ_sampling.cpp
   src/output_files.cpp
   src/output_frames.cpp
+  src/output_instruments.cpp
   src/output_probes.cpp
   src/output_summary.cpp
   src/output_vtk.cpp

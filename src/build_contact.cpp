@@ -1,5 +1,5 @@
 // Scene -> Model for contact: instruments (src/instrument.cpp), the environment meshes, the
-// particles on each body's surface, and the pressure-mask weights of eq. 11.
+// particles on each body's surface.
 #include "build_contact.h"
 
 #include <algorithm>
@@ -30,36 +30,6 @@ void mark_surface(Model& m) {
       most = std::max(most, m.elastic.neighbor_begin[i + 1] - m.elastic.neighbor_begin[i]);
     for (std::int32_t i = b.first; i < b.first + b.count; ++i)
       m.contact.surface[i] = (m.elastic.neighbor_begin[i + 1] - m.elastic.neighbor_begin[i]) < 0.9 * most;
-  }
-}
-
-// eq. 11: f_j = W(x_i - x_j, h) / sum_j W(x_i - x_j, h) f, over i and its rest neighbours, with the
-// body's SPH kernel (the paper reuses it as the mask).
-void build_mask(Model& m) {
-  ContactModel& c = m.contact;
-  const std::int32_t n = m.particle_count();
-  c.mask_begin.assign(1, 0);
-  c.mask_particle.clear();
-  c.mask_weight.clear();
-  for (std::int32_t i = 0; i < n; ++i) {
-    const std::size_t row = c.mask_particle.size();
-    if (m.elastic.enabled && c.pressure_mask) {
-      const Kernel& k = m.elastic.kernel[static_cast<std::size_t>(m.body_of[i])];
-      c.mask_particle.push_back(i);
-      c.mask_weight.push_back(k.value(0.0));
-      for (std::int32_t e = m.elastic.neighbor_begin[i]; e < m.elastic.neighbor_begin[i + 1]; ++e) {
-        const std::int32_t j = m.elastic.neighbor[e];
-        c.mask_particle.push_back(j);
-        c.mask_weight.push_back(k.value((m.rest_position[i] - m.rest_position[j]).norm()));
-      }
-    } else {
-      c.mask_particle.push_back(i);
-      c.mask_weight.push_back(1.0);
-    }
-    double sum = 0.0;
-    for (std::size_t e = row; e < c.mask_weight.size(); ++e) sum += c.mask_weight[e];
-    for (std::size_t e = row; e < c.mask_weight.size(); ++e) c.mask_weight[e] /= sum;
-    c.mask_begin.push_back(static_cast<std::int32_t>(c.mask_particle.size()));
   }
 }
 
@@ -107,7 +77,6 @@ Status build_contact(const SceneDesc& scene, Model& m) {
   c.cell = std::max(spacing_max, 0.5 * spacing_max + tool_spacing);
   if (!c.enabled) return Ok{};
   mark_surface(m);
-  build_mask(m);
   return Ok{};
 }
 

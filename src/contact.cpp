@@ -7,13 +7,14 @@
 //   2. grid: counting sort of the organ particles (src/contact_grid.cpp)
 //   3. instrument-organ: each organ particle within the search radius of an instrument particle k
 //      takes the nearest such k; the tool surface there is the plane through x_k with normal n_k,
-//      and an organ particle of radius r = spacing/2 closer than r is pushed out onto it
+//      and an organ particle of radius r = spacing/2 closer than r is pushed out onto it. With the
+//      pressure mask (eq. 11) the contact is shared by the instrument particles around j with
+//      normalised kernel weights W(x_j - x_q) / sum W: the plane is their weighted plane, which
+//      moves continuously as the instrument slides (the nearest particle's plane jumps facet to facet)
 //   4. organ-organ: surface particles of different bodies closer than r_i + r_j (or than they were
 //      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass
 // The velocity answer is an inelastic impulse with Coulomb friction (the paper's ref. [9]):
-// J_n = -m v_rel.n (when approaching), |J_t| <= mu J_n. An instrument's impulse on particle i is
-// spread by the pressure mask, eq. 11: particle j of i's neighbourhood gets W_ij / sum W of it.
-// Organ-organ impulses are equal and opposite, so they conserve momentum. Everything runs serially
+// J_n = -m v_rel.n (when approaching), |J_t| <= mu J_n. Organ-organ impulses are equal and opposite, so they conserve momentum. Everything runs serially
 // in particle order: the result is the same for any thread count.
 #include <algorithm>
 #include <cmath>
@@ -79,25 +80,33 @@ void follow_grasps(const Model& m, const Controls& c, State& s, double f0, doubl
 
 void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) {
   const UniformGrid& grid = w.grid;
-  // the search radius: a particle's radius plus the instrument's spacing (an organ particle can be
-  // at most that far from the nearest instrument particle and still touch the surface)
+  const bool mask = m.contact.pressure_mask;
+  double r_max = 0.0;
+  for (double r : m.contact.radius) r_max = std::max(r_max, r);
   for (std::size_t t = 0; t < m.instruments.size(); ++t) {
     const InstrumentModel& tool = m.instruments[t];
-    double r_max = 0.0;
-    for (double r : m.contact.radius) r_max = std::max(r_max, r);
-    const double search = r_max + tool.spacing;
+    // the search radius: an organ particle touching the surface is within r + spacing of the
+    // nearest instrument particle; the mask reaches one spacing further, over the particles around it
+    const double search = r_max + (mask ? 2.0 : 1.0) * tool.spacing;
     const double search2 = search * search;
+    const Kernel kernel{KernelKind::kWendlandC2, search};
     w.touched.clear();
     for (std::int32_t k = w.tool_first[t]; k < w.tool_first[t + 1]; ++k) {
       const Vec3& p = w.tool_x[k];
       if (!grid.inside(p, search)) continue;
       grid.for_each_near(p, [&](std::int32_t j) {
         ++w.pairs_tested;
-        const double d2 = (s.position[j] - p).squaredNorm();
-        if (d2 >= search2 || d2 >= w.best_d2[j]) return;
+        const Vec3 rel = s.position[j] - p;
+        const double d2 = rel.squaredNorm();
+        if (d2 >= search2) return;
         if (w.best_d2[j] == kInf) w.touched.push_back(j);
-        w.best_d2[j] = d2;
-        w.nearest[j] = k;
+        if (d2 < w.best_d2[j]) w.best_d2[j] = d2, w.nearest[j] = k;
+        if (mask) {
+          const double wk = kernel.value(std::sqrt(d2));
+          ContactScratch::MaskSum& a = w.mask[j];
+          a.w += wk, a.d += wk * rel.dot(w.tool_n[k]);
+          a.p += wk * p, a.n += wk * w.tool_n[k], a.v += wk * w.tool_v[k];
+        }
       });
     }
     std::sort(w.touched.begin(), w.touched.end());
@@ -105,27 +114,27 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
     for (std::int32_t j : w.touched) {
       const std::int32_t k = w.nearest[j];
       w.best_d2[j] = kInf;
+      ContactScratch::MaskSum a = w.mask[j];
+      w.mask[j] = {};
       if (w.held[j] || m.inverse_mass[j] == 0.0) continue;
-      const Vec3& n = w.tool_n[k];
+      // the instrument's surface near particle j: the plane of its nearest particle, or with the
+      // pressure mask (eq. 11) the kernel-weighted plane of the particles around it: normal
+      // n = sum W n_q / |.|, distance the mean of (x - p_bar).n and sum W (x - x_q).n_q / sum W,
+      // whose curvature errors cancel to second order
+      Vec3 n = w.tool_n[k], v_tool = w.tool_v[k];
+      double phi = (s.position[j] - w.tool_x[k]).dot(n);
+      if (mask && a.w > 0.0 && a.n.norm() > 1e-12) {
+        n = a.n.normalized();
+        v_tool = a.v / a.w;
+        phi = 0.5 * ((s.position[j] - a.p / a.w).dot(n) + a.d / a.w);
+      }
       const double r = m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
-      const double phi = (s.position[j] - w.tool_x[k]).dot(n);
       if (phi >= r) continue;
       ++touching;
       s.position[j] += (r - phi) * n;
-      const Vec3 J = impulse(s.velocity[j] - w.tool_v[k], n, m.mass[j], tool.friction);
-      if (m.contact.pressure_mask) {
-        // eq. 11: f_q = W_jq / sum W  f, over j and its neighbours
-        for (std::int32_t e = m.contact.mask_begin[j]; e < m.contact.mask_begin[j + 1]; ++e) {
-          const std::int32_t q = m.contact.mask_particle[e];
-          if (w.held[q] || m.inverse_mass[q] == 0.0) continue;
-          const Vec3 share = m.contact.mask_weight[e] * J;
-          s.velocity[q] += share * m.inverse_mass[q];
-          w.tool_impulse[t] += share;
-        }
-      } else {
-        s.velocity[j] += J * m.inverse_mass[j];
-        w.tool_impulse[t] += J;
-      }
+      const Vec3 J = impulse(s.velocity[j] - v_tool, n, m.mass[j], tool.friction);
+      s.velocity[j] += J * m.inverse_mass[j];
+      w.tool_impulse[t] += J;
       if (last_substep) {
         w.contact_points.push_back(s.position[j]);
         if (tool.parts[static_cast<std::size_t>(tool.part_of[k - w.tool_first[t]])].jaw != InstrumentPartDesc::kFixed)
@@ -172,7 +181,7 @@ void organ_organ(const Model& m, State& s, ContactScratch& w) {
 void begin_contact_tick(const Model& m, Scratch& scratch) {
   ContactScratch& w = scratch.contact;
   const std::size_t n = m.rest_position.size();
-  if (w.best_d2.size() != n) w.best_d2.assign(n, kInf), w.nearest.assign(n, -1), w.held.assign(n, 0);
+  if (w.best_d2.size() != n) w.best_d2.assign(n, kInf), w.nearest.assign(n, -1), w.held.assign(n, 0), w.mask.assign(n, {});
   w.tool_impulse.assign(m.instruments.size(), Vec3::Zero());
   w.tool_contacts.assign(m.instruments.size(), 0);
   w.pairs_tested = w.organ_pairs = 0;

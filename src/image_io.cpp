@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <cstdio>
 #include <limits>
 
 #include "lapsph/image.h"
@@ -42,6 +43,50 @@ Status write_png(const std::string& path, const Image& image) {
   std::filesystem::rename(tmp, path, ec);
   if (ec) return internal_error(path, "could not be renamed into place: " + ec.message());
   return Ok{};
+}
+
+Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& series, const std::string& title,
+                 const std::string& x_label, const std::string& y_label, int width, int height) {
+  cv::Mat m(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int left = 90, right = 20, top = 50, bottom = 60;
+  double x0 = x.empty() ? 0.0 : x.front(), x1 = x.empty() ? 1.0 : x.back();
+  double y0 = std::numeric_limits<double>::infinity(), y1 = -y0;
+  for (const PlotSeries& s : series)
+    for (double v : s.y)
+      if (std::isfinite(v)) y0 = std::min(y0, v), y1 = std::max(y1, v);
+  if (!(y1 > y0)) y0 -= 1.0, y1 += 1.0;
+  const double pad = 0.05 * (y1 - y0);
+  y0 -= pad, y1 += pad;
+  if (!(x1 > x0)) x1 = x0 + 1.0;
+  auto px = [&](double v) { return left + static_cast<int>(std::lround((v - x0) / (x1 - x0) * (width - left - right))); };
+  auto py = [&](double v) { return height - bottom - static_cast<int>(std::lround((v - y0) / (y1 - y0) * (height - top - bottom))); };
+  const cv::Scalar black(0, 0, 0), grey(210, 210, 210);
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  for (int k = 0; k <= 5; ++k) {
+    const double xv = x0 + (x1 - x0) * k / 5.0, yv = y0 + (y1 - y0) * k / 5.0;
+    cv::line(m, {px(xv), top}, {px(xv), height - bottom}, grey, 1);
+    cv::line(m, {left, py(yv)}, {width - right, py(yv)}, grey, 1);
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.3g", xv);
+    cv::putText(m, buf, {px(xv) - 15, height - bottom + 20}, font, 0.45, black, 1, cv::LINE_AA);
+    std::snprintf(buf, sizeof buf, "%.3g", yv);
+    cv::putText(m, buf, {8, py(yv) + 5}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  cv::rectangle(m, {left, top}, {width - right, height - bottom}, black, 1);
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    const cv::Scalar c(series[s].rgb[2], series[s].rgb[1], series[s].rgb[0]);
+    const std::size_t n = std::min(x.size(), series[s].y.size());
+    for (std::size_t k = 1; k < n; ++k)
+      if (std::isfinite(series[s].y[k - 1]) && std::isfinite(series[s].y[k]))
+        cv::line(m, {px(x[k - 1]), py(series[s].y[k - 1])}, {px(x[k]), py(series[s].y[k])}, c, 1, cv::LINE_AA);
+    const int ly = top + 22 + 22 * static_cast<int>(s);
+    cv::line(m, {left + 15, ly - 5}, {left + 45, ly - 5}, c, 2, cv::LINE_AA);
+    cv::putText(m, series[s].label, {left + 52, ly}, font, 0.5, black, 1, cv::LINE_AA);
+  }
+  cv::putText(m, title, {left, 30}, font, 0.6, black, 1, cv::LINE_AA);
+  cv::putText(m, x_label, {width / 2 - 40, height - 15}, font, 0.5, black, 1, cv::LINE_AA);
+  cv::putText(m, y_label, {8, top - 12}, font, 0.5, black, 1, cv::LINE_AA);
+  return from_bgr(m);
 }
 
 Expected<Image> read_png(const std::string& path) {

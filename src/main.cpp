@@ -5,12 +5,14 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <optional>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "lapsph/haptics.h"
 #include "lapsph/loop.h"
 #include "lapsph/output.h"
 #include "lapsph/prepare.h"
@@ -39,6 +41,13 @@ usage:
         --realtime     pace ticks against the wall clock and report missed deadlines
                        (default: as fast as possible)
         --resolution WxH   rendered frame size, overriding render.width and render.height
+        --replay FILE  drive the instruments from a recording (a run's instruments.csv) instead of
+                       the scene's keyframes; a recording cut off mid-row replays to its last whole tick
+      A scene with instruments also writes instruments.csv: controls, contact and haptic force.
+  lapsph mask-study SCENE [--out DIR] [--threads N] [--from S]
+      Run a scene with an instrument twice, with and without the pressure mask (eq. 11), and compare
+      the first instrument's contact force: prints its roughness (total variation per second, from
+      S seconds on) and writes mask_study.csv and mask_study.png to DIR (default out/mask_study).
   lapsph validate SCENE
       Check a scene and print what it would build: bodies, particle counts, time steps, stages.
   lapsph prepare SOURCE --out MODEL.lapm SELECTION SAMPLING [SURFACE]
@@ -103,6 +112,8 @@ struct RunArgs {
   int threads = 0;
   bool realtime = false;
   int width = 0, height = 0;  // --resolution overrides render.width/height
+  std::string replay;         // --replay FILE: instruments from a recording
+  double from = 0.0;          // mask-study --from S
 };
 
 std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool allow_options, std::string& error) {
@@ -149,6 +160,16 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
         return std::nullopt;
       }
       r.width = w, r.height = h;
+    } else if (allow_options && s == "--replay") {
+      auto v = value("--replay"); if (!v) return std::nullopt;
+      r.replay = *v;
+    } else if (allow_options && s == "--from") {
+      auto v = value("--from"); if (!v) return std::nullopt;
+      auto res = std::from_chars(v->data(), v->data() + v->size(), r.from);
+      if (res.ec != std::errc() || res.ptr != v->data() + v->size() || !(r.from >= 0.0)) {
+        error = "--from: expected a non-negative number of seconds, found '" + *v + "'";
+        return std::nullopt;
+      }
     } else if (allow_options && s == "--realtime") {
       r.realtime = true;
     } else if (!s.empty() && s[0] == '-') {
@@ -194,7 +215,9 @@ int cmd_run(const RunArgs& args) {
   Scratch scratch = make_scratch(model);
 
   std::vector<RunObserver*> observers;
-  SummaryInfo info{kVersion, threads, {}, {}};
+  SummaryInfo info;
+  info.version = kVersion;
+  info.threads = threads;
   std::unique_ptr<ProbeCsvWriter> probes;
   if (model.stage_built("probe_output")) {
     auto w = ProbeCsvWriter::open(model, (fs::path(out) / "probes.csv").string());
@@ -202,6 +225,24 @@ int cmd_run(const RunArgs& args) {
     probes = std::move(w.value());
     observers.push_back(probes.get());
     info.outputs.push_back("probes.csv");
+  }
+  // the instruments' recording is read whole before instruments.csv is written (it may be that file)
+  std::optional<ReplayDevice> replay;
+  const std::string replay_path = args.replay.empty() ? model.haptics.replay : args.replay;
+  if (!replay_path.empty()) {
+    auto r = ReplayDevice::open(replay_path, model);
+    if (!r) return report_error(r.error());
+    replay = std::move(*r);
+    if (replay->truncated())
+      std::cerr << "lapsph: warning: " << replay_path << ": the recording was cut off; it replays up to tick " << replay->last_tick() << "\n";
+  }
+  std::unique_ptr<InstrumentCsvWriter> instruments;
+  if (!model.instruments.empty()) {
+    auto w = InstrumentCsvWriter::open(model, (fs::path(out) / "instruments.csv").string());
+    if (!w) return report_error(w.error());
+    instruments = std::move(w.value());
+    observers.push_back(instruments.get());
+    info.outputs.push_back("instruments.csv");
   }
   std::optional<VtkSeriesWriter> vtk, surfaces;
   if (model.stage_built("particle_output")) {
@@ -237,8 +278,11 @@ int cmd_run(const RunArgs& args) {
             << " particles, " << model.ticks_total << " ticks, " << threads << " thread(s)"
             << (args.realtime ? ", real time" : "") << "\n";
   SteadyClock clock;
-  RunReport report = run_loop(model, state, scratch, pool, {model.ticks_total, args.realtime}, clock, observers);
+  RunReport report = run_loop(model, state, scratch, pool, {model.ticks_total, args.realtime, replay ? &*replay : nullptr}, clock, observers);
   probes.reset();  // flush and close probes.csv before the summary says the run is done
+  if (instruments) info.instruments = instruments->stats(), instruments.reset();
+  info.ended_early = report.ended_early;
+  if (!report.ended_early.empty()) std::cout << "replay: " << report.ended_early << "\n";
 
   if (frames) {
     frames->finish();
@@ -440,6 +484,39 @@ int cmd_compare(const std::vector<std::string>& a) {
   return over.empty() ? kExitOk : 3;
 }
 
+int cmd_mask_study(const RunArgs& args) {
+  auto scene = load_scene(args.scene);
+  if (!scene) return report_error(scene.error());
+  const std::string out = args.out.empty() ? "out/mask_study" : args.out;
+  if (Status st = prepare_output_dir(out); !st) return report_error(st.error());
+  const int threads = args.threads ? args.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  auto study = run_mask_study(*scene, threads, args.from);
+  if (!study) return report_error(study.error());
+  std::string csv = "time,with_fx,with_fy,with_fz,without_fx,without_fy,without_fz\n";
+  std::vector<double> with, without;
+  char row[256];
+  for (std::size_t k = 0; k < study->time.size(); ++k) {
+    const Vec3 &a = study->with_mask[k], &b = study->without_mask[k];
+    std::snprintf(row, sizeof row, "%.6f,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g\n", study->time[k], a.x(), a.y(), a.z(), b.x(), b.y(), b.z());
+    csv += row;
+    with.push_back(a.norm()), without.push_back(b.norm());
+  }
+  std::ofstream f(fs::path(out) / "mask_study.csv", std::ios::trunc);
+  f << csv;
+  if (!f) return report_error(internal_error((fs::path(out) / "mask_study.csv").string(), "write failed"));
+  char title[256];
+  std::snprintf(title, sizeof title, "%s: contact force; roughness %.3g N/s with the mask, %.3g N/s without (%.2fx)",
+                scene->name.c_str(), study->roughness_with, study->roughness_without, study->roughness_without / study->roughness_with);
+  const Image plot = plot_lines(study->time, {{"without pressure mask", without, {220, 60, 40}}, {"with pressure mask (eq. 11)", with, {30, 90, 200}}},
+                                title, "time (s)", "|F| (N)");
+  if (Status st = write_png((fs::path(out) / "mask_study.png").string(), plot); !st) return report_error(st.error());
+  std::printf("contact force of %s from %.3f s on:\n", scene->instruments[0].name.c_str(), study->from);
+  std::printf("  with the pressure mask:    roughness %.4f N/s, mean |F| %.4f N\n", study->roughness_with, study->mean_with);
+  std::printf("  without the pressure mask: roughness %.4f N/s, mean |F| %.4f N\n", study->roughness_without, study->mean_without);
+  std::printf("  ratio %.2f; wrote %s/mask_study.csv and mask_study.png\n", study->roughness_without / study->roughness_with, out.c_str());
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -452,10 +529,11 @@ int main(int argc, char** argv) {
     if (cmd == "--version") { std::cout << "lapsph " << kVersion << "\n"; return kExitOk; }
     if (cmd == "prepare") return cmd_prepare(args);
     if (cmd == "compare") return cmd_compare(args);
-    if (cmd != "run" && cmd != "validate") return usage_error("unknown command '" + cmd + "'");
+    if (cmd != "run" && cmd != "validate" && cmd != "mask-study") return usage_error("unknown command '" + cmd + "'");
     std::string error;
-    auto parsed = parse_run_args(args, cmd == "run", error);
+    auto parsed = parse_run_args(args, cmd != "validate", error);
     if (!parsed) return usage_error(cmd + ": " + error);
+    if (cmd == "mask-study") return cmd_mask_study(*parsed);
     return cmd == "run" ? cmd_run(*parsed) : cmd_validate(*parsed);
   } catch (const std::bad_alloc&) {
     std::cerr << "lapsph: error: out of memory\n";

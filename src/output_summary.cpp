@@ -102,6 +102,21 @@ Status write_summary(const std::string& path, const Model& model, const RunRepor
          ", \"skin_time\": " + stats(ri.skin_seconds) + ", \"draw_and_readback_time\": " + stats(ri.draw_seconds) +
          ", \"video\": " + quote(ri.video) + ", \"video_codec\": " + quote(ri.video_codec) + ", \"video_note\": " + quote(ri.video_note) + "},\n";
   }
+  if (!info.instruments.empty()) {
+    s += "  \"instruments\": [";
+    for (std::size_t k = 0; k < info.instruments.size(); ++k) {
+      const InstrumentStats& t = info.instruments[k];
+      s += std::string(k ? "," : "") + "\n    {\"name\": " + quote(t.name) + ", \"ticks_in_contact\": " + std::to_string(t.ticks_in_contact) +
+           ", \"ticks_clamped\": " + std::to_string(t.ticks_clamped) + ", \"peak_contact_force\": " + number(t.peak_contact_force) +
+           ", \"peak_haptic_force\": " + number(t.peak_haptic_force) + ", \"contact_roughness\": " + number(t.contact_roughness) +
+           ", \"haptic_roughness\": " + number(t.haptic_roughness) + ", \"path_length\": " + number(t.path_length) +
+           ", \"most_grasped\": " + std::to_string(t.most_grasped) + ", \"rigid_contact_ticks\": " + std::to_string(t.rigid_contact_ticks) + "}";
+    }
+    s += "\n  ],\n";
+    s += "  \"haptic_limits\": {\"max_force\": " + number(model.haptics.max_force) + ", \"max_rate\": " + number(model.haptics.max_rate) +
+         ", \"ramp\": " + number(model.haptics.ramp) + ", \"fade\": " + number(model.haptics.fade) + "},\n";
+  }
+  if (!info.ended_early.empty()) s += "  \"ended_early\": " + quote(info.ended_early) + ",\n";
   s += "  \"warnings\": [";
   for (std::size_t k = 0; k < model.warnings.size(); ++k) s += std::string(k ? ", " : "") + quote(model.warnings[k]);
   s += "],\n";

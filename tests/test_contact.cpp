@@ -61,5 +61,54 @@ void push_through(bool elastic, double rate) {
 TEST(Contact, NoTunnellingThroughAnElasticSlabAt1kHz) { push_through(true, 1000); }
 TEST(Contact, NoTunnellingThroughLooseParticlesAt100Hz) { push_through(false, 100); }
 
+// Fig. 6 (right): a sphere tool (R = 5 mm) pressed 1.5 mm into a block and dragged 3 cm along its
+// surface. The reaction's roughness (total variation per second) with the pressure mask and without.
+std::string drag_scene(bool mask) {
+  char buf[4096];
+  std::snprintf(buf, sizeof buf, R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 1.5, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"damping": %s},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
+    "bodies": [{"name": "block", "material": "tissue", "spacing": 0.002,
+                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.06, 0.02, 0.012]}}],
+    "fixed": [{"body": "block", "region": {"type": "box", "center": [0, 0, -0.0115], "size": [1, 1, 0.0015]}}],
+    "contact": {"pressure_mask": %s},
+    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": %s, "friction": %s,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1], "up": [0, 1, 0],
+                     "keyframes": [{"time": 0, "insertion": 0.094, "yaw": 0.15},
+                                   {"time": 0.2, "insertion": 0.0965, "yaw": 0.15},
+                                   {"time": 0.5, "insertion": 0.0965, "yaw": 0.15},
+                                   {"time": 1.5, "insertion": 0.0965, "yaw": -0.15}]}]
+  })", getenv("DAMP") ? getenv("DAMP") : "10", mask ? "true" : "false", getenv("TSP") ? getenv("TSP") : "0.001", getenv("MU") ? getenv("MU") : "0.2");
+  return buf;
+}
+
+std::vector<Vec3> drag(bool mask) {
+  Sim s = make_sim(drag_scene(mask));
+  ThreadPool pool(2);
+  std::vector<Vec3> f;
+  for (std::int64_t k = 0; k < s.model.ticks_total; ++k) {
+    if (!tick(s, pool)) break;
+    if (s.state.tick > 600) f.push_back(s.state.tools[0].contact_force);
+  }
+  return f;
+}
+
+TEST(Contact, PressureMaskSmoothsTheDragForce) {
+  const std::vector<Vec3> with = drag(true), without = drag(false);
+  const double r_with = roughness(with, 1e-3), r_without = roughness(without, 1e-3);
+  double mean_with = 0, mean_without = 0;
+  for (auto& v : with) mean_with += v.norm() / with.size();
+  for (auto& v : without) mean_without += v.norm() / without.size();
+  std::printf("roughness with mask %.3f N/s, without %.3f N/s, ratio %.2f; mean |F| %.4f / %.4f N\n", r_with, r_without,
+              r_without / r_with, mean_with, mean_without);
+  EXPECT_GE(r_without / r_with, 3.0);
+  if (FILE* f = std::fopen("/tmp/exp/drag.csv", "w")) {
+    for (std::size_t k = 0; k < with.size() && k < without.size(); ++k)
+      std::fprintf(f, "%g,%g,%g,%g\n", with[k].x(), with[k].z(), without[k].x(), without[k].z());
+    std::fclose(f);
+  }
+}
+
 }  // namespace
 }  // namespace lapsph::test

@@ -146,7 +146,10 @@ TEST(Summary, WrittenAtomicallyAsValidJson) {
   r.failure = "tick 3: particle 9 has a non-finite \"position\"";
   r.ticks = 3;
   r.final_hash = 0xabcdef0123456789ull;
-  SummaryInfo info{"9.9", 2, {"probes.csv"}, {}};
+  SummaryInfo info;
+  info.version = "9.9";
+  info.threads = 2;
+  info.outputs = {"probes.csv"};
   ASSERT_TRUE(write_summary((dir / "summary.json").string(), b.model, r, info).ok());
   auto j = nlohmann::json::parse(slurp(dir / "summary.json"));
   EXPECT_EQ(j["status"], "failed");

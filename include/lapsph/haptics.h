@@ -27,6 +27,17 @@ void update_haptics(const Model& model, State& state, Scratch& scratch);
 // Roughness of a force signal: its total variation per second, sum |F_k - F_{k-1}| / (N dt).
 double roughness(const std::vector<Vec3>& force, double dt);
 
+// The pressure mask's effect (paper Fig. 6, right): the scene run twice, with contact.pressure_mask
+// on and off, recording the first instrument's contact force every tick.
+struct MaskStudy {
+  std::vector<double> time;                    // s, the end of each tick
+  std::vector<Vec3> with_mask, without_mask;   // N
+  double from = 0.0;                           // s: the statistics use the ticks from here on
+  double roughness_with = 0.0, roughness_without = 0.0;  // N/s
+  double mean_with = 0.0, mean_without = 0.0;  // N, mean |F|
+};
+Expected<MaskStudy> run_mask_study(const SceneDesc& scene, int threads, double from);
+
 // Where the instruments' controls come from, and where their forces go.
 class HapticDevice {
  public:

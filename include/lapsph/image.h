@@ -2,6 +2,9 @@
 // (`lapsph compare`). OpenCV is used in src/image_io.cpp and nowhere else.
 #pragma once
 
+#include <array>
+#include <cstdint>
+
 #include <memory>
 #include <string>
 
@@ -10,6 +13,17 @@
 namespace lapsph {
 
 Status write_png(const std::string& path, const Image& image);
+
+// One curve of a line plot: y against the plot's shared x, in an RGB colour.
+struct PlotSeries {
+  std::string label;
+  std::vector<double> y;
+  std::array<std::uint8_t, 3> rgb{0, 0, 0};
+};
+
+// A line plot with axes, tick labels, a title and a legend (drawn with OpenCV).
+Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& series, const std::string& title,
+                 const std::string& x_label, const std::string& y_label, int width = 960, int height = 540);
 Expected<Image> read_png(const std::string& path);
 
 // Frames to a video file. ".mp4" asks for H.264 ("avc1"); where the OpenCV build cannot encode it,

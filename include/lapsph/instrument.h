@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "lapsph/kernels.h"
 #include "lapsph/materials.h"
 #include "lapsph/scene.h"
 #include "lapsph/surface.h"

@@ -76,7 +76,8 @@ struct ElasticModel {
 
 // Contact (paper Sec. 4): a uniform grid over the organ particles, rebuilt every substep, finds
 // instrument-organ and organ-organ pairs within its cell edge; impulses with Coulomb friction answer
-// them, spread over each particle's neighbours by the pressure mask (eq. 11).
+// them. The pressure mask (eq. 11) shares each instrument contact among the instrument's particles
+// around the nearest one (InstrumentModel::mask_points).
 struct ContactModel {
   bool enabled = false;                 // the grid is built: instruments, or bodies that can touch
   bool organ_organ = false;             // two or more bodies, at least one movable
@@ -85,10 +86,6 @@ struct ContactModel {
   bool pressure_mask = false;
   std::vector<double> radius;           // (bodies) contact radius of a particle: half its spacing, m
   std::vector<std::uint8_t> surface;    // (n) 1 for particles on a body's surface (organ-organ pairs)
-  // eq. 11 weights W_ij / sum_j W_ij over i itself and its rest neighbours (rows sum to 1)
-  std::vector<std::int32_t> mask_begin; // (n + 1)
-  std::vector<std::int32_t> mask_particle;
-  std::vector<double> mask_weight;
 };
 
 // Static rigid geometry for Bullet.

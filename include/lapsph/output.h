@@ -4,6 +4,7 @@
 //   particles_NNNNNN.vtu     VTK XML unstructured grid: particles as vertices, with point data
 //   surfaces.pvd, surfaces_NNNNNN.vtp   the organs' display surfaces, skinned (eq. 12), per frame
 //   frame_NNNNNN.png         rendered frames (a "render" section), and the video it names
+//   instruments.csv          each instrument's controls, contact and haptic force, every tick
 //   summary.json             counts, rates, stage timings, warnings, final state hash; written
 //                            last and atomically, so a folder without it is not a finished run
 #pragma once
@@ -91,11 +92,45 @@ Status write_vtu(const std::string& path, const Model& model, const State& state
 // displacement and each triangle's body.
 Status write_surfaces_vtp(const std::string& path, const Model& model, const State& state);
 
+// What the instruments did over a run, per instrument (for the summary and instructors).
+struct InstrumentStats {
+  std::string name;
+  std::int64_t ticks_in_contact = 0;
+  std::int64_t ticks_clamped = 0;      // the contact force exceeded haptics.max_force
+  double peak_contact_force = 0.0;     // N, before the safety filter
+  double peak_haptic_force = 0.0;      // N, sent to the device
+  double contact_roughness = 0.0;      // N/s, total variation per second of the contact force
+  double haptic_roughness = 0.0;       // N/s, the same for the device force
+  double path_length = 0.0;            // m, travelled by the instrument's origin
+  std::int32_t most_grasped = 0;       // organ particles held at once
+  std::int64_t rigid_contact_ticks = 0;  // ticks touching another instrument or the environment
+};
+
+// instruments.csv: one row per instrument per tick from tick 0 (see include/lapsph/haptics.h); a
+// recording that ReplayDevice reads back. Also gathers InstrumentStats.
+class InstrumentCsvWriter final : public RunObserver {
+ public:
+  static Expected<std::unique_ptr<InstrumentCsvWriter>> open(const Model& model, const std::string& path);
+  Status on_tick(const Model& model, const State& state) override;
+  Status on_frame(const Model& model, const State& state) override;  // writes the tick-0 rows
+  const std::vector<InstrumentStats>& stats() const { return stats_; }
+
+ private:
+  Status write_rows(const Model& model, const State& state);
+  std::ofstream out_;
+  std::string path_;
+  std::int64_t last_tick_ = -1;
+  std::vector<InstrumentStats> stats_;
+  std::vector<ToolState> previous_;
+};
+
 struct SummaryInfo {
   std::string version;
   int threads = 1;
   std::vector<std::string> outputs;   // files written, relative to the folder
   RenderInfo render;
+  std::vector<InstrumentStats> instruments;
+  std::string ended_early;            // a replay that ended at its recording's last whole record
 };
 
 // summary.json, written to a temporary file and renamed into place.

@@ -253,7 +253,7 @@ struct EnvironmentDesc {
 struct ContactDesc {
   bool enabled = true;
   double organ_friction = 0.2;          // Coulomb coefficient between organs
-  bool pressure_mask = true;            // eq. 11: spread each contact impulse over the particle's neighbours
+  bool pressure_mask = true;            // eq. 11: share each instrument contact among the instrument particles around it
 };
 
 // The force sent to the haptic device, one per instrument per tick, after the safety filter.
