@@ -91,30 +91,40 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
     const double search2 = search * search;
     const Kernel kernel{KernelKind::kWendlandC2, search};
     w.touched.clear();
-    for (std::int32_t k = w.tool_first[t]; k < w.tool_first[t + 1]; ++k) {
-      const Vec3& p = w.tool_x[k];
-      if (!grid.inside(p, search)) continue;
-      grid.for_each_near(p, [&](std::int32_t j) {
-        ++w.pairs_tested;
-        const Vec3 rel = s.position[j] - p;
-        const double d2 = rel.squaredNorm();
-        if (d2 >= search2) return;
-        if (w.best_d2[j] == kInf) w.touched.push_back(j);
-        if (d2 < w.best_d2[j]) w.best_d2[j] = d2, w.nearest[j] = k;
-        if (mask) {
-          const double wk = kernel.value(std::sqrt(d2));
-          ContactScratch::MaskSum& a = w.mask[j];
-          a.w += wk, a.d += wk * rel.dot(w.tool_n[k]);
-          a.p += wk * p, a.n += wk * w.tool_n[k], a.v += wk * w.tool_v[k];
-        }
-      });
+    // part by part (the mask averages within one rigid part: a jaw's plane must not blend with
+    // the other jaw's), then each organ particle keeps the part holding its nearest particle
+    for (const InstrumentPartModel& part : tool.parts) {
+      w.part_touched.clear();
+      for (std::int32_t k = w.tool_first[t] + part.first; k < w.tool_first[t] + part.first + part.count; ++k) {
+        const Vec3& p = w.tool_x[k];
+        if (!grid.inside(p, search)) continue;
+        grid.for_each_near(p, [&](std::int32_t j) {
+          ++w.pairs_tested;
+          const Vec3 rel = s.position[j] - p;
+          const double d2 = rel.squaredNorm();
+          if (d2 >= search2) return;
+          ContactScratch::MaskSum& a = w.part_mask[j];
+          if (a.best_d2 == kInf) w.part_touched.push_back(j);
+          if (d2 < a.best_d2) a.best_d2 = d2, a.nearest = k;
+          if (mask) {
+            const double wk = kernel.value(std::sqrt(d2));
+            a.w += wk, a.d += wk * rel.dot(w.tool_n[k]);
+            a.p += wk * p, a.n += wk * w.tool_n[k], a.v += wk * w.tool_v[k];
+          }
+        });
+      }
+      for (std::int32_t j : w.part_touched) {
+        ContactScratch::MaskSum& a = w.part_mask[j];
+        if (w.mask[j].best_d2 == kInf) w.touched.push_back(j);
+        if (a.best_d2 < w.mask[j].best_d2) w.mask[j] = a;
+        a = {};
+      }
     }
     std::sort(w.touched.begin(), w.touched.end());
     std::int32_t touching = 0;
     for (std::int32_t j : w.touched) {
-      const std::int32_t k = w.nearest[j];
-      w.best_d2[j] = kInf;
-      ContactScratch::MaskSum a = w.mask[j];
+      const ContactScratch::MaskSum a = w.mask[j];
+      const std::int32_t k = a.nearest;
       w.mask[j] = {};
       if (w.held[j] || m.inverse_mass[j] == 0.0) continue;
       // the instrument's surface near particle j: the plane of its nearest particle, or with the
@@ -181,7 +191,7 @@ void organ_organ(const Model& m, State& s, ContactScratch& w) {
 void begin_contact_tick(const Model& m, Scratch& scratch) {
   ContactScratch& w = scratch.contact;
   const std::size_t n = m.rest_position.size();
-  if (w.best_d2.size() != n) w.best_d2.assign(n, kInf), w.nearest.assign(n, -1), w.held.assign(n, 0), w.mask.assign(n, {});
+  if (w.mask.size() != n) w.held.assign(n, 0), w.mask.assign(n, {}), w.part_mask.assign(n, {});
   w.tool_impulse.assign(m.instruments.size(), Vec3::Zero());
   w.tool_contacts.assign(m.instruments.size(), 0);
   w.pairs_tested = w.organ_pairs = 0;

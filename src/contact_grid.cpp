@@ -4,6 +4,7 @@
 // have reached their largest size. A grid that would hold more than 8 cells per particle (bodies
 // far apart) doubles its cell edge until it does not, which keeps memory O(n).
 #include <algorithm>
+#include <cmath>
 
 #include "lapsph/step.h"
 
@@ -17,12 +18,16 @@ void build_grid(const Model& m, const State& s, UniformGrid& g) {
   if (!(lo.allFinite() && hi.allFinite())) lo = hi = Vec3::Zero();  // nothing finite: one cell (the step reports the NaN)
   g.cell = m.contact.cell;
   const std::int64_t budget = 8 * static_cast<std::int64_t>(n) + 4096;
-  for (;;) {
-    g.lo = lo - Vec3::Constant(g.cell);
-    for (int a = 0; a < 3; ++a) g.dims[a] = static_cast<int>((hi[a] - lo[a]) / g.cell) + 3;
-    if (g.cells() <= budget) break;
-    g.cell *= 2.0;
-  }
+  // sized in doubles first: a particle flung far away (a blow-up the next force pass reports)
+  // must not overflow the cell count
+  auto cells_at = [&](double cell) {
+    double c = 1.0;
+    for (int a = 0; a < 3; ++a) c *= std::floor((hi[a] - lo[a]) / cell) + 3.0;
+    return c;
+  };
+  while (cells_at(g.cell) > static_cast<double>(budget)) g.cell *= 2.0;
+  g.lo = lo - Vec3::Constant(g.cell);
+  for (int a = 0; a < 3; ++a) g.dims[a] = static_cast<int>(std::floor((hi[a] - lo[a]) / g.cell)) + 3;
   const std::int64_t cells = g.cells();
   if (static_cast<std::int64_t>(g.start.size()) < cells + 1) g.start.resize(static_cast<std::size_t>(cells + 1));
   g.particle.resize(static_cast<std::size_t>(n));

@@ -107,12 +107,17 @@ Expected<InstrumentModel> build_instrument(const std::string& scene_file, const 
         t.normals.push_back(u);
       }
     } else {
-      Expected<TriangleMesh> mesh = read_closed_mesh(pd.file, pd.scale);
-      if (!mesh) {
-        Error e = mesh.error();
-        return bad_input(scene_file, pd.json_path + ".mesh", e.what());
-      }
+      // closed (no boundary edge) is required; an edge shared by more than two faces, as CAD
+      // exports have, does not matter to surface sampling or to a convex hull
+      Expected<TriangleMesh> mesh = read_mesh(pd.file, pd.scale);
+      if (!mesh) return bad_input(scene_file, pd.json_path + ".mesh", mesh.error().what());
+      const MeshEdges edges = count_edges(*mesh);
+      if (edges.boundary > 0)
+        return bad_input(scene_file, pd.json_path + ".mesh", pd.file + ": the mesh is not closed: " + std::to_string(edges.boundary) +
+                                                                 " boundary edges; an instrument part must be a closed surface");
       part.mesh = std::move(*mesh);
+      if (part.mesh.enclosed_volume() < 0.0)  // inward faces: turn them outward
+        for (auto& t : part.mesh.triangles) std::swap(t[1], t[2]);
       sample_mesh_surface(part.mesh, d.spacing, t.points, t.normals);
     }
     part.count = static_cast<std::int32_t>(t.points.size()) - part.first;

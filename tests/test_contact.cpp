@@ -5,6 +5,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 
 #include "lapsph/haptics.h"
 #include "lapsph/loop.h"
@@ -61,53 +63,235 @@ void push_through(bool elastic, double rate) {
 TEST(Contact, NoTunnellingThroughAnElasticSlabAt1kHz) { push_through(true, 1000); }
 TEST(Contact, NoTunnellingThroughLooseParticlesAt100Hz) { push_through(false, 100); }
 
-// Fig. 6 (right): a sphere tool (R = 5 mm) pressed 1.5 mm into a block and dragged 3 cm along its
-// surface. The reaction's roughness (total variation per second) with the pressure mask and without.
-std::string drag_scene(bool mask) {
-  char buf[4096];
-  std::snprintf(buf, sizeof buf, R"({"format": "lapsph-scene", "version": 1,
-    "simulation": {"duration": 1.5, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": %s},
-    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
-    "bodies": [{"name": "block", "material": "tissue", "spacing": 0.002,
-                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.06, 0.02, 0.012]}}],
-    "fixed": [{"body": "block", "region": {"type": "box", "center": [0, 0, -0.0115], "size": [1, 1, 0.0015]}}],
-    "contact": {"pressure_mask": %s},
-    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": %s, "friction": %s,
-                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1], "up": [0, 1, 0],
-                     "keyframes": [{"time": 0, "insertion": 0.094, "yaw": 0.15},
-                                   {"time": 0.2, "insertion": 0.0965, "yaw": 0.15},
-                                   {"time": 0.5, "insertion": 0.0965, "yaw": 0.15},
-                                   {"time": 1.5, "insertion": 0.0965, "yaw": -0.15}]}]
-  })", getenv("DAMP") ? getenv("DAMP") : "10", mask ? "true" : "false", getenv("TSP") ? getenv("TSP") : "0.001", getenv("MU") ? getenv("MU") : "0.2");
-  return buf;
+// A pad of tissue, 4 x 2 x 1 cm at 2 mm, held at its base, and the LapGym grasper above it.
+const std::string kGrasperScene = R"({"format": "lapsph-scene", "version": 1,
+  "simulation": {"duration": 0.05, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+  "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
+  "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.002,
+              "shape": {"type": "box", "center": [0, 0, -0.005], "size": [0.04, 0.02, 0.01]}}],
+  "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.0095], "size": [1, 1, 0.0015]}}],
+  "instruments": [{"name": "grasper", "spacing": 0.0015,
+    "parts": [{"mesh": "../assets/data/lapgym/instrument_shaft.stl"},
+              {"mesh": "../assets/data/lapgym/forceps_jaw_left.stl", "jaw": "left"},
+              {"mesh": "../assets/data/lapgym/forceps_jaw_right.stl", "jaw": "right"}],
+    "trocar": [0, 0, 0.12], "direction": [0, 0, -1], "up": [0, 1, 0],
+    "keyframes": [{"time": 0, "insertion": 0.09, "jaw_deg": 30}, {"time": 0.05, "insertion": 0.0955, "jaw_deg": 30}]}],
+  "haptics": {"max_force": 3.3}
+})";
+
+std::string build_error(const std::string& text) {
+  auto scene = parse_scene(text, LAPSPH_SOURCE_DIR "/tests/contact.json");
+  if (!scene) return scene.error().what();
+  auto model = build_model(*scene);
+  return model ? "" : model.error().what();
 }
 
-std::vector<Vec3> drag(bool mask) {
-  Sim s = make_sim(drag_scene(mask));
+TEST(ContactInput, TheGrasperSceneBuildsWithParticlesOnEveryPart) {
+  Sim s = make_sim(kGrasperScene);
+  const InstrumentModel& g = s.model.instruments.at(0);
+  ASSERT_EQ(g.parts.size(), 3u);
+  EXPECT_TRUE(g.can_grasp);
+  for (const InstrumentPartModel& p : g.parts) EXPECT_GT(p.count, 20) << "every part is sampled";
+  // surface particles lie on their mesh at about the spacing, normals outward (away from the shaft axis on the shaft)
+  int outward = 0, shaft = 0;
+  for (std::int32_t k = g.parts[0].first; k < g.parts[0].first + g.parts[0].count; ++k) {
+    const Vec3& x = g.points[k];
+    if (x.z() > -0.3 && x.z() < -0.01) ++shaft, outward += x.head<2>().dot(g.normals[k].head<2>()) > 0 ? 1 : 0;
+  }
+  EXPECT_GT(shaft, 100);
+  EXPECT_EQ(outward, shaft);
+  EXPECT_TRUE(s.model.stage_built("contact_grid"));
+}
+
+TEST(ContactInput, BadInstrumentsAreRefusedByField) {
+  const std::string missing = build_error(edit(kGrasperScene, "instrument_shaft.stl", "no_such_shaft.stl"));
+  EXPECT_NE(missing.find("instruments[0].parts[0].mesh"), std::string::npos) << missing;
+  EXPECT_NE(missing.find("no_such_shaft.stl"), std::string::npos) << missing;
+
+  const std::string open_obj = (std::filesystem::temp_directory_path() / "lapsph_open_part.obj").string();
+  std::ofstream(open_obj) << "v 0 0 0\nv 10 0 0\nv 0 10 0\nv 0 0 10\nf 1 3 2\nf 1 2 4\nf 1 4 3\n";  // a tetrahedron missing a face
+  const std::string open = build_error(edit(kGrasperScene, "../assets/data/lapgym/instrument_shaft.stl", open_obj));
+  EXPECT_NE(open.find("instruments[0].parts[0].mesh"), std::string::npos) << open;
+  EXPECT_NE(open.find("not closed"), std::string::npos) << open;
+
+  const std::string inside = build_error(edit(kGrasperScene, "\"trocar\": [0, 0, 0.12]", "\"trocar\": [0, 0, -0.005]"));
+  EXPECT_NE(inside.find("instruments[0].trocar"), std::string::npos) << inside;
+  EXPECT_NE(inside.find("inside body \"pad\""), std::string::npos) << inside;
+
+  const std::string order = build_error(edit(kGrasperScene, "{\"time\": 0.05, \"insertion\"", "{\"time\": 0, \"insertion\""));
+  EXPECT_NE(order.find("instruments[0].keyframes[1].time"), std::string::npos) << order;
+  EXPECT_NE(order.find("increasing time order"), std::string::npos) << order;
+
+  const std::string jaw = build_error(edit(kGrasperScene, "\"jaw_deg\": 30", "\"jaw_deg\": 75"));
+  EXPECT_NE(jaw.find("instruments[0].keyframes[0].jaw_deg"), std::string::npos) << jaw;
+  EXPECT_NE(jaw.find("[0, 60]"), std::string::npos) << jaw;
+
+  const std::string force = build_error(edit(kGrasperScene, "\"max_force\": 3.3", "\"max_force\": 0"));
+  EXPECT_NE(force.find("haptics.max_force"), std::string::npos) << force;
+  EXPECT_NE(force.find("expected a positive"), std::string::npos) << force;
+  const std::string negative = build_error(edit(kGrasperScene, "\"max_force\": 3.3", "\"max_force\": -1"));
+  EXPECT_NE(negative.find("haptics.max_force"), std::string::npos) << negative;
+}
+
+TEST(Trocar, TheShaftAlwaysPassesThroughThePort) {
+  Sim s = make_sim(kGrasperScene);
+  const InstrumentModel& g = s.model.instruments[0];
+  for (double pitch : {-1.0, -0.3, 0.0, 0.4, 1.2})
+    for (double yaw : {-0.8, 0.0, 0.5})
+      for (double roll : {0.0, 2.0}) {
+        const ToolPose p = tool_pose(g, {0.07, pitch, yaw, roll, 0.2});
+        // the trocar lies on the shaft's axis, 7 cm behind the origin
+        const Vec3 back = p.origin - 0.07 * p.rotation.col(2);
+        EXPECT_LT((back - g.trocar).norm(), 1e-12);
+        EXPECT_NEAR(p.rotation.determinant(), 1.0, 1e-12);
+        EXPECT_LT((p.rotation.transpose() * p.rotation - Mat3::Identity()).norm(), 1e-12);
+      }
+  // the jaws open symmetrically about the shaft by the jaw angle
+  const Mat3 left = part_rotation(g, 1, 0.6), right = part_rotation(g, 2, 0.6);
+  EXPECT_NEAR(std::acos((left * Vec3::UnitZ()).dot(right * Vec3::UnitZ())), 0.6, 1e-12);
+}
+
+TEST(Contact, SameBitsForAnyThreadCount) {
+  std::uint64_t hash[2];
+  for (int k = 0; k < 2; ++k) {
+    Sim s = make_sim(kGrasperScene);
+    ThreadPool pool(k + 1);
+    while (s.state.tick < s.model.ticks_total && tick(s, pool)) {}
+    hash[k] = state_hash(s.state);
+    EXPECT_GT(s.state.tools[0].contacts + static_cast<int>(s.state.grasped.size()), 0) << "the jaws reached the pad";
+  }
+  EXPECT_EQ(hash[0], hash[1]);
+}
+
+// Two free elastic spheres (R = 1 cm) meeting head-on at 0.4 m/s, no gravity or damping: the
+// organ-organ impulses are equal and opposite, so the total momentum stays what it was (to
+// rounding, relative 1e-9 of the momentum either sphere carries), and they part without
+// interpenetrating.
+TEST(Contact, OrganOrganContactConservesMomentum) {
+  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.12, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 20000, "poisson_ratio": 0.4, "density": 1000}},
+    "bodies": [{"name": "a", "material": "tissue", "spacing": 0.0025, "velocity": [0.2, 0, 0],
+                "shape": {"type": "sphere", "center": [-0.0115, 0.002, 0], "radius": 0.01}},
+               {"name": "b", "material": "tissue", "spacing": 0.0025, "velocity": [-0.2, 0, 0],
+                "shape": {"type": "sphere", "center": [0.0115, -0.002, 0], "radius": 0.01}}]
+  })");
+  ASSERT_TRUE(s.model.contact.organ_organ);
   ThreadPool pool(2);
-  std::vector<Vec3> f;
-  for (std::int64_t k = 0; k < s.model.ticks_total; ++k) {
-    if (!tick(s, pool)) break;
-    if (s.state.tick > 600) f.push_back(s.state.tools[0].contact_force);
+  auto momentum = [&](int body) {
+    Vec3 p = Vec3::Zero();
+    for (std::int32_t i = 0; i < s.model.particle_count(); ++i)
+      if (body < 0 || s.model.body_of[i] == body) p += s.model.mass[i] * s.state.velocity[i];
+    return p;
+  };
+  const Vec3 p0 = momentum(-1);
+  const double scale = momentum(0).norm();
+  double closest = 1.0;
+  std::int64_t touching_ticks = 0;
+  while (s.state.tick < s.model.ticks_total && tick(s, pool)) {
+    EXPECT_LT((momentum(-1) - p0).norm(), 1e-9 * scale) << "tick " << s.state.tick;
+    touching_ticks += s.scratch.contact.organ_pairs > 0 ? 1 : 0;
+    for (std::int32_t i = 0; i < s.model.particle_count(); ++i) {
+      if (s.model.body_of[i] != 0) continue;
+      for (std::int32_t j = s.model.bodies[1].first; j < s.model.particle_count(); ++j)
+        closest = std::min(closest, (s.state.position[i] - s.state.position[j]).norm());
+    }
   }
-  return f;
+  EXPECT_GT(touching_ticks, 5) << "they met";
+  EXPECT_GT(closest, 0.5 * 0.0025) << "no particle of one passed into the other";
+  EXPECT_LT(momentum(0).x(), 0.2 * scale) << "sphere a was stopped or sent back";
 }
 
-TEST(Contact, PressureMaskSmoothsTheDragForce) {
-  const std::vector<Vec3> with = drag(true), without = drag(false);
-  const double r_with = roughness(with, 1e-3), r_without = roughness(without, 1e-3);
-  double mean_with = 0, mean_without = 0;
-  for (auto& v : with) mean_with += v.norm() / with.size();
-  for (auto& v : without) mean_without += v.norm() / without.size();
-  std::printf("roughness with mask %.3f N/s, without %.3f N/s, ratio %.2f; mean |F| %.4f / %.4f N\n", r_with, r_without,
-              r_without / r_with, mean_with, mean_without);
-  EXPECT_GE(r_without / r_with, 3.0);
-  if (FILE* f = std::fopen("/tmp/exp/drag.csv", "w")) {
-    for (std::size_t k = 0; k < with.size() && k < without.size(); ++k)
-      std::fprintf(f, "%g,%g,%g,%g\n", with[k].x(), with[k].z(), without[k].x(), without[k].z());
-    std::fclose(f);
+// A 6 mm flap of liver, 6 x 4 cm, held at its far end; the grasper comes in from the side with
+// its jaws open 60 degrees, closes to 20 over the edge (grasping at 30), lifts it 2 cm by
+// pitching about the trocar, and holds.
+const std::string kFlapScene = R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.30, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"damping": 20, "xsph": 0.3},
+    "materials": {"liver": {"model": "organ_hyperelastic", "preset": "liver"}},
+    "bodies": [{"name": "liver", "material": "liver", "spacing": 0.0025,
+                "shape": {"type": "box", "center": [0, 0, 0], "size": [0.06, 0.04, 0.006]}}],
+    "fixed": [{"body": "liver", "region": {"type": "box", "center": [-0.028, 0, 0], "size": [0.006, 1, 1]}}],
+    "instruments": [{"name": "grasper", "spacing": 0.0015,
+      "parts": [{"mesh": "../assets/data/lapgym/instrument_shaft.stl"},
+                {"mesh": "../assets/data/lapgym/forceps_jaw_left.stl", "jaw": "left"},
+                {"mesh": "../assets/data/lapgym/forceps_jaw_right.stl", "jaw": "right"}],
+      "trocar": [0.15, 0, 0], "direction": [-1, 0, 0], "up": [0, 0, 1], "grasp_below_deg": 30,
+      "keyframes": [{"time": 0.0, "insertion": 0.08, "jaw_deg": 60},
+                    {"time": 0.06, "insertion": 0.112, "jaw_deg": 60},
+                    {"time": 0.12, "insertion": 0.112, "jaw_deg": 20},
+                    {"time": 0.24, "insertion": 0.112, "jaw_deg": 20, "pitch": 0.165},
+                    {"time": 0.30, "insertion": 0.112, "jaw_deg": 20, "pitch": 0.165}]}]
+  })";
+
+// A liver edge (a 6 mm thick flap of the liver law, held at its far end) taken between the
+// grasper's jaws and lifted 2 cm: the grasped particles follow the jaws exactly, none is let go
+// while the jaws stay closed, and the tissue around them comes up too. (XSPH 0.3: without it the
+// pinch at the jaws' throat excites particle-scale modes of the stiff liver law that grow.)
+TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
+  Sim s = make_sim(kFlapScene);
+  ThreadPool pool(2);
+  std::vector<GraspedParticle> held;
+  double z_grasp = 0.0, edge_z0 = 0.0;
+  std::vector<std::int32_t> edge;  // free particles of the edge, 4-8 mm beside the jaws
+  for (std::int32_t i = 0; i < s.model.particle_count(); ++i) {
+    const Vec3& X = s.model.rest_position[i];
+    if (X.x() > 0.02 && std::abs(X.y()) > 0.004 && std::abs(X.y()) < 0.008) edge.push_back(i), edge_z0 += X.z();
   }
+  edge_z0 /= static_cast<double>(edge.size());
+  while (s.state.tick < s.model.ticks_total) {
+    if (!tick(s, pool)) return;
+    const double t = state_time(s.model, s.state);
+    if (held.empty() && !s.state.grasped.empty()) {
+      held = s.state.grasped;
+      for (const GraspedParticle& g : held) z_grasp += s.state.position[g.particle].z() / static_cast<double>(held.size());
+    }
+    if (t > 0.125 && t <= 0.30) {
+      ASSERT_FALSE(held.empty()) << "the closed jaws hold tissue";
+      ASSERT_EQ(s.state.grasped.size(), held.size()) << "tick " << s.state.tick << ": a particle escaped the grasp";
+      const ToolPose pose = tool_pose(s.model.instruments[0], s.state.tools[0].controls);
+      for (const GraspedParticle& g : s.state.grasped)
+        ASSERT_LT((s.state.position[g.particle] - (pose.origin + pose.rotation * g.local)).norm(), 1e-12);
+      ASSERT_LE(s.state.tools[0].haptic_force.norm(), s.model.haptics.max_force + 1e-12);
+    }
+    if (std::abs(t - 0.30) < 5e-4) {
+      double z = 0.0, edge_z = 0.0;
+      for (const GraspedParticle& g : s.state.grasped) z += s.state.position[g.particle].z() / static_cast<double>(held.size());
+      for (std::int32_t i : edge) edge_z += s.state.position[i].z() / static_cast<double>(edge.size());
+      std::printf("grasped %zu particles; lifted %.2f mm; the edge beside the jaws rose %.2f mm\n", held.size(), 1e3 * (z - z_grasp),
+                  1e3 * (edge_z - edge_z0));
+      EXPECT_NEAR(z - z_grasp, 0.02, 0.002) << "the jaws lift the grasp 2 cm";
+      EXPECT_GT(edge_z - edge_z0, 0.008) << "the tissue beside the jaws comes up with them";
+    }
+  }
+  EXPECT_GE(held.size(), 8u);
+}
+
+// Closing the jaws past grasp_below (30 degrees) grasps; opening them past 35 lets go (a soft
+// flap, lifted 5 mm).
+TEST(Grasp, ClosingGraspsAndOpeningReleases) {
+  std::string text = edit(kFlapScene, R"("model": "organ_hyperelastic", "preset": "liver")",
+              R"("model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000)");
+  text = edit(text, R"({"time": 0.24, "insertion": 0.112, "jaw_deg": 20, "pitch": 0.165},
+                    {"time": 0.30, "insertion": 0.112, "jaw_deg": 20, "pitch": 0.165})",
+              R"({"time": 0.18, "insertion": 0.112, "jaw_deg": 20, "pitch": 0.04},
+                    {"time": 0.22, "insertion": 0.112, "jaw_deg": 20, "pitch": 0.04},
+                    {"time": 0.30, "insertion": 0.112, "jaw_deg": 50, "pitch": 0.04})");
+  Sim s = make_sim(text);
+  ThreadPool pool(2);
+  std::size_t most = 0;
+  double closed_at = -1, released_at = -1;
+  while (s.state.tick < s.model.ticks_total && tick(s, pool)) {
+    const double t = state_time(s.model, s.state);
+    if (closed_at < 0 && !s.state.grasped.empty()) closed_at = t;
+    if (closed_at > 0 && released_at < 0 && s.state.grasped.empty()) released_at = t;
+    most = std::max(most, s.state.grasped.size());
+  }
+  EXPECT_GT(most, 8u);
+  // the jaws pass 30 degrees closing at t = 0.06 + 0.06 (60 - 30) / 40 = 0.105 s, and 35 opening
+  // at 0.22 + 0.08 (35 - 20) / 30 = 0.26 s
+  EXPECT_NEAR(closed_at, 0.105, 0.0015);
+  EXPECT_NEAR(released_at, 0.26, 0.0015);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -235,8 +236,8 @@ struct InstrumentDesc {
   Vec3 direction = Vec3(0, 0, -1);      // unit, the shaft into the body at zero pivot
   Vec3 up = Vec3(0, 1, 0);              // the instrument's local +y at zero roll
   double spacing = 1.5e-3;              // m, surface particle spacing
-  double jaw_min = 0.0, jaw_max = 1.0472;  // rad, the jaw opening's range (0..60 degrees)
-  double grasp_below = 0.1745;          // rad: jaws closing below this hold the tissue between them
+  double jaw_min = 0.0, jaw_max = M_PI / 3.0;  // rad, the jaw opening's range (0..60 degrees)
+  double grasp_below = M_PI / 18.0;     // rad (10 degrees): jaws closing below this hold the tissue between them
   double friction = 0.3;                // Coulomb coefficient, instrument on tissue
   std::vector<ToolKeyframe> keyframes;
   std::string json_path;

@@ -74,16 +74,19 @@ struct ContactScratch {
   UniformGrid grid;
   std::vector<Vec3> tool_x, tool_v, tool_n;   // (all instrument particles) world position, velocity, contact normal at the substep's end
   std::vector<std::int32_t> tool_first;       // (instruments + 1) where each instrument's particles start
-  std::vector<double> best_d2;                // (n) squared distance to the nearest instrument particle (inf: none)
-  std::vector<std::int32_t> nearest;          // (n) that particle
   std::vector<std::int32_t> touched;          // organ particles with a candidate this substep
-  // pressure mask (eq. 11): kernel-weighted sums over the instrument particles near each touched
-  // organ particle: weight, point, normal, velocity and signed plane distance
+  std::vector<std::int32_t> part_touched;     // the same, for the instrument part being searched
+  // For each organ particle near an instrument part: the nearest instrument particle and, for the
+  // pressure mask (eq. 11), kernel-weighted sums over the part's particles near it: weight,
+  // signed plane distance, point, normal, velocity
   struct MaskSum {
+    double best_d2 = std::numeric_limits<double>::infinity();
+    std::int32_t nearest = -1;
     double w = 0.0, d = 0.0;
     Vec3 p = Vec3::Zero(), n = Vec3::Zero(), v = Vec3::Zero();
   };
-  std::vector<MaskSum> mask;                  // (n)
+  std::vector<MaskSum> mask;                  // (n) of the part holding the nearest particle
+  std::vector<MaskSum> part_mask;             // (n) of the part being searched
   std::vector<std::uint8_t> held;             // (n) 1 while grasped
   std::vector<Vec3> tool_impulse;             // (instruments) N s the organs received from each, this tick
   std::vector<std::int32_t> tool_contacts;    // (instruments) most organ particles touched in one substep
