@@ -106,9 +106,11 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
           ContactScratch::MaskSum& a = w.part_mask[j];
           if (a.best_d2 == kInf) w.part_touched.push_back(j);
           if (d2 < a.best_d2) a.best_d2 = d2, a.nearest = k;
-          if (mask) {
+          // the mask averages the facets that face particle j: not the far side of a thin jaw
+          const double dq = rel.dot(w.tool_n[k]);
+          if (mask && dq > -m.contact.radius[static_cast<std::size_t>(m.body_of[j])]) {
             const double wk = kernel.value(std::sqrt(d2));
-            a.w += wk, a.d += wk * rel.dot(w.tool_n[k]);
+            a.w += wk, a.d += wk * dq;
             a.p += wk * p, a.n += wk * w.tool_n[k], a.v += wk * w.tool_v[k];
           }
         });
@@ -121,19 +123,24 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
       }
     }
     std::sort(w.touched.begin(), w.touched.end());
+    // while the jaws hold tissue they act through the grasp alone: their faces would pinch the
+    // tissue around the held particles against them
+    const bool holding = std::any_of(s.grasped.begin(), s.grasped.end(), [&](const GraspedParticle& g) { return g.tool == static_cast<std::int32_t>(t); });
     std::int32_t touching = 0;
     for (std::int32_t j : w.touched) {
       const ContactScratch::MaskSum a = w.mask[j];
       const std::int32_t k = a.nearest;
       w.mask[j] = {};
       if (w.held[j] || m.inverse_mass[j] == 0.0) continue;
+      const bool jaw = tool.parts[static_cast<std::size_t>(tool.part_of[k - w.tool_first[t]])].jaw != InstrumentPartDesc::kFixed;
+      if (jaw && holding) continue;
       // the instrument's surface near particle j: the plane of its nearest particle, or with the
       // pressure mask (eq. 11) the kernel-weighted plane of the particles around it: normal
       // n = sum W n_q / |.|, distance the mean of (x - p_bar).n and sum W (x - x_q).n_q / sum W,
       // whose curvature errors cancel to second order
       Vec3 n = w.tool_n[k], v_tool = w.tool_v[k];
       double phi = (s.position[j] - w.tool_x[k]).dot(n);
-      if (mask && a.w > 0.0 && a.n.norm() > 1e-12) {
+      if (mask && a.w > 0.0 && a.n.norm() > 0.5 * a.w) {  // (normals that disagree: an edge; keep the nearest plane)
         n = a.n.normalized();
         v_tool = a.v / a.w;
         phi = 0.5 * ((s.position[j] - a.p / a.w).dot(n) + a.d / a.w);
@@ -147,8 +154,7 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
       w.tool_impulse[t] += J;
       if (last_substep) {
         w.contact_points.push_back(s.position[j]);
-        if (tool.parts[static_cast<std::size_t>(tool.part_of[k - w.tool_first[t]])].jaw != InstrumentPartDesc::kFixed)
-          w.jaw_contacts.emplace_back(static_cast<std::int32_t>(t), j);
+        if (jaw) w.jaw_contacts.emplace_back(static_cast<std::int32_t>(t), j);
       }
     }
     w.tool_contacts[t] = std::max(w.tool_contacts[t], touching);

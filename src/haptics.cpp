@@ -14,7 +14,9 @@ namespace lapsph {
 
 void haptic_filter(const HapticsDesc& limits, const Vec3& raw, bool touching, bool valid, double dt, ToolState& tool) {
   if (!valid || !raw.allFinite()) {
-    const double g0 = tool.gain, g1 = std::max(0.0, g0 - dt / limits.fade);
+    double g1 = tool.gain - dt / limits.fade;
+    const double g0 = tool.gain;
+    if (g1 < 1e-9) g1 = 0.0;  // the last step of the fade lands on zero exactly
     tool.haptic_force = g0 > 0.0 ? Vec3(tool.haptic_force * (g1 / g0)) : Vec3::Zero();
     tool.gain = g1;
     return;

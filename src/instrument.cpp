@@ -19,11 +19,13 @@ void sample_mesh_surface(const TriangleMesh& mesh, double spacing, std::vector<V
     const Vec3 cross = (b - a).cross(c - a);
     if (!(cross.norm() > 0.0)) continue;
     const Vec3 n = cross.normalized();
-    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
-    const int k = std::max(1, static_cast<int>(std::ceil(longest / fine)));
-    for (int i = 0; i <= k; ++i)
-      for (int j = 0; i + j <= k; ++j) {
-        const double u = static_cast<double>(i) / k, v = static_cast<double>(j) / k;
+    // steps along each edge from a, so a sliver (a long shaft facet) gets few rows, not k^2 points
+    const int ku = std::max(1, static_cast<int>(std::ceil((b - a).norm() / fine)));
+    const int kv = std::max(1, static_cast<int>(std::ceil((c - a).norm() / fine)));
+    for (int i = 0; i <= ku; ++i)
+      for (int j = 0; j <= kv; ++j) {
+        const double u = static_cast<double>(i) / ku, v = static_cast<double>(j) / kv;
+        if (u + v > 1.0 + 1e-12) break;
         cand.push_back({a + u * (b - a) + v * (c - a), n});
       }
   }

@@ -23,7 +23,7 @@ set(LAPSPH_TESTS
   test_prepare
   test_render
   test_contact
-  test_hertz
+  test_contact_slow
 )
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)
@@ -35,7 +35,7 @@ foreach(t ${LAPSPH_TESTS})
   # the cantilever solves are long dynamic relaxations: labelled slow, and left out of the sanitizer
   # run (they exercise the same code as the fast elasticity tests, 50x slower under ASan)
   set(labels fast)
-  if(t STREQUAL "test_cantilever" OR t STREQUAL "test_hertz")
+  if(t STREQUAL "test_cantilever" OR t STREQUAL "test_contact_slow")
     set(labels slow)
   endif()
   gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60

@@ -1,0 +1,155 @@
+// The long contact runs, labelled slow and left out of the sanitizer run:
+// - Hertz indentation (../shared/PHYSICS.md Sec. 5): a rigid sphere pressed into an elastic block
+//   through the instrument contact, force against depth beside F = 4/3 E* sqrt(R) d^1.5
+//   (32,000 particles);
+// - the pressure mask's effect on the shipped drag scene (paper Fig. 6, right);
+// - a 60 s scripted instrument motion: the haptic force stays finite and within the clamp.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+
+#include "contact_fixture.h"
+#include "lapsph/haptics.h"
+#include "lapsph/image.h"
+
+#include <cstdlib>
+#include <filesystem>
+
+namespace lapsph::test {
+namespace {
+
+// Hertz: a rigid sphere (R = 10 mm) pressed into a block (E = 10 kPa, nu = 0.45), the sphere's
+// bottom from 0.2 mm above the surface to 1.2 mm into it at 10 mm/s (quasi-static: 0.5 % of the
+// shear wave speed). The block's base rests on a frictionless support (held along z only): a
+// bonded base would stiffen a layer this thin by 10-25 % (Dimitriadis et al. 2002), a sliding
+// one by about 2 %.
+std::string hertz_scene(double dx, double width, double height, double speed, bool mask) {
+  char buf[4096];
+  const double R = 0.01, trocar = 0.1;
+  const double d0 = -0.2e-3, d1 = 1.2e-3, t1 = (d1 - d0) / speed;
+  std::snprintf(buf, sizeof buf, R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": %g, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"damping": 20},
+    "materials": {"gel": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
+    "bodies": [{"name": "block", "material": "gel", "spacing": %.17g,
+                "shape": {"type": "box", "center": [0, 0, %.17g], "size": [%.17g, %.17g, %.17g]}}],
+    "fixed": [{"body": "block", "axes": "z", "region": {"type": "box", "center": [0, 0, %.17g], "size": [1, 1, %.17g]}}],
+    "contact": {"pressure_mask": %s},
+    "instruments": [{"name": "indenter", "parts": [{"sphere": {"radius": %.17g}}], "spacing": %.17g, "friction": 0,
+                     "trocar": [0, 0, %.17g], "direction": [0, 0, -1],
+                     "keyframes": [{"time": 0, "insertion": %.17g}, {"time": %.17g, "insertion": %.17g}]}]
+  })",
+                t1, dx, -0.5 * height, width, width, height, -height + 0.5 * dx, 0.9 * dx, mask ? "true" : "false", R,
+                0.5 * dx, trocar, trocar - R + d0, t1, trocar - R + d1);
+  return buf;
+}
+
+// dx = 0.8 mm: the contact radius a = sqrt(R d) is 1.8 dx at d = 0.2 mm and 4 dx at 1 mm; the
+// block is 32 mm wide (10 a at d = 1 mm) and 16 mm deep. The force is the tick's mean reaction,
+// averaged over the ticks within 0.05 mm of each depth.
+void indent(bool mask) {
+  const double dx = 0.8e-3, speed = 0.01;
+  Sim s = make_sim(hertz_scene(dx, 0.032, 0.016, speed, mask));
+  ThreadPool pool(2);
+  const double E = 1e4, nu = 0.45, R = 0.01, Estar = E / (1 - nu * nu);
+  std::vector<double> depth, force;
+  const auto ticks = s.model.ticks_total;
+  for (std::int64_t k = 0; k < ticks; ++k) {
+    if (!tick(s, pool)) return;
+    const double t = state_time(s.model, s.state);
+    depth.push_back(-0.2e-3 + speed * t);
+    force.push_back(s.state.tools[0].contact_force.z());
+  }
+  for (double d : {0.2e-3, 0.4e-3, 0.6e-3, 0.8e-3, 1.0e-3}) {
+    double sum = 0; int n = 0;
+    for (std::size_t k = 0; k < depth.size(); ++k)
+      if (std::abs(depth[k] - d) <= 0.05e-3) sum += force[k], ++n;
+    const double f = sum / n, ref = 4.0 / 3.0 * Estar * std::sqrt(R) * std::pow(d, 1.5);
+    std::printf("d %.2f mm  F %.5f N  Hertz %.5f N  ratio %.3f\n", d * 1e3, f, ref, f / ref);
+    // the issue's bar; PHYSICS.md expects 5-10 % from a particle surface at a / dx = 1.8 to 4
+    EXPECT_NEAR(f / ref, 1.0, 0.10) << "at d = " << d * 1e3 << " mm";
+  }
+}
+
+TEST(Hertz, SphereIndentationWithThePressureMask) { indent(true); }
+TEST(Hertz, SphereIndentationWithoutThePressureMask) { indent(false); }
+
+// assets/scenes/mask_drag.json: a ball-tipped probe swept 2.9 cm along a tissue pad. The pressure
+// mask must lower the contact force's roughness (total variation per second) at least 3x while
+// leaving its mean within 5 %; `lapsph mask-study` writes the plot of both curves.
+TEST(MaskStudy, ThePressureMaskSmoothsTheDragForceAtLeastThreefold) {
+  auto scene = load_scene(LAPSPH_SOURCE_DIR "/assets/scenes/mask_drag.json");
+  ASSERT_TRUE(scene) << scene.error().what();
+  auto study = run_mask_study(*scene, 2, 0.45);
+  ASSERT_TRUE(study) << study.error().what();
+  std::printf("roughness %.4f N/s with the mask, %.4f N/s without: %.2fx; mean |F| %.4f / %.4f N\n", study->roughness_with,
+              study->roughness_without, study->roughness_without / study->roughness_with, study->mean_with, study->mean_without);
+  EXPECT_GE(study->roughness_without / study->roughness_with, 3.0);
+  EXPECT_NEAR(study->mean_with / study->mean_without, 1.0, 0.05) << "the mask smooths the force, it does not change it";
+  EXPECT_GT(study->mean_with, 0.01) << "the probe pressed the pad";
+}
+
+TEST(MaskStudy, TheCommandWritesTheCurvesAndTheirPlot) {
+  const std::filesystem::path out = std::filesystem::temp_directory_path() / "lapsph_mask_study";
+  const std::string cmd = std::string(LAPSPH_EXE) + " mask-study " LAPSPH_SOURCE_DIR "/assets/scenes/mask_drag.json --from 0.45 --threads 2 --out " +
+                          out.string() + " > " + (out.string() + ".txt");
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  auto png = read_png((out / "mask_study.png").string());
+  ASSERT_TRUE(png) << png.error().what();
+  EXPECT_EQ(png->width, 960);
+  std::ifstream csv(out / "mask_study.csv");
+  std::string header, line;
+  std::getline(csv, header);
+  EXPECT_EQ(header, "time,with_fx,with_fy,with_fz,without_fx,without_fy,without_fz");
+  int rows = 0;
+  while (std::getline(csv, line)) ++rows;
+  EXPECT_EQ(rows, 1150) << "one row per tick";
+}
+
+// 60 s of a scripted palpation: the probe presses the pad past what the device may render (a 3 mm
+// indentation of a 20 kPa pad, about 0.4 N, against a device limit set to 0.2 N) and releases,
+// again and again, while sweeping sideways. Every tick's device force is finite and within the
+// clamp and the rate limit.
+TEST(Haptics, SixtySecondsOfScriptedMotionStayFiniteAndClamped) {
+  std::string keys;
+  for (int k = 0; k < 30; ++k) {
+    const double t = 2.0 * k;
+    char buf[256];
+    std::snprintf(buf, sizeof buf, R"(%s{"time": %g, "insertion": 0.09, "yaw": %g}, {"time": %g, "insertion": 0.098, "yaw": %g})",
+                  k ? ", " : "", t, 0.1 * ((k % 5) - 2) / 2.0, t + 1.0, 0.1 * ((k % 3) - 1) / 2.0);
+    keys += buf;
+  }
+  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 60, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"damping": 20},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 20000, "poisson_ratio": 0.4, "density": 1000}},
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.004,
+                "shape": {"type": "box", "center": [0, 0, -0.01], "size": [0.06, 0.06, 0.02]}}],
+    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.019], "size": [1, 1, 0.003]}}],
+    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": 0.002,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1], "keyframes": [)" + keys + R"(]}],
+    "haptics": {"max_force": 0.2}
+  })");
+  ThreadPool pool(2);
+  const double limit = s.model.haptics.max_force, rate = s.model.haptics.max_rate * s.model.tick_dt;
+  double peak_raw = 0.0, peak_out = 0.0;
+  Vec3 last = Vec3::Zero();
+  while (s.state.tick < s.model.ticks_total) {
+    if (!tick(s, pool)) return;
+    const ToolState& t = s.state.tools[0];
+    ASSERT_TRUE(t.haptic_force.allFinite() && t.contact_force.allFinite()) << "tick " << s.state.tick;
+    ASSERT_LE(t.haptic_force.norm(), limit + 1e-12) << "tick " << s.state.tick;
+    ASSERT_LE((t.haptic_force - last).norm(), rate + 1e-12) << "tick " << s.state.tick;
+    last = t.haptic_force;
+    peak_raw = std::max(peak_raw, t.contact_force.norm());
+    peak_out = std::max(peak_out, t.haptic_force.norm());
+  }
+  std::printf("peak contact force %.2f N, peak device force %.2f N\n", peak_raw, peak_out);
+  EXPECT_GT(peak_raw, limit) << "the motion pushes harder than the device may render";
+  EXPECT_NEAR(peak_out, limit, 1e-9) << "so the clamp engaged";
+}
+
+}  // namespace
+}  // namespace lapsph::test
