@@ -13,6 +13,7 @@
 
 #include "gl_context.h"
 #include "lapsph/elastic.h"
+#include "lapsph/instrument.h"
 #include "lapsph/render.h"
 #include "lapsph/skinning.h"
 
@@ -73,6 +74,13 @@ struct OrganMesh {
   std::vector<float> interleaved;  // position, normal
 };
 
+// One rigid part of an instrument: a static mesh in the instrument frame, posed by `model`.
+struct InstrumentMesh {
+  std::int32_t tool = 0, part = 0;
+  GLuint vao = 0, vbo = 0, ebo = 0;
+  GLsizei indices = 0;
+};
+
 void set_matrix(GLuint program, const char* name, const Mat4& m) {
   const Eigen::Matrix4f f = m.cast<float>();
   glUniformMatrix4fv(glGetUniformLocation(program, name), 1, GL_FALSE, f.data());
@@ -90,6 +98,8 @@ struct Renderer::Impl {
   GLuint framebuffer = 0, color = 0, depth = 0;
   GLuint organ_program = 0, points_program = 0, lines_program = 0;
   std::vector<OrganMesh> organs;
+  std::vector<InstrumentMesh> instruments;
+  std::vector<Mat4> instrument_pose;  // (instruments) each part's model matrix, from the last render
   GLuint points_vao = 0, points_vbo = 0, lines_vao = 0, lines_vbo = 0;
   std::vector<float> point_data, line_data;
   std::size_t grid_lines = 0;  // line_data: the grid's lines first, then the arrows'
@@ -99,6 +109,7 @@ struct Renderer::Impl {
 
   ~Impl() {
     if (!context || !context->make_current()) return;
+    for (InstrumentMesh& i : instruments) glDeleteBuffers(1, &i.vbo), glDeleteBuffers(1, &i.ebo), glDeleteVertexArrays(1, &i.vao);
     for (OrganMesh& o : organs) glDeleteBuffers(1, &o.vbo), glDeleteBuffers(1, &o.ebo), glDeleteVertexArrays(1, &o.vao);
     glDeleteBuffers(1, &points_vbo), glDeleteVertexArrays(1, &points_vao);
     glDeleteBuffers(1, &lines_vbo), glDeleteVertexArrays(1, &lines_vao);
@@ -169,6 +180,42 @@ Expected<std::unique_ptr<Renderer>> Renderer::create(const Model& model, const R
     o.indices = static_cast<GLsizei>(index.size());
     impl->organs.push_back(std::move(o));
   }
+  // instrument parts: static meshes in their own frame, with area-weighted vertex normals
+  for (std::size_t t = 0; t < model.instruments.size(); ++t)
+    for (std::size_t p = 0; p < model.instruments[t].parts.size(); ++p) {
+      const TriangleMesh& mesh = model.instruments[t].parts[p].mesh;
+      if (mesh.triangles.empty()) continue;
+      std::vector<Vec3> normals(mesh.vertices.size(), Vec3::Zero());
+      for (const auto& tri : mesh.triangles) {
+        const Vec3 n = (mesh.vertices[tri[1]] - mesh.vertices[tri[0]]).cross(mesh.vertices[tri[2]] - mesh.vertices[tri[0]]);
+        for (std::int32_t v : tri) normals[static_cast<std::size_t>(v)] += n;
+      }
+      std::vector<float> data;
+      for (std::size_t v = 0; v < mesh.vertices.size(); ++v) {
+        const Vec3 n = normals[v].norm() > 0 ? Vec3(normals[v].normalized()) : Vec3::UnitZ();
+        for (double x : {mesh.vertices[v].x(), mesh.vertices[v].y(), mesh.vertices[v].z(), n.x(), n.y(), n.z()}) data.push_back(static_cast<float>(x));
+      }
+      std::vector<std::uint32_t> index;
+      for (const auto& tri : mesh.triangles)
+        for (std::int32_t v : tri) index.push_back(static_cast<std::uint32_t>(v));
+      InstrumentMesh im;
+      im.tool = static_cast<std::int32_t>(t), im.part = static_cast<std::int32_t>(p);
+      glGenVertexArrays(1, &im.vao);
+      glBindVertexArray(im.vao);
+      glGenBuffers(1, &im.vbo);
+      glBindBuffer(GL_ARRAY_BUFFER, im.vbo);
+      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(data.size() * sizeof(float)), data.data(), GL_STATIC_DRAW);
+      glEnableVertexAttribArray(0);
+      glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
+      glEnableVertexAttribArray(1);
+      glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
+      glGenBuffers(1, &im.ebo);
+      glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, im.ebo);
+      glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(index.size() * sizeof(std::uint32_t)), index.data(), GL_STATIC_DRAW);
+      im.indices = static_cast<GLsizei>(index.size());
+      impl->instruments.push_back(im);
+    }
+  impl->instrument_pose.assign(impl->instruments.size(), Mat4::Identity());
   glGenVertexArrays(1, &impl->points_vao);
   glBindVertexArray(impl->points_vao);
   glGenBuffers(1, &impl->points_vbo);
@@ -280,6 +327,18 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
       line(at, at - 0.3 * length * dir - 0.15 * length * side);
     }
   }
+  // instruments at their poses (the controls the state ended its tick with)
+  for (std::size_t k = 0; k < r.instruments.size(); ++k) {
+    const InstrumentMesh& im = r.instruments[k];
+    const InstrumentModel& tool = model.instruments[static_cast<std::size_t>(im.tool)];
+    const ToolControls c = im.tool < static_cast<std::int32_t>(state.tools.size()) ? state.tools[static_cast<std::size_t>(im.tool)].controls
+                                                                                     : scripted_tool_controls(tool, 0.0);
+    const ToolPose p = tool_pose(tool, c);
+    Mat4 m = Mat4::Identity();
+    m.block<3, 3>(0, 0) = p.rotation * part_rotation(tool, im.part, p.jaw);
+    m.block<3, 1>(0, 3) = p.origin;
+    r.instrument_pose[k] = m;
+  }
   r.skin_s = seconds_since(t0);
 
   auto t1 = Clock::now();
@@ -326,6 +385,23 @@ Status Renderer::redraw(const CameraPose& pose, Image& out) {
       glBindVertexArray(o.vao);
       glDrawElements(GL_TRIANGLES, o.indices, GL_UNSIGNED_INT, nullptr);
     }
+  }
+  if (!r.instruments.empty()) {
+    // brushed steel: grey, with a broader highlight than the wet tissue
+    glUseProgram(r.organ_program);
+    set_matrix(r.organ_program, "view_projection", vp);
+    set_vec3(r.organ_program, "light_position", pose.light);
+    set_vec3(r.organ_program, "eye_position", pose.eye);
+    glUniform1f(glGetUniformLocation(r.organ_program, "light_range"), static_cast<float>(pose.light_range));
+    glUniform1f(glGetUniformLocation(r.organ_program, "specular"), 0.8f);
+    glUniform1f(glGetUniformLocation(r.organ_program, "shininess"), 25.0f);
+    set_vec3(r.organ_program, "base_color", Vec3(0.55, 0.57, 0.6));
+    for (std::size_t k = 0; k < r.instruments.size(); ++k) {
+      set_matrix(r.organ_program, "model", r.instrument_pose[k]);
+      glBindVertexArray(r.instruments[k].vao);
+      glDrawElements(GL_TRIANGLES, r.instruments[k].indices, GL_UNSIGNED_INT, nullptr);
+    }
+    set_matrix(r.organ_program, "model", Mat4::Identity());
   }
   if (!r.point_data.empty()) {
     glEnable(GL_PROGRAM_POINT_SIZE);

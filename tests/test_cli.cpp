@@ -250,7 +250,7 @@ TEST(Cli, GoldenImagesRenderHeadlessAndMatch) {
   while (!renderer.empty() && (renderer.back() == '\n' || renderer.back() == ' ')) renderer.pop_back();
   fs::path dir = fresh_dir("golden");
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
-  for (const std::string scene : {"default", "fig3_block", "kidney_mesh"}) {
+  for (const std::string scene : {"default", "fig3_block", "kidney_mesh", "mask_drag"}) {
     const fs::path out = dir / scene;
     Result r = lapsph("run " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/" + scene + ".json --duration 0.1 --resolution 320x240 --out " + out.string());
     ASSERT_EQ(r.code, 0) << r.output;

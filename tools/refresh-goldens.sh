@@ -8,7 +8,7 @@ bash tools/build.sh release >/dev/null
 export LP_NATIVE_VECTOR_WIDTH=256   # pin llvmpipe's SIMD width: the same pixels on every x86-64 machine
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
-for scene in default fig3_block kidney_mesh; do
+for scene in default fig3_block kidney_mesh mask_drag; do
   ./build/lapsph run "assets/scenes/$scene.json" --duration 0.1 --resolution 320x240 --out "$out/$scene" >/dev/null
   last=$(ls "$out/$scene"/frame_*.png | sort | tail -1)
   cp "$last" "tests/golden/$scene.png"
