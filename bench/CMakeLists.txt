@@ -8,3 +8,6 @@ target_compile_definitions(bench_prepare PRIVATE LAPSPH_SOURCE_DIR="${PROJECT_SO
 add_executable(bench_render bench_render.cpp)
 target_link_libraries(bench_render PRIVATE lapsph_core benchmark::benchmark)
 target_compile_definitions(bench_render PRIVATE LAPSPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_executable(bench_contact bench_contact.cpp)
+target_link_libraries(bench_contact PRIVATE lapsph_core benchmark::benchmark)
+target_compile_definitions(bench_contact PRIVATE LAPSPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -39,13 +39,34 @@ Vec3 impulse(const Vec3& v_rel, const Vec3& n, double m, double mu) {
   return j;
 }
 
-void place_tools(const Model& m, const Controls& c, const State& s, double f0, double f1, double dt, ContactScratch& w) {
+// The stretch [lo, hi) of a part's particles (sorted by part-local z) that can reach the grid: its
+// local z window is the grid box, grown by `reach`, projected on the part's z axis.
+std::pair<std::int32_t, std::int32_t> part_window(const InstrumentModel& tool, const InstrumentPartModel& part, const Mat3& r,
+                                                  const Vec3& origin, const UniformGrid& grid, double reach) {
+  const Vec3 axis = r.col(2);
+  double z_lo = std::numeric_limits<double>::infinity(), z_hi = -z_lo;
+  for (int c = 0; c < 8; ++c) {
+    Vec3 corner = grid.lo;
+    for (int a = 0; a < 3; ++a) corner[a] += (c >> a & 1) ? grid.dims[a] * grid.cell : 0.0;
+    const double z = (corner - origin).dot(axis);
+    z_lo = std::min(z_lo, z), z_hi = std::max(z_hi, z);
+  }
+  z_lo -= reach, z_hi += reach;
+  const auto begin = tool.points.begin() + part.first, end = begin + part.count;
+  const auto lo = std::lower_bound(begin, end, z_lo, [](const Vec3& p, double z) { return p.z() < z; });
+  const auto hi = std::upper_bound(lo, end, z_hi, [](double z, const Vec3& p) { return z < p.z(); });
+  return {static_cast<std::int32_t>(lo - tool.points.begin()), static_cast<std::int32_t>(hi - tool.points.begin())};
+}
+
+// World positions, velocities and normals of the instrument particles that can reach the grid.
+void place_tools(const Model& m, const Controls& c, const State& s, double f0, double f1, double dt, double reach, ContactScratch& w) {
   w.tool_first.assign(1, 0);
   std::int32_t total = 0;
   for (const InstrumentModel& t : m.instruments) total += static_cast<std::int32_t>(t.points.size()), w.tool_first.push_back(total);
   w.tool_x.resize(static_cast<std::size_t>(total));
   w.tool_v.resize(static_cast<std::size_t>(total));
   w.tool_n.resize(static_cast<std::size_t>(total));
+  w.tool_window.clear();
   for (std::size_t t = 0; t < m.instruments.size(); ++t) {
     const InstrumentModel& tool = m.instruments[t];
     const ToolPose p0 = tool_pose(tool, blend(s.tools[t].controls, c.tool_end[t], f0));
@@ -53,8 +74,9 @@ void place_tools(const Model& m, const Controls& c, const State& s, double f0, d
     for (std::size_t part = 0; part < tool.parts.size(); ++part) {
       const Mat3 r0 = p0.rotation * part_rotation(tool, static_cast<int>(part), p0.jaw);
       const Mat3 r1 = p1.rotation * part_rotation(tool, static_cast<int>(part), p1.jaw);
-      const InstrumentPartModel& pm = tool.parts[part];
-      for (std::int32_t k = pm.first; k < pm.first + pm.count; ++k) {
+      const auto [lo, hi] = part_window(tool, tool.parts[part], r1, p1.origin, w.grid, reach);
+      w.tool_window.emplace_back(w.tool_first[t] + lo, w.tool_first[t] + hi);
+      for (std::int32_t k = lo; k < hi; ++k) {
         const std::int32_t g = w.tool_first[t] + k;
         w.tool_x[g] = p1.origin + r1 * tool.points[k];
         w.tool_n[g] = r1 * tool.normals[k];
@@ -83,7 +105,8 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
   const bool mask = m.contact.pressure_mask;
   double r_max = 0.0;
   for (double r : m.contact.radius) r_max = std::max(r_max, r);
-  for (std::size_t t = 0; t < m.instruments.size(); ++t) {
+  std::size_t window_base = 0;
+  for (std::size_t t = 0; t < m.instruments.size(); window_base += m.instruments[t].parts.size(), ++t) {
     const InstrumentModel& tool = m.instruments[t];
     // the search radius: an organ particle touching the surface is within r + spacing of the
     // nearest instrument particle; the mask reaches one spacing further, over the particles around it
@@ -93,9 +116,10 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
     w.touched.clear();
     // part by part (the mask averages within one rigid part: a jaw's plane must not blend with
     // the other jaw's), then each organ particle keeps the part holding its nearest particle
-    for (const InstrumentPartModel& part : tool.parts) {
+    for (std::size_t part = 0; part < tool.parts.size(); ++part) {
       w.part_touched.clear();
-      for (std::int32_t k = w.tool_first[t] + part.first; k < w.tool_first[t] + part.first + part.count; ++k) {
+      const auto [lo, hi] = w.tool_window[window_base + part];
+      for (std::int32_t k = lo; k < hi; ++k) {
         const Vec3& p = w.tool_x[k];
         if (!grid.inside(p, search)) continue;
         grid.for_each_near(p, [&](std::int32_t j) {
@@ -208,12 +232,15 @@ void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, d
   const bool last = f1 >= 1.0;
   if (last) w.contact_points.clear(), w.jaw_contacts.clear();
   for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 1;
-  if (!m.instruments.empty()) {
-    place_tools(m, c, s, f0, f1, dt, w);
-    follow_grasps(m, c, s, f0, f1, dt, w);
-  }
+  if (!m.instruments.empty()) follow_grasps(m, c, s, f0, f1, dt, w);
   build_grid(m, s, w.grid);
-  if (!m.instruments.empty()) tool_organ(m, s, w, last);
+  if (!m.instruments.empty()) {
+    double reach = 0.0;  // the farthest an organ particle can interact with an instrument particle
+    for (double r : m.contact.radius) reach = std::max(reach, r);
+    for (const InstrumentModel& t : m.instruments) reach = std::max(reach, reach + 2.0 * t.spacing);
+    place_tools(m, c, s, f0, f1, dt, reach, w);
+    tool_organ(m, s, w, last);
+  }
   if (m.contact.organ_organ) organ_organ(m, s, w);
   for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 0;
 }

@@ -123,6 +123,17 @@ Expected<InstrumentModel> build_instrument(const std::string& scene_file, const 
       sample_mesh_surface(part.mesh, d.spacing, t.points, t.normals);
     }
     part.count = static_cast<std::int32_t>(t.points.size()) - part.first;
+    // sorted along the part's z (the shaft's axis): contact then searches only the stretch of a
+    // long shaft that reaches the organs
+    {
+      std::vector<std::int32_t> order(static_cast<std::size_t>(part.count));
+      std::iota(order.begin(), order.end(), part.first);
+      std::stable_sort(order.begin(), order.end(), [&](std::int32_t a, std::int32_t b) { return t.points[a].z() < t.points[b].z(); });
+      std::vector<Vec3> p(order.size()), n(order.size());
+      for (std::size_t k = 0; k < order.size(); ++k) p[k] = t.points[order[k]], n[k] = t.normals[order[k]];
+      std::copy(p.begin(), p.end(), t.points.begin() + part.first);
+      std::copy(n.begin(), n.end(), t.normals.begin() + part.first);
+    }
     if (part.jaw != InstrumentPartDesc::kFixed) {
       t.can_grasp = true;
       for (const Vec3& v : part.mesh.vertices) {

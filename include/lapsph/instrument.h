@@ -25,7 +25,7 @@ struct ToolControls {
 
 struct InstrumentPartModel {
   InstrumentPartDesc::Jaw jaw = InstrumentPartDesc::kFixed;
-  std::int32_t first = 0, count = 0;  // its surface particles in InstrumentModel::points
+  std::int32_t first = 0, count = 0;  // its surface particles in InstrumentModel::points, sorted by local z
   TriangleMesh mesh;                  // local frame, m: drawn, and its convex hull is the Bullet shape
   bool sphere = false;                // an exact sphere for Bullet (radius, center)
   double radius = 0.0;

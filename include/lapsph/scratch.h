@@ -74,6 +74,7 @@ struct ContactScratch {
   UniformGrid grid;
   std::vector<Vec3> tool_x, tool_v, tool_n;   // (all instrument particles) world position, velocity, contact normal at the substep's end
   std::vector<std::int32_t> tool_first;       // (instruments + 1) where each instrument's particles start
+  std::vector<std::pair<std::int32_t, std::int32_t>> tool_window;  // (parts of all instruments) the particles placed this substep
   std::vector<std::int32_t> touched;          // organ particles with a candidate this substep
   std::vector<std::int32_t> part_touched;     // the same, for the instrument part being searched
   // For each organ particle near an instrument part: the nearest instrument particle and, for the
