@@ -304,3 +304,46 @@ TEST(Cli, RenderingFailsSoftlyWithTheReason) {
   EXPECT_NE(bad.output.find("--resolution: expected WIDTHxHEIGHT"), std::string::npos) << bad.output;
   fs::remove_all(dir);
 }
+
+// Instructors replay a recorded session: instruments.csv drives the instruments instead of the
+// keyframes and gives the same state, bit for bit; a recording cut off mid-row replays up to its
+// last whole tick, and that state equals the original run's at the same tick.
+TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
+  const fs::path dir = fresh_dir("replay");
+  const std::string scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/mask_drag.json";
+  auto hash_of = [](const std::string& out) {
+    const auto at = out.find("state hash ");
+    return at == std::string::npos ? std::string("(none)") : out.substr(at + 11, 16);
+  };
+  Result rec = lapsph("run " + scene + " --duration 0.15 --resolution 80x45 --out " + (dir / "rec").string());
+  ASSERT_EQ(rec.code, 0) << rec.output;
+  const fs::path csv = dir / "rec" / "instruments.csv";
+  ASSERT_TRUE(fs::exists(csv));
+  Result again = lapsph("run " + scene + " --duration 0.15 --resolution 80x45 --replay " + csv.string() + " --out " + (dir / "again").string());
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_EQ(hash_of(again.output), hash_of(rec.output));
+  // the recording's rows are identical: the replay recorded what it replayed
+  EXPECT_EQ(slurp(dir / "again" / "instruments.csv"), slurp(csv));
+
+  // cut the file in the middle of the row of tick 100
+  std::string text = slurp(csv);
+  const auto row = text.find("\n100,");
+  ASSERT_NE(row, std::string::npos);
+  fs::create_directories(dir / "cut");
+  std::ofstream(dir / "cut" / "instruments.csv", std::ios::binary) << text.substr(0, row + 20);
+  Result cut = lapsph("run " + scene + " --duration 0.15 --resolution 80x45 --replay " + (dir / "cut" / "instruments.csv").string() + " --out " +
+                      (dir / "cut_run").string());
+  ASSERT_EQ(cut.code, 0) << cut.output;
+  EXPECT_NE(cut.output.find("cut off; it replays up to tick 99"), std::string::npos) << cut.output;
+  EXPECT_NE(cut.output.find("the recording ends at tick 99"), std::string::npos) << cut.output;
+  Result short_run = lapsph("run " + scene + " --duration 0.099 --out " + (dir / "short").string());
+  ASSERT_EQ(short_run.code, 0) << short_run.output;
+  EXPECT_EQ(hash_of(cut.output), hash_of(short_run.output));
+  EXPECT_NE(slurp(dir / "cut_run" / "summary.json").find("\"ended_early\""), std::string::npos);
+
+  // a recording of other instruments, or no recording at all, is refused by name
+  std::ofstream(dir / "bad.csv") << "tick,time\n0,0\n";
+  Result bad = lapsph("run " + scene + " --replay " + (dir / "bad.csv").string() + " --out " + (dir / "bad").string());
+  EXPECT_EQ(bad.code, 2) << bad.output;
+  EXPECT_NE(bad.output.find("bad.csv: line 1"), std::string::npos) << bad.output;
+}
