@@ -2,6 +2,7 @@
 // surface particles with outward normals (paper Sec. 4: "instruments represented by particles").
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 #include "lapsph/instrument.h"
@@ -15,10 +16,16 @@ void sample_mesh_surface(const TriangleMesh& mesh, double spacing, std::vector<V
   std::vector<Candidate> cand;
   const double fine = 0.25 * spacing;
   for (const auto& t : mesh.triangles) {
-    const Vec3 &a = mesh.vertices[t[0]], &b = mesh.vertices[t[1]], &c = mesh.vertices[t[2]];
-    const Vec3 cross = (b - a).cross(c - a);
+    // walk from an end of the shortest edge (a-c): a long sliver (a shaft facet) then gets a few
+    // rows of many points, not a square of them
+    int s = 0;
+    double shortest = std::numeric_limits<double>::infinity();
+    for (int e = 0; e < 3; ++e)
+      if (const double l = (mesh.vertices[t[(e + 1) % 3]] - mesh.vertices[t[e]]).norm(); l < shortest) shortest = l, s = e;
+    const Vec3 &a = mesh.vertices[t[s]], &c = mesh.vertices[t[(s + 1) % 3]], &b = mesh.vertices[t[(s + 2) % 3]];
+    const Vec3 cross = (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
     if (!(cross.norm() > 0.0)) continue;
-    const Vec3 n = cross.normalized();
+    const Vec3 n = cross.normalized();  // (from the face's own winding: outward)
     // steps along each edge from a, so a sliver (a long shaft facet) gets few rows, not k^2 points
     const int ku = std::max(1, static_cast<int>(std::ceil((b - a).norm() / fine)));
     const int kv = std::max(1, static_cast<int>(std::ceil((c - a).norm() / fine)));
