@@ -359,5 +359,49 @@ TEST(Haptics, TheDeviceGetsAFadeWhenATickFails) {
   EXPECT_LE(device.sent.size() - fail_tick, 12u) << "within the 10 ms fade";
 }
 
+// Bullet: an instrument pushed 2 mm into static environment geometry (a 4 cm cube) feels a wall
+// of haptics.environment_stiffness along the face normal; two instruments that cross touch each
+// other; contacts at an instrument's own trocar (where it passes the wall) do not count.
+TEST(RigidContact, InstrumentsTouchTheEnvironmentAndEachOther) {
+  const std::string cube = (std::filesystem::temp_directory_path() / "lapsph_wall_cube.obj").string();
+  {
+    std::ofstream f(cube);
+    for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 20 : -20) << " " << (c & 2 ? 20 : -20) << " " << (c & 4 ? 0 : -40) << "\n";
+    const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+    for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
+  }
+  // the probe's ball (R = 5 mm) ends 2 mm below the cube's top face (z = 0) at insertion 0.097
+  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.02, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.004,
+                "shape": {"type": "box", "center": [0.2, 0, 0], "size": [0.02, 0.02, 0.02]}}],
+    "environment": [{"name": "wall", "mesh": ")" + cube + R"("}],
+    "haptics": {"environment_stiffness": 400, "ramp": 0},
+    "instruments": [
+      {"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+       "keyframes": [{"time": 0, "insertion": 0.097}]},
+      {"name": "a", "parts": [{"sphere": {"radius": 0.004}}], "trocar": [-0.1, 0.1, 0.05], "direction": [1, 0, 0],
+       "keyframes": [{"time": 0, "insertion": 0.1}]},
+      {"name": "b", "parts": [{"sphere": {"radius": 0.004}}], "trocar": [0, 0.1, 0.07], "direction": [0, 0, -1],
+       "keyframes": [{"time": 0, "insertion": 0.0165}]}]
+  })");
+  ThreadPool pool(1);
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(tick(s, pool));
+  const ToolState& probe = s.state.tools[0];
+  EXPECT_GT(probe.rigid_contacts, 0);
+  EXPECT_NEAR(probe.contact_force.z(), 400 * 0.002, 0.2 * 400 * 0.002) << "k * depth, up out of the wall";
+  EXPECT_LT(std::abs(probe.contact_force.x()) + std::abs(probe.contact_force.y()), 0.05 * probe.contact_force.z());
+  // balls a (centre (0, 0.1, 0.05)) and b (centre (0, 0.1, 0.0535)), 4 mm radii, overlap 4.5 mm:
+  // equal and opposite wall forces, a pushed down and b up
+  const ToolState &a = s.state.tools[1], &b = s.state.tools[2];
+  EXPECT_GT(a.rigid_contacts, 0);
+  EXPECT_GT(b.rigid_contacts, 0);
+  EXPECT_LT(a.contact_force.z(), 0.0);
+  EXPECT_GT(b.contact_force.z(), 0.0);
+  EXPECT_NEAR(b.contact_force.z(), 400 * 0.0045, 0.25 * 400 * 0.0045);
+  EXPECT_LT((a.contact_force + b.contact_force).norm(), 1e-6 + 0.05 * b.contact_force.norm());
+}
+
 }  // namespace
 }  // namespace lapsph::test
