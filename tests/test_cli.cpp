@@ -310,16 +310,30 @@ TEST(Cli, RenderingFailsSoftlyWithTheReason) {
 // last whole tick, and that state equals the original run's at the same tick.
 TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
   const fs::path dir = fresh_dir("replay");
-  const std::string scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/mask_drag.json";
+  // a probe pressing and sweeping a small pad: cheap enough for the sanitizer run
+  const std::string scene = (dir / "press.json").string();
+  std::ofstream(scene) << R"({"format": "lapsph-scene", "version": 1, "name": "press",
+    "simulation": {"duration": 0.15, "haptic_rate": 1000, "gravity": [0, 0, -9.81]},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.003,
+                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.036, 0.018, 0.012]}}],
+    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.011], "size": [1, 1, 0.002]}}],
+    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": 0.001,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+                     "keyframes": [{"time": 0, "insertion": 0.093}, {"time": 0.06, "insertion": 0.097, "yaw": 0.05},
+                                   {"time": 0.15, "insertion": 0.097, "yaw": -0.05}]}],
+    "outputs": {"probes_csv": false, "particles_vtk": false, "surfaces_vtk": false}
+  })";
   auto hash_of = [](const std::string& out) {
     const auto at = out.find("state hash ");
     return at == std::string::npos ? std::string("(none)") : out.substr(at + 11, 16);
   };
-  Result rec = lapsph("run " + scene + " --duration 0.15 --resolution 80x45 --out " + (dir / "rec").string());
+  Result rec = lapsph("run " + scene + " --out " + (dir / "rec").string());
   ASSERT_EQ(rec.code, 0) << rec.output;
   const fs::path csv = dir / "rec" / "instruments.csv";
   ASSERT_TRUE(fs::exists(csv));
-  Result again = lapsph("run " + scene + " --duration 0.15 --resolution 80x45 --replay " + csv.string() + " --out " + (dir / "again").string());
+  EXPECT_EQ(slurp(dir / "rec" / "summary.json").find("\"ticks_in_contact\": 0,"), std::string::npos) << "the probe touched the pad";
+  Result again = lapsph("run " + scene + " --replay " + csv.string() + " --out " + (dir / "again").string());
   ASSERT_EQ(again.code, 0) << again.output;
   EXPECT_EQ(hash_of(again.output), hash_of(rec.output));
   // the recording's rows are identical: the replay recorded what it replayed
@@ -331,7 +345,7 @@ TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
   ASSERT_NE(row, std::string::npos);
   fs::create_directories(dir / "cut");
   std::ofstream(dir / "cut" / "instruments.csv", std::ios::binary) << text.substr(0, row + 20);
-  Result cut = lapsph("run " + scene + " --duration 0.15 --resolution 80x45 --replay " + (dir / "cut" / "instruments.csv").string() + " --out " +
+  Result cut = lapsph("run " + scene + " --replay " + (dir / "cut" / "instruments.csv").string() + " --out " +
                       (dir / "cut_run").string());
   ASSERT_EQ(cut.code, 0) << cut.output;
   EXPECT_NE(cut.output.find("cut off; it replays up to tick 99"), std::string::npos) << cut.output;
