@@ -326,6 +326,18 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
       line(at, at - 0.3 * length * dir + 0.15 * length * side);
       line(at, at - 0.3 * length * dir - 0.15 * length * side);
     }
+    // each instrument's contact force, from its origin (the jaw pivot): 6 cm per N, at most 5 cm
+    for (std::size_t t = 0; t < model.instruments.size() && t < state.tools.size(); ++t) {
+      const Vec3 f = state.tools[t].contact_force;
+      if (!(f.norm() > 0) || !f.allFinite()) continue;
+      const Vec3 at = tool_pose(model.instruments[t], state.tools[t].controls).origin;
+      const double length = std::min(0.05, 0.06 * f.norm());
+      const Vec3 dir = f.normalized(), tip = at + length * dir;
+      const Vec3 side = (std::abs(dir.z()) < 0.9 ? dir.cross(Vec3::UnitZ()) : dir.cross(Vec3::UnitX())).normalized();
+      line(at, tip);
+      line(tip, tip - 0.3 * length * dir + 0.15 * length * side);
+      line(tip, tip - 0.3 * length * dir - 0.15 * length * side);
+    }
   }
   // instruments at their poses (the controls the state ended its tick with)
   for (std::size_t k = 0; k < r.instruments.size(); ++k) {

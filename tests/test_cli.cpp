@@ -99,13 +99,15 @@ TEST(Cli, ValidateDescribesWhatItWouldBuild) {
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
 }
 
-// The shipped default scene is the CT liver and right kidney, with display surfaces.
+// The shipped default scene is the CT liver and right kidney, with display surfaces, in contact with
+// each other and with a grasper.
 TEST(Cli, DefaultSceneIsTheCtLiverAndKidney) {
   Result r = lapsph("validate " + kDefault);
   ASSERT_EQ(r.code, 0) << r.output;
   for (const char* s : {"bodies: 2", "liver: volume file=example_seg_fast_force_split.nii.gz label=5", "(41692 voxels, 1126 mL)",
                         "kidney_right: volume file=example_seg_fast_force_split.nii.gz label=2", "(7134 voxels, 192.6 mL)",
-                        "[built] surface_output: skinned organ surfaces"})
+                        "[built] surface_output: skinned organ surfaces", "[built] contact_grid: uniform grid",
+                        "1 instrument(s), organ-organ pairs", "[built] haptics"})
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
 }
 

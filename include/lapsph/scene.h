@@ -203,7 +203,7 @@ struct RenderDesc {
   enum ParticleView { kNone, kStrain } particles = kNone;  // debug: particles as point sprites
   bool organs = true;               // draw the organs' skinned surfaces
   bool grid = false;                // debug: the occupied cells of a uniform grid of the particles (paper Fig. 4)
-  bool force_arrow = false;         // debug: the total load force, drawn at its particles' centre
+  bool force_arrow = false;         // debug: each load's force at its particles' centre, each instrument's contact force
   std::string json_path;
 };
 
