@@ -44,7 +44,7 @@ usage:
         --replay FILE  drive the instruments from a recording (a run's instruments.csv) instead of
                        the scene's keyframes; a recording cut off mid-row replays to its last whole tick
       A scene with instruments also writes instruments.csv: controls, contact and haptic force.
-  lapsph mask-study SCENE [--out DIR] [--threads N] [--from S]
+  lapsph mask-study SCENE [--out DIR] [--threads N] [--from S] [--duration S]
       Run a scene with an instrument twice, with and without the pressure mask (eq. 11), and compare
       the first instrument's contact force: prints its roughness (total variation per second, from
       S seconds on) and writes mask_study.csv and mask_study.png to DIR (default out/mask_study).
@@ -487,6 +487,7 @@ int cmd_compare(const std::vector<std::string>& a) {
 int cmd_mask_study(const RunArgs& args) {
   auto scene = load_scene(args.scene);
   if (!scene) return report_error(scene.error());
+  if (args.duration) scene->simulation.duration = *args.duration;
   const std::string out = args.out.empty() ? "out/mask_study" : args.out;
   if (Status st = prepare_output_dir(out); !st) return report_error(st.error());
   const int threads = args.threads ? args.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));

@@ -93,7 +93,7 @@ TEST(MaskStudy, ThePressureMaskSmoothsTheDragForceAtLeastThreefold) {
 
 TEST(MaskStudy, TheCommandWritesTheCurvesAndTheirPlot) {
   const std::filesystem::path out = std::filesystem::temp_directory_path() / "lapsph_mask_study";
-  const std::string cmd = std::string(LAPSPH_EXE) + " mask-study " LAPSPH_SOURCE_DIR "/assets/scenes/mask_drag.json --from 0.45 --threads 2 --out " +
+  const std::string cmd = std::string(LAPSPH_EXE) + " mask-study " LAPSPH_SOURCE_DIR "/assets/scenes/mask_drag.json --duration 0.3 --from 0.2 --threads 2 --out " +
                           out.string() + " > " + (out.string() + ".txt");
   ASSERT_EQ(std::system(cmd.c_str()), 0);
   auto png = read_png((out / "mask_study.png").string());
@@ -105,7 +105,7 @@ TEST(MaskStudy, TheCommandWritesTheCurvesAndTheirPlot) {
   EXPECT_EQ(header, "time,with_fx,with_fy,with_fz,without_fx,without_fy,without_fz");
   int rows = 0;
   while (std::getline(csv, line)) ++rows;
-  EXPECT_EQ(rows, 1150) << "one row per tick";
+  EXPECT_EQ(rows, 300) << "one row per tick";
 }
 
 // 60 s of a scripted palpation: the probe presses the pad past what the device may render (a 3 mm
