@@ -97,6 +97,9 @@ target_compile_definitions(lapsph_core PRIVATE LAPSPH_BUILD_SHADER_DIR="${PROJEC
 
 add_executable(lapsph src/main.cpp)
 target_link_libraries(lapsph PRIVATE lapsph_core)
+# an installed lapsph finds its shaders at <prefix>/share/lapsph/shaders (default_shader_dir)
+install(TARGETS lapsph RUNTIME DESTINATION bin)
+install(DIRECTORY shaders/ DESTINATION share/lapsph/shaders)
 
 if(LAPSPH_BUILD_TESTS)
   enable_testing()

@@ -5,7 +5,9 @@
 //   - the bare draw of the same meshes in the same run (our overhead: at most 20 % of the frame);
 //   - skinning 20k vertices on the CPU (bar: 0.5 ms);
 //   - a 320x240 regression frame (bar: 15 ms);
-//   - the frame at two render-mesh levels of detail (the scene's surface.triangles).
+//   - the frame at two render-mesh levels of detail (the scene's surface.triangles);
+//   - the same frames skinned on the GPU (compute shaders; render.skinning = "gpu"): the frame minus
+//     the bare draw is what skinning and upload cost on each side.
 //   ./build/bench/bench_render --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>
 
@@ -30,15 +32,17 @@ struct Fixture {
   std::unique_ptr<Renderer> renderer;
 };
 
-// The default scene with the liver's display mesh at `liver_triangles`, deformed a little.
-Fixture& fixture(int width, int height, long long liver_triangles) {
-  static std::map<std::tuple<int, int, long long>, Fixture> cache;
-  auto key = std::make_tuple(width, height, liver_triangles);
+// The default scene with the liver's display mesh at `liver_triangles`, deformed a little, skinned
+// on the CPU (gpu = 0) or the GPU (gpu = 1).
+Fixture& fixture(int width, int height, long long liver_triangles, long long gpu = 0) {
+  static std::map<std::tuple<int, int, long long, long long>, Fixture> cache;
+  auto key = std::make_tuple(width, height, liver_triangles, gpu);
   auto it = cache.find(key);
   if (it != cache.end()) return it->second;
   auto scene = load_scene(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/default.json");
   if (!scene) std::abort();
   scene->render.width = width, scene->render.height = height;
+  scene->render.skinning = gpu ? RenderDesc::kGpuSkinning : RenderDesc::kCpuSkinning;
   scene->bodies[0].organ->triangles = liver_triangles;
   auto model = build_model(*scene);
   if (!model) std::abort();
@@ -60,7 +64,7 @@ std::size_t triangles(const Model& m) {
 }
 
 void BM_Frame(benchmark::State& st) {
-  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2));
+  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2), st.range(3));
   Image image;
   double skin = 0, upload = 0, draw = 0;
   for (auto _ : st) {
@@ -75,9 +79,18 @@ void BM_Frame(benchmark::State& st) {
   st.counters["overhead_%"] = 100 * (skin + upload) / (skin + upload + draw);
   st.counters["paper_render_ms"] = kPaperRenderingMs;
   st.counters["paper_integr_ms"] = kPaperIntegrationMs;
-  st.SetLabel(f.renderer->gl_renderer());
+  st.SetLabel(std::string(st.range(3) ? "gpu skinning, " : "cpu skinning, ") + f.renderer->gl_renderer());
 }
-BENCHMARK(BM_Frame)->Args({1280, 720, 20000})->Args({1280, 720, 5000})->Args({320, 240, 20000})->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(BM_Frame)
+    ->ArgNames({"w", "h", "tris", "gpu"})
+    ->Args({1280, 720, 20000, 0})
+    ->Args({1280, 720, 20000, 1})
+    ->Args({1280, 720, 5000, 0})
+    ->Args({1280, 720, 5000, 1})
+    ->Args({320, 240, 20000, 0})
+    ->Args({320, 240, 20000, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->MinTime(1.0);
 
 void BM_BareDraw(benchmark::State& st) {
   Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2));
@@ -88,7 +101,7 @@ void BM_BareDraw(benchmark::State& st) {
     if (!f.renderer->redraw(pose, image)) st.SkipWithError("draw failed");
   st.counters["triangles"] = static_cast<double>(triangles(f.model));
 }
-BENCHMARK(BM_BareDraw)->Args({1280, 720, 20000})->Args({320, 240, 20000})->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(BM_BareDraw)->ArgNames({"w", "h", "tris"})->Args({1280, 720, 20000})->Args({1280, 720, 5000})->Args({320, 240, 20000})->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 // CPU skinning (eq. 12) of the liver's display mesh at about 20k vertices (40k triangles).
 void BM_Skin20kVertices(benchmark::State& st) {

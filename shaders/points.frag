@@ -1,5 +1,6 @@
 #version 450 core
 in float scalar;
+uniform vec4 flat_color;   // alpha 1: this colour (contact points); alpha 0: the colour map
 out vec4 color;
 // a blue-white-red map: 0 blue (no strain), 0.5 white, 1 red (the scale's maximum)
 vec3 colormap(float s) {
@@ -10,5 +11,6 @@ void main() {
   float r2 = dot(c, c);
   if (r2 > 1.0) discard;
   float shade = sqrt(1.0 - r2);   // a lit sphere seen head-on
-  color = vec4(colormap(clamp(scalar, 0.0, 1.0)) * (0.35 + 0.65 * shade), 1.0);
+  vec3 base = flat_color.a > 0.5 ? flat_color.rgb : colormap(clamp(scalar, 0.0, 1.0));
+  color = vec4(base * (0.35 + 0.65 * shade), 1.0);
 }

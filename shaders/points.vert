@@ -1,5 +1,6 @@
 #version 450 core
-// Debug view: physics particles as point sprites, coloured by a scalar (strain) through a colour map.
+// Debug views: physics particles as point sprites, coloured by a scalar (strain) through a colour map,
+// or in one colour (contact points).
 layout(location = 0) in vec3 position;
 layout(location = 1) in float value;   // in [0, 1]
 uniform mat4 view_projection;

@@ -29,9 +29,9 @@ std::int64_t first_non_finite(const State& s) {
   return -1;
 }
 
-Status notify(std::vector<RunObserver*>& observers, const Model& m, const State& s, bool frame) {
+Status notify(std::vector<RunObserver*>& observers, const Model& m, const State& s, const TickFindings& found, bool frame) {
   for (RunObserver* o : observers) {
-    Status st = frame ? o->on_frame(m, s) : o->on_tick(m, s);
+    Status st = frame ? o->on_frame(m, s, found) : o->on_tick(m, s);
     if (!st) return st;
   }
   return Ok{};
@@ -50,7 +50,7 @@ RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPoo
 
   auto output = [&](bool frame) {
     const auto t0 = std::chrono::steady_clock::now();
-    Status st = notify(observers, model, state, frame);
+    Status st = notify(observers, model, state, tick_findings(scratch), frame);
     scratch.timers.seconds[static_cast<int>(StageId::kOutput)] +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ++scratch.timers.calls[static_cast<int>(StageId::kOutput)];

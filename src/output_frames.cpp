@@ -26,8 +26,8 @@ Expected<std::unique_ptr<FrameWriter>> FrameWriter::open(const Model& model, con
   return w;
 }
 
-Status FrameWriter::on_frame(const Model& model, const State& state) {
-  if (Status s = renderer_.render(model, state, image_); !s) return s;
+Status FrameWriter::on_frame(const Model& model, const State& state, const TickFindings& found) {
+  if (Status s = renderer_.render(model, state, image_, found); !s) return s;
   info_.frame_seconds.push_back(renderer_.last_skin_seconds() + renderer_.last_upload_seconds() + renderer_.last_draw_seconds());
   info_.skin_seconds.push_back(renderer_.last_skin_seconds());
   info_.draw_seconds.push_back(renderer_.last_draw_seconds());

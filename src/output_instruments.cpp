@@ -48,6 +48,6 @@ Status InstrumentCsvWriter::write_rows(const Model& model, const State& state) {
 }
 
 Status InstrumentCsvWriter::on_tick(const Model& model, const State& state) { return write_rows(model, state); }
-Status InstrumentCsvWriter::on_frame(const Model& model, const State& state) { return write_rows(model, state); }
+Status InstrumentCsvWriter::on_frame(const Model& model, const State& state, const TickFindings&) { return write_rows(model, state); }
 
 }  // namespace lapsph

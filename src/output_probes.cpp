@@ -32,6 +32,6 @@ Status ProbeCsvWriter::write_row(const Model& model, const State& state) {
 }
 
 Status ProbeCsvWriter::on_tick(const Model& model, const State& state) { return write_row(model, state); }
-Status ProbeCsvWriter::on_frame(const Model& model, const State& state) { return write_row(model, state); }
+Status ProbeCsvWriter::on_frame(const Model& model, const State& state, const TickFindings&) { return write_row(model, state); }
 
 }  // namespace lapsph

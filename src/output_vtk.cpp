@@ -88,7 +88,7 @@ Status write_surfaces_vtp(const std::string& path, const Model& model, const Sta
   return write_file_atomically(path, s);
 }
 
-Status VtkSeriesWriter::on_frame(const Model& model, const State& state) {
+Status VtkSeriesWriter::on_frame(const Model& model, const State& state, const TickFindings&) {
   char name[64];
   std::snprintf(name, sizeof name, "%s_%06lld.%s", stem_.c_str(), static_cast<long long>(files_.size()), surfaces_ ? "vtp" : "vtu");
   const std::string path = (std::filesystem::path(dir_) / name).string();

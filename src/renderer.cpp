@@ -29,37 +29,42 @@ Expected<std::string> read_text(const std::string& path) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
-Expected<GLuint> compile(const std::string& dir, const std::string& name) {
-  GLuint stages[2] = {0, 0};
-  const char* ext[2] = {".vert", ".frag"};
-  const GLenum kind[2] = {GL_VERTEX_SHADER, GL_FRAGMENT_SHADER};
-  for (int s = 0; s < 2; ++s) {
-    const std::string path = (std::filesystem::path(dir) / (name + ext[s])).string();
+// Links the program `name` from its stages in `dir`: name.vert and name.frag, or name.comp alone.
+Expected<GLuint> compile(const std::string& dir, const std::string& name, bool compute = false) {
+  std::vector<std::pair<std::string, GLenum>> files;
+  if (compute) files = {{".comp", GL_COMPUTE_SHADER}};
+  else files = {{".vert", GL_VERTEX_SHADER}, {".frag", GL_FRAGMENT_SHADER}};
+  std::vector<GLuint> stages;
+  auto release = [&] {
+    for (GLuint st : stages) glDeleteShader(st);
+  };
+  for (const auto& [ext, kind] : files) {
+    const std::string path = (std::filesystem::path(dir) / (name + ext)).string();
     auto text = read_text(path);
-    if (!text) return text.error();
-    stages[s] = glCreateShader(kind[s]);
+    if (!text) return release(), text.error();
+    stages.push_back(glCreateShader(kind));
     const char* src = text->c_str();
-    glShaderSource(stages[s], 1, &src, nullptr);
-    glCompileShader(stages[s]);
+    glShaderSource(stages.back(), 1, &src, nullptr);
+    glCompileShader(stages.back());
     GLint ok = 0;
-    glGetShaderiv(stages[s], GL_COMPILE_STATUS, &ok);
+    glGetShaderiv(stages.back(), GL_COMPILE_STATUS, &ok);
     if (!ok) {
       char log[2048];
-      glGetShaderInfoLog(stages[s], sizeof log, nullptr, log);
+      glGetShaderInfoLog(stages.back(), sizeof log, nullptr, log);
+      release();
       return bad_input(path, "", std::string("the shader does not compile: ") + log);
     }
   }
   const GLuint program = glCreateProgram();
-  glAttachShader(program, stages[0]);
-  glAttachShader(program, stages[1]);
+  for (GLuint st : stages) glAttachShader(program, st);
   glLinkProgram(program);
-  glDeleteShader(stages[0]);
-  glDeleteShader(stages[1]);
+  release();
   GLint ok = 0;
   glGetProgramiv(program, GL_LINK_STATUS, &ok);
   if (!ok) {
     char log[2048];
     glGetProgramInfoLog(program, sizeof log, nullptr, log);
+    glDeleteProgram(program);
     return bad_input((std::filesystem::path(dir) / name).string(), "", std::string("the shaders do not link: ") + log);
   }
   return program;
@@ -67,12 +72,75 @@ Expected<GLuint> compile(const std::string& dir, const std::string& name) {
 
 struct OrganMesh {
   std::int32_t body = 0;
-  GLuint vao = 0, vbo = 0, ebo = 0;
+  GLuint vao = 0, vbo = 0, ebo = 0;  // vbo: position and normal per vertex (6 floats)
   GLsizei indices = 0;
   Vec3 color = Vec3::Ones();
   std::vector<Vec3> rest_particles, moved, skinned, normals;
   std::vector<float> interleaved;  // position, normal
+  // GPU skinning: the skin weights, rest vertices and vertex-triangle adjacency as shader storage;
+  // only the particles' displacements (4 floats each) are uploaded per frame
+  GLuint rest_ssbo = 0, begin_ssbo = 0, particle_ssbo = 0, weight_ssbo = 0, displacement_ssbo = 0, tri_begin_ssbo = 0, tri_list_ssbo = 0;
+  std::vector<float> displacement;
 };
+
+// CPU skinning (eq. 12) and area-weighted vertex normals, interleaved for upload.
+void skin_on_cpu(const BodyModel& body, const State& state, OrganMesh& o) {
+  o.moved.assign(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
+  skin_vertices(body.skin, body.surface.vertices, o.rest_particles, o.moved, {}, o.skinned);
+  o.normals.assign(o.skinned.size(), Vec3::Zero());
+  for (const auto& t : body.surface.triangles) {
+    const Vec3 n = (o.skinned[t[1]] - o.skinned[t[0]]).cross(o.skinned[t[2]] - o.skinned[t[0]]);
+    for (std::int32_t v : t) o.normals[static_cast<std::size_t>(v)] += n;
+  }
+  o.interleaved.resize(o.skinned.size() * 6);
+  for (std::size_t v = 0; v < o.skinned.size(); ++v) {
+    const Vec3 n = o.normals[v].normalized();
+    float* f = &o.interleaved[6 * v];
+    f[0] = static_cast<float>(o.skinned[v].x()), f[1] = static_cast<float>(o.skinned[v].y()), f[2] = static_cast<float>(o.skinned[v].z());
+    f[3] = static_cast<float>(n.x()), f[4] = static_cast<float>(n.y()), f[5] = static_cast<float>(n.z());
+  }
+}
+
+template <typename T>
+GLuint storage_buffer(const std::vector<T>& data, GLenum usage = GL_STATIC_DRAW) {
+  GLuint b = 0;
+  glGenBuffers(1, &b);
+  glBindBuffer(GL_SHADER_STORAGE_BUFFER, b);
+  // never zero-sized: a body with no weights still binds a valid buffer
+  glBufferData(GL_SHADER_STORAGE_BUFFER, static_cast<GLsizeiptr>(std::max<std::size_t>(1, data.size()) * sizeof(T)), data.empty() ? nullptr : data.data(), usage);
+  return b;
+}
+
+// The storage the skinning shaders read (see shaders/skin.comp and shaders/normals.comp).
+void upload_skin_storage(const BodyModel& body, OrganMesh& o) {
+  const std::size_t n = body.surface.vertices.size();
+  std::vector<float> rest(4 * n);
+  for (std::size_t v = 0; v < n; ++v)
+    for (int k = 0; k < 3; ++k) rest[4 * v + static_cast<std::size_t>(k)] = static_cast<float>(body.surface.vertices[v][k]);
+  std::vector<std::uint32_t> begin(body.skin.begin.begin(), body.skin.begin.end()), particle(body.skin.particle.begin(), body.skin.particle.end());
+  std::vector<float> weight(body.skin.weight.begin(), body.skin.weight.end());
+  // each vertex's triangles, in ascending order (the CPU path's summation order)
+  std::vector<std::uint32_t> tri_begin(n + 1, 0), tri_list(3 * body.surface.triangles.size());
+  for (const auto& t : body.surface.triangles)
+    for (std::int32_t v : t) ++tri_begin[static_cast<std::size_t>(v) + 1];
+  for (std::size_t v = 0; v < n; ++v) tri_begin[v + 1] += tri_begin[v];
+  std::vector<std::uint32_t> fill(tri_begin.begin(), tri_begin.end() - 1);
+  for (std::size_t t = 0; t < body.surface.triangles.size(); ++t)
+    for (std::int32_t v : body.surface.triangles[t]) tri_list[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(t);
+  o.rest_ssbo = storage_buffer(rest), o.begin_ssbo = storage_buffer(begin), o.particle_ssbo = storage_buffer(particle);
+  o.weight_ssbo = storage_buffer(weight), o.tri_begin_ssbo = storage_buffer(tri_begin), o.tri_list_ssbo = storage_buffer(tri_list);
+  o.displacement.assign(4 * static_cast<std::size_t>(body.count), 0.0f);
+  o.displacement_ssbo = storage_buffer(o.displacement, GL_STREAM_DRAW);
+}
+
+// GPU skinning, CPU side: each particle's displacement u_j = x_j - X_j (in double, then to float).
+void displacement_for_gpu(const BodyModel& body, const State& state, OrganMesh& o) {
+  for (std::int32_t j = 0; j < body.count; ++j) {
+    const Vec3 u = state.position[static_cast<std::size_t>(body.first + j)] - o.rest_particles[static_cast<std::size_t>(j)];
+    float* f = &o.displacement[4 * static_cast<std::size_t>(j)];
+    f[0] = static_cast<float>(u.x()), f[1] = static_cast<float>(u.y()), f[2] = static_cast<float>(u.z()), f[3] = 0.0f;
+  }
+}
 
 // One rigid part of an instrument: a static mesh in the instrument frame, posed by `model`.
 struct InstrumentMesh {
@@ -97,12 +165,14 @@ struct Renderer::Impl {
   std::string renderer, version;
   GLuint framebuffer = 0, color = 0, depth = 0;
   GLuint organ_program = 0, points_program = 0, lines_program = 0;
+  GLuint skin_program = 0, normals_program = 0;  // GPU skinning (render.skinning = "gpu")
   std::vector<OrganMesh> organs;
   std::vector<InstrumentMesh> instruments;
   std::vector<Mat4> instrument_pose;  // (instruments) each part's model matrix, from the last render
   GLuint points_vao = 0, points_vbo = 0, lines_vao = 0, lines_vbo = 0;
   std::vector<float> point_data, line_data;
   std::size_t grid_lines = 0;  // line_data: the grid's lines first, then the arrows'
+  std::size_t strain_points = 0;  // point_data: the strain sprites first, then the contact points
   double point_size = 0;       // sprite pixels at 1 m
   std::vector<Vec3> displacement;
   double skin_s = 0, upload_s = 0, draw_s = 0;
@@ -110,7 +180,12 @@ struct Renderer::Impl {
   ~Impl() {
     if (!context || !context->make_current()) return;
     for (InstrumentMesh& i : instruments) glDeleteBuffers(1, &i.vbo), glDeleteBuffers(1, &i.ebo), glDeleteVertexArrays(1, &i.vao);
-    for (OrganMesh& o : organs) glDeleteBuffers(1, &o.vbo), glDeleteBuffers(1, &o.ebo), glDeleteVertexArrays(1, &o.vao);
+    for (OrganMesh& o : organs) {
+      for (GLuint* b : {&o.vbo, &o.ebo, &o.rest_ssbo, &o.begin_ssbo, &o.particle_ssbo, &o.weight_ssbo, &o.displacement_ssbo, &o.tri_begin_ssbo, &o.tri_list_ssbo})
+        if (*b) glDeleteBuffers(1, b);
+      glDeleteVertexArrays(1, &o.vao);
+    }
+    if (skin_program) glDeleteProgram(skin_program), glDeleteProgram(normals_program);
     glDeleteBuffers(1, &points_vbo), glDeleteVertexArrays(1, &points_vao);
     glDeleteBuffers(1, &lines_vbo), glDeleteVertexArrays(1, &lines_vao);
     glDeleteProgram(organ_program), glDeleteProgram(points_program), glDeleteProgram(lines_program);
@@ -141,6 +216,13 @@ Expected<std::unique_ptr<Renderer>> Renderer::create(const Model& model, const R
     if (!p) return p.error();
     *program = *p;
   }
+  const bool gpu_skinning = desc.skinning == RenderDesc::kGpuSkinning;
+  if (gpu_skinning)
+    for (auto [name, program] : {std::pair{"skin", &impl->skin_program}, {"normals", &impl->normals_program}}) {
+      auto p = compile(shader_dir, name, true);
+      if (!p) return p.error();
+      *program = *p;
+    }
   // the framebuffer: 8-bit RGBA and a 24-bit depth buffer, no multisampling (so frames are exact)
   glGenFramebuffers(1, &impl->framebuffer);
   glBindFramebuffer(GL_FRAMEBUFFER, impl->framebuffer);
@@ -178,6 +260,7 @@ Expected<std::unique_ptr<Renderer>> Renderer::create(const Model& model, const R
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, o.ebo);
     glBufferData(GL_ELEMENT_ARRAY_BUFFER, static_cast<GLsizeiptr>(index.size() * sizeof(std::uint32_t)), index.data(), GL_STATIC_DRAW);
     o.indices = static_cast<GLsizei>(index.size());
+    if (gpu_skinning) upload_skin_storage(body, o);
     impl->organs.push_back(std::move(o));
   }
   // instrument parts: static meshes in their own frame, with area-weighted vertex normals
@@ -234,33 +317,22 @@ Expected<std::unique_ptr<Renderer>> Renderer::create(const Model& model, const R
   return std::unique_ptr<Renderer>(new Renderer(std::move(impl)));
 }
 
-Status Renderer::render(const Model& model, const State& state, Image& out) {
-  return render(model, state, camera_pose(impl_->desc.camera, static_cast<double>(state.tick) * model.tick_dt), out);
+Status Renderer::render(const Model& model, const State& state, Image& out, const TickFindings& found) {
+  return render(model, state, camera_pose(impl_->desc.camera, static_cast<double>(state.tick) * model.tick_dt), out, found);
 }
 
-Status Renderer::render(const Model& model, const State& state, const CameraPose& pose, Image& out) {
+Status Renderer::render(const Model& model, const State& state, const CameraPose& pose, Image& out, const TickFindings& found) {
   Impl& r = *impl_;
   if (!r.context->make_current()) return internal_error("", "EGL: this renderer's context could not be made current");
   const RenderDesc& d = r.desc;
-  // skinning (eq. 12) and area-weighted vertex normals
+  // skinning (eq. 12) and area-weighted vertex normals: here on the CPU, or on the GPU at upload
+  const bool gpu_skinning = d.skinning == RenderDesc::kGpuSkinning;
   auto t0 = Clock::now();
   if (d.organs)
     for (OrganMesh& o : r.organs) {
       const BodyModel& body = model.bodies[static_cast<std::size_t>(o.body)];
-      o.moved.assign(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
-      skin_vertices(body.skin, body.surface.vertices, o.rest_particles, o.moved, {}, o.skinned);
-      o.normals.assign(o.skinned.size(), Vec3::Zero());
-      for (const auto& t : body.surface.triangles) {
-        const Vec3 n = (o.skinned[t[1]] - o.skinned[t[0]]).cross(o.skinned[t[2]] - o.skinned[t[0]]);
-        for (std::int32_t v : t) o.normals[static_cast<std::size_t>(v)] += n;
-      }
-      o.interleaved.resize(o.skinned.size() * 6);
-      for (std::size_t v = 0; v < o.skinned.size(); ++v) {
-        const Vec3 n = o.normals[v].normalized();
-        float* f = &o.interleaved[6 * v];
-        f[0] = static_cast<float>(o.skinned[v].x()), f[1] = static_cast<float>(o.skinned[v].y()), f[2] = static_cast<float>(o.skinned[v].z());
-        f[3] = static_cast<float>(n.x()), f[4] = static_cast<float>(n.y()), f[5] = static_cast<float>(n.z());
-      }
+      if (gpu_skinning) displacement_for_gpu(body, state, o);
+      else skin_on_cpu(body, state, o);
     }
   // debug geometry
   r.point_data.clear();
@@ -280,6 +352,10 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
       r.point_data.insert(r.point_data.end(), {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), static_cast<float>(value)});
     }
   }
+  r.strain_points = r.point_data.size() / 4;  // point_data: the strain sprites first, then the contacts
+  if (d.contacts)
+    for (const Vec3& p : found.contact_points)
+      r.point_data.insert(r.point_data.end(), {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), 0.0f});
   double spacing = 0;
   for (const BodyModel& b : model.bodies) spacing = std::max(spacing, b.spacing);
   r.point_size = 0.8 * spacing * 0.5 * d.height;  // a sprite 0.8 spacings across, divided by tan(fov / 2) and w
@@ -356,9 +432,36 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
   auto t1 = Clock::now();
   for (OrganMesh& o : r.organs) {
     if (!d.organs) break;
-    glBindBuffer(GL_ARRAY_BUFFER, o.vbo);
-    glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(o.interleaved.size() * sizeof(float)), o.interleaved.data());
+    if (!gpu_skinning) {
+      glBindBuffer(GL_ARRAY_BUFFER, o.vbo);
+      glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(o.interleaved.size() * sizeof(float)), o.interleaved.data());
+      continue;
+    }
+    // GPU skinning: the displacements up, then one pass for positions and one for normals, which
+    // write the vertex buffer the draw reads
+    const BodyModel& body = model.bodies[static_cast<std::size_t>(o.body)];
+    const auto vertices = static_cast<GLuint>(body.surface.vertices.size());
+    glBindBuffer(GL_SHADER_STORAGE_BUFFER, o.displacement_ssbo);
+    glBufferSubData(GL_SHADER_STORAGE_BUFFER, 0, static_cast<GLsizeiptr>(o.displacement.size() * sizeof(float)), o.displacement.data());
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 0, o.vbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, o.rest_ssbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, o.begin_ssbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, o.particle_ssbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, o.weight_ssbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, o.displacement_ssbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, o.ebo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 7, o.tri_begin_ssbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 8, o.tri_list_ssbo);
+    const GLuint groups = (vertices + 63) / 64;  // local size 64
+    glUseProgram(r.skin_program);
+    glUniform1ui(glGetUniformLocation(r.skin_program, "vertex_count"), vertices);
+    glDispatchCompute(groups, 1, 1);
+    glMemoryBarrier(GL_SHADER_STORAGE_BARRIER_BIT);
+    glUseProgram(r.normals_program);
+    glUniform1ui(glGetUniformLocation(r.normals_program, "vertex_count"), vertices);
+    glDispatchCompute(groups, 1, 1);
   }
+  if (gpu_skinning) glMemoryBarrier(GL_VERTEX_ATTRIB_ARRAY_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
   if (!r.point_data.empty()) {
     glBindBuffer(GL_ARRAY_BUFFER, r.points_vbo);
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(r.point_data.size() * sizeof(float)), r.point_data.data(), GL_STREAM_DRAW);
@@ -419,9 +522,19 @@ Status Renderer::redraw(const CameraPose& pose, Image& out) {
     glEnable(GL_PROGRAM_POINT_SIZE);
     glUseProgram(r.points_program);
     set_matrix(r.points_program, "view_projection", vp);
-    glUniform1f(glGetUniformLocation(r.points_program, "point_size"), static_cast<float>(r.point_size / std::tan(0.5 * pose.fov_rad)));
+    const float size = static_cast<float>(r.point_size / std::tan(0.5 * pose.fov_rad));
+    glUniform1f(glGetUniformLocation(r.points_program, "point_size"), size);
+    glUniform4f(glGetUniformLocation(r.points_program, "flat_color"), 0, 0, 0, 0);  // the strain colour map
     glBindVertexArray(r.points_vao);
-    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(r.point_data.size() / 4));
+    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(r.strain_points));
+    if (const std::size_t contacts = r.point_data.size() / 4 - r.strain_points) {
+      // contact points in cyan, through the instrument that hides them
+      glDisable(GL_DEPTH_TEST);
+      glUniform1f(glGetUniformLocation(r.points_program, "point_size"), size);
+      glUniform4f(glGetUniformLocation(r.points_program, "flat_color"), 0.1f, 0.95f, 0.95f, 1.0f);
+      glDrawArrays(GL_POINTS, static_cast<GLint>(r.strain_points), static_cast<GLsizei>(contacts));
+      glEnable(GL_DEPTH_TEST);
+    }
   }
   if (!r.line_data.empty()) {
     glUseProgram(r.lines_program);
@@ -449,6 +562,25 @@ Status Renderer::redraw(const CameraPose& pose, Image& out) {
     std::copy_n(bottom_up.data() + static_cast<std::size_t>(d.height - 1 - y) * row, row, out.rgb.data() + static_cast<std::size_t>(y) * row);
   r.draw_s = seconds_since(t2);
   if (const GLenum e = glGetError(); e != GL_NO_ERROR) return internal_error("", "OpenGL error " + std::to_string(e) + " while drawing a frame");
+  return Ok{};
+}
+
+Status Renderer::read_surface(std::size_t organ, std::vector<Vec3>& positions, std::vector<Vec3>& normals) const {
+  const Impl& r = *impl_;
+  if (organ >= r.organs.size()) return internal_error("", "read_surface: no drawn surface " + std::to_string(organ));
+  if (!r.context->make_current()) return internal_error("", "EGL: this renderer's context could not be made current");
+  const OrganMesh& o = r.organs[organ];
+  GLint bytes = 0;
+  glBindBuffer(GL_ARRAY_BUFFER, o.vbo);
+  glGetBufferParameteriv(GL_ARRAY_BUFFER, GL_BUFFER_SIZE, &bytes);
+  std::vector<float> data(static_cast<std::size_t>(bytes) / sizeof(float));
+  glGetBufferSubData(GL_ARRAY_BUFFER, 0, bytes, data.data());
+  positions.resize(data.size() / 6), normals.resize(data.size() / 6);
+  for (std::size_t v = 0; v < positions.size(); ++v) {
+    positions[v] = Vec3(data[6 * v], data[6 * v + 1], data[6 * v + 2]);
+    normals[v] = Vec3(data[6 * v + 3], data[6 * v + 4], data[6 * v + 5]);
+  }
+  if (const GLenum e = glGetError(); e != GL_NO_ERROR) return internal_error("", "OpenGL error " + std::to_string(e) + " while reading a surface back");
   return Ok{};
 }
 

@@ -391,9 +391,11 @@ RenderDesc read_render(const std::string& file, const json* j) {
     if (std::filesystem::path(d.video).has_parent_path()) fail(file, o.at("video"), "expected a file name (it is written into the output folder), found \"" + d.video + "\"");
   }
   d.organs = o.boolean("organs", d.organs);
+  d.skinning = static_cast<RenderDesc::Skinning>(o.choice("skinning", {"cpu", "gpu"}, 0));
   d.particles = static_cast<RenderDesc::ParticleView>(o.choice("particles", {"none", "strain"}, 0));
   d.grid = o.boolean("grid", d.grid);
   d.force_arrow = o.boolean("force_arrow", d.force_arrow);
+  d.contacts = o.boolean("contacts", d.contacts);
   if (const json* c = o.get("camera")) {
     Obj cam(file, *c, o.at("camera"));
     CameraDesc& k = d.camera;

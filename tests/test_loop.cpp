@@ -46,7 +46,7 @@ class CostObserver final : public RunObserver {
     ++ticks;
     return Ok{};
   }
-  Status on_frame(const Model&, const State& s) override {
+  Status on_frame(const Model&, const State& s, const TickFindings&) override {
     frame_ticks.push_back(s.tick);
     return Ok{};
   }

@@ -97,7 +97,7 @@ TEST(VtkOutput, SeriesCollectionListsEveryFrameWithItsTime) {
   State s = initial_state(b.model, b.scene);
   for (int f = 0; f < 3; ++f) {
     s.tick = 5 * f;
-    ASSERT_TRUE(w.on_frame(b.model, s).ok());
+    ASSERT_TRUE(w.on_frame(b.model, s, {}).ok());
   }
   ASSERT_TRUE(w.finish().ok());
   const std::string pvd = slurp(dir / "particles.pvd");
@@ -120,11 +120,11 @@ TEST(ProbeOutput, OneRowPerTickWithDisplacement) {
     auto w = ProbeCsvWriter::open(b.model, (dir / "probes.csv").string());
     ASSERT_TRUE(w.ok());
     State s = initial_state(b.model, b.scene);
-    ASSERT_TRUE((*w)->on_frame(b.model, s).ok());
+    ASSERT_TRUE((*w)->on_frame(b.model, s, {}).ok());
     s.tick = 1;
     s.position[b.model.probes[0].particle].z() -= 0.003;
     ASSERT_TRUE((*w)->on_tick(b.model, s).ok());
-    ASSERT_TRUE((*w)->on_frame(b.model, s).ok()) << "a frame on the same tick writes no second row";
+    ASSERT_TRUE((*w)->on_frame(b.model, s, {}).ok()) << "a frame on the same tick writes no second row";
   }
   std::istringstream in(slurp(dir / "probes.csv"));
   std::vector<std::string> lines;

@@ -10,6 +10,8 @@
 
 #include "lapsph/image.h"
 #include "lapsph/render.h"
+#include "lapsph/skinning.h"
+#include "lapsph/step.h"
 
 namespace fs = std::filesystem;
 using namespace lapsph;
@@ -66,6 +68,66 @@ TEST(Render, HeadlessContextDrawsTheDefaultSceneDeterministically) {
   Image d;
   ASSERT_TRUE((*r2)->render(*m, state, d));
   EXPECT_EQ(d.rgb, a.rgb);
+}
+
+// GPU skinning (compute shaders) draws the surface the CPU path draws. The skinned vertices read back
+// from the vertex buffer match eq. 12 evaluated in double to 2 um: the GPU sums about 15 weighted
+// float displacements and adds a float rest position near 0.4 m, whose spacing is 3e-8 m, so a few
+// tens of ulps is the most rounding can explain, while a wrong weight or particle moves a vertex by
+// up to the 5 mm displacement field. Normals agree to 1e-3 rad. Pixels may differ only where an
+// edge crosses a pixel centre by rounding: under 1 % of them, PSNR over 40 dB.
+TEST(Render, GpuSkinningMatchesTheCpuPath) {
+  setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
+  auto m = build(kSceneDir + "/default.json", 160, 120);
+  ASSERT_TRUE(m) << m.error().what();
+  State state;
+  state.position = m->rest_position;
+  for (std::size_t i = 0; i < state.position.size(); ++i)  // a smooth field of up to 5 mm
+    state.position[i] += 0.005 * Vec3(std::sin(30.0 * m->rest_position[i].y()), 0.5 * std::cos(20.0 * m->rest_position[i].x()), std::sin(25.0 * m->rest_position[i].z()));
+  state.velocity.assign(state.position.size(), Vec3::Zero());
+  RenderDesc gpu_desc = m->render;
+  gpu_desc.skinning = RenderDesc::kGpuSkinning;
+  auto cpu = Renderer::create(*m, m->render, default_shader_dir());
+  auto gpu = Renderer::create(*m, gpu_desc, default_shader_dir());
+  ASSERT_TRUE(cpu) << cpu.error().what();
+  ASSERT_TRUE(gpu) << gpu.error().what();
+  Image a, b, b2;
+  ASSERT_TRUE((*cpu)->render(*m, state, a));
+  ASSERT_TRUE((*gpu)->render(*m, state, b));
+  ASSERT_TRUE((*gpu)->render(*m, state, b2));
+  EXPECT_EQ(b.rgb, b2.rgb) << "GPU skinning is deterministic too";
+  std::size_t organ = 0;
+  for (std::size_t k = 0; k < m->bodies.size(); ++k) {
+    const BodyModel& body = m->bodies[k];
+    if (body.surface.triangles.empty()) continue;
+    const std::vector<Vec3> rest(m->rest_position.begin() + body.first, m->rest_position.begin() + body.first + body.count);
+    const std::vector<Vec3> moved(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
+    std::vector<Vec3> exact, cpu_x, cpu_n, gpu_x, gpu_n;
+    skin_vertices(body.skin, body.surface.vertices, rest, moved, {}, exact);
+    ASSERT_TRUE((*cpu)->read_surface(organ, cpu_x, cpu_n));
+    ASSERT_TRUE((*gpu)->read_surface(organ, gpu_x, gpu_n));
+    ++organ;
+    ASSERT_EQ(gpu_x.size(), exact.size());
+    double worst = 0, worst_angle = 0, moved_most = 0;
+    for (std::size_t v = 0; v < exact.size(); ++v) {
+      worst = std::max(worst, (gpu_x[v] - exact[v]).norm());
+      moved_most = std::max(moved_most, (exact[v] - body.surface.vertices[v]).norm());
+      // a vertex whose triangles' areas cancel (decimation leaves a two-triangle sliver on the
+      // kidney) has no normal: exactly zero in double, rounding noise in float; it draws nothing
+      if (cpu_n[v].norm() < 0.5) continue;
+      const double ang = std::acos(std::clamp(gpu_n[v].normalized().dot(cpu_n[v].normalized()), -1.0, 1.0));
+      worst_angle = std::max(worst_angle, ang);
+    }
+    EXPECT_GT(moved_most, 2e-3) << "the field moves the surface, so skinning is tested";
+    EXPECT_LT(worst, 2e-6) << body.name << ": GPU-skinned vertices against eq. 12 in double";
+    EXPECT_LT(worst_angle, 1e-3) << body.name << ": GPU normals against the CPU's";
+  }
+  EXPECT_GT(organ, 0u);
+  auto diff = compare_images(a, b);
+  ASSERT_TRUE(diff);
+  std::printf("  CPU vs GPU skinning: %.4f %% of pixels differ, PSNR %.1f dB\n", 100 * diff->fraction_differing, diff->psnr_db);
+  EXPECT_LT(diff->fraction_differing, 0.01);
+  EXPECT_GT(diff->psnr_db, 40.0);
 }
 
 // The laparoscope pivots about its trocar: at every scripted pose the shaft passes through the port,
@@ -180,4 +242,71 @@ TEST(Render, BadResolutionAndMissingShadersAreRefused) {
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().what().find("organ.vert"), std::string::npos) << r.error().what();
   EXPECT_NE(r.error().what().find("missing shader file"), std::string::npos) << r.error().what();
+}
+
+// A missing compute shader is named when the scene asks for GPU skinning.
+TEST(Render, GpuSkinningNamesAMissingComputeShader) {
+  auto m = build(kSceneDir + "/fig3_block.json", 64, 48);
+  ASSERT_TRUE(m) << m.error().what();
+  const fs::path dir = fs::temp_directory_path() / "lapsph_no_skin_shader";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  for (const auto& f : fs::directory_iterator(default_shader_dir()))
+    if (f.path().filename() != "skin.comp") fs::copy_file(f.path(), dir / f.path().filename());
+  RenderDesc desc = m->render;
+  desc.skinning = RenderDesc::kGpuSkinning;
+  auto r = Renderer::create(*m, desc, dir.string());
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().what().find("skin.comp"), std::string::npos) << r.error().what();
+  EXPECT_NE(r.error().what().find("missing shader file"), std::string::npos) << r.error().what();
+  desc.skinning = RenderDesc::kCpuSkinning;
+  EXPECT_TRUE(Renderer::create(*m, desc, dir.string())) << "the CPU path does not need it";
+  fs::remove_all(dir);
+}
+
+// The contact-points debug view draws the organ particles an instrument touched in the last
+// substep, in cyan, where they project, through the probe that hides them; a frame given no
+// contacts has no cyan at all.
+TEST(Render, ContactPointsViewDrawsTheTickContacts) {
+  setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
+  auto scene = load_scene(kSceneDir + "/mask_drag.json");
+  ASSERT_TRUE(scene) << scene.error().what();
+  scene->render.width = 320, scene->render.height = 180;
+  scene->render.contacts = true;
+  scene->render.particles = RenderDesc::kNone;
+  scene->instruments[0].keyframes[0].insertion = 0.0935;  // pressed 1.5 mm in from the start
+  auto m = build_model(*scene);
+  ASSERT_TRUE(m) << m.error().what();
+  State state = initial_state(*m, *scene);
+  Scratch scratch = make_scratch(*m);
+  ThreadPool pool(1);
+  for (int t = 0; t < 5; ++t) step_tick(*m, scripted_controls(*m, state_time(*m, state)), state, scratch, pool);
+  ASSERT_FALSE(scratch.failure.failed) << scratch.failure.message;
+  const TickFindings found = tick_findings(scratch);
+  ASSERT_GE(found.contact_points.size(), 3u) << "the pressed ball touches the pad";
+  auto r = Renderer::create(*m, m->render, default_shader_dir());
+  ASSERT_TRUE(r) << r.error().what();
+  Image with, without;
+  ASSERT_TRUE((*r)->render(*m, state, with, found));
+  ASSERT_TRUE((*r)->render(*m, state, without));
+  auto cyan = [](const Image& im, int x, int y) {
+    const std::uint8_t* p = &im.rgb[3 * (static_cast<std::size_t>(y) * im.width + x)];
+    return p[1] > 150 && p[2] > 150 && p[0] < 100;
+  };
+  long cyan_with = 0, cyan_without = 0;
+  for (int y = 0; y < with.height; ++y)
+    for (int x = 0; x < with.width; ++x) cyan_with += cyan(with, x, y), cyan_without += cyan(without, x, y);
+  EXPECT_EQ(cyan_without, 0);
+  EXPECT_GT(cyan_with, 10);
+  // each contact point lands where the camera projects it
+  const CameraPose pose = camera_pose(m->render.camera, state_time(*m, state));
+  const Mat4 vp = projection_matrix(pose.fov_rad, 320.0 / 180.0) * view_matrix(pose);
+  int on_target = 0;
+  for (const Vec3& p : found.contact_points) {
+    const Eigen::Vector4d c = vp * Eigen::Vector4d(p.x(), p.y(), p.z(), 1.0);
+    const int x = static_cast<int>(std::floor((0.5 * c.x() / c.w() + 0.5) * 320)), y = static_cast<int>(std::floor((0.5 - 0.5 * c.y() / c.w()) * 180));
+    if (x < 0 || y < 0 || x >= 320 || y >= 180) continue;
+    on_target += cyan(with, x, y);
+  }
+  EXPECT_GT(on_target, static_cast<int>(found.contact_points.size()) / 2) << "of " << found.contact_points.size();
 }

@@ -33,7 +33,8 @@ class RunObserver {
  public:
   virtual ~RunObserver() = default;
   virtual Status on_tick(const Model&, const State&) { return Ok{}; }   // after every tick
-  virtual Status on_frame(const Model&, const State&) { return Ok{}; }  // tick 0, then every k ticks
+  // tick 0, then every k ticks; `found` is what that tick found besides the state (contacts)
+  virtual Status on_frame(const Model&, const State&, const TickFindings& /*found*/) { return Ok{}; }
 };
 
 struct PacingReport {

@@ -27,7 +27,7 @@ class ProbeCsvWriter final : public RunObserver {
  public:
   static Expected<std::unique_ptr<ProbeCsvWriter>> open(const Model& model, const std::string& path);
   Status on_tick(const Model& model, const State& state) override;
-  Status on_frame(const Model& model, const State& state) override;  // writes the tick-0 row
+  Status on_frame(const Model& model, const State& state, const TickFindings& found) override;  // writes the tick-0 row
 
  private:
   Status write_row(const Model& model, const State& state);
@@ -41,7 +41,7 @@ class VtkSeriesWriter final : public RunObserver {
   // `surfaces`: the skinned organ surfaces (.vtp) instead of the particles (.vtu)
   VtkSeriesWriter(std::string dir, std::string stem, bool surfaces = false)
       : dir_(std::move(dir)), stem_(std::move(stem)), surfaces_(surfaces) {}
-  Status on_frame(const Model& model, const State& state) override;
+  Status on_frame(const Model& model, const State& state, const TickFindings& found) override;
   Status finish();  // writes the .pvd collection for the frames written so far
   const std::vector<std::string>& files() const { return files_; }
 
@@ -69,7 +69,7 @@ class FrameWriter final : public RunObserver {
  public:
   static Expected<std::unique_ptr<FrameWriter>> open(const Model& model, const std::string& dir, Renderer& renderer, RenderInfo& info);
   ~FrameWriter() override;
-  Status on_frame(const Model& model, const State& state) override;
+  Status on_frame(const Model& model, const State& state, const TickFindings& found) override;
   void finish();  // closes the video
   const std::vector<std::string>& files() const { return files_; }
   const Image& last_frame() const { return image_; }
@@ -112,7 +112,7 @@ class InstrumentCsvWriter final : public RunObserver {
  public:
   static Expected<std::unique_ptr<InstrumentCsvWriter>> open(const Model& model, const std::string& path);
   Status on_tick(const Model& model, const State& state) override;
-  Status on_frame(const Model& model, const State& state) override;  // writes the tick-0 rows
+  Status on_frame(const Model& model, const State& state, const TickFindings& found) override;  // writes the tick-0 rows
   const std::vector<InstrumentStats>& stats() const { return stats_; }
 
  private:

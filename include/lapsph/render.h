@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "lapsph/model.h"
+#include "lapsph/scratch.h"
 #include "lapsph/state.h"
 
 namespace lapsph {
@@ -48,14 +49,19 @@ class Renderer {
   Renderer(const Renderer&) = delete;
   Renderer& operator=(const Renderer&) = delete;
 
-  // Skins the organ surfaces (eq. 12) to `state`, draws the frame and reads it back.
-  Status render(const Model& model, const State& state, Image& out);
+  // Skins the organ surfaces (eq. 12) to `state`, draws the frame and reads it back. `found` feeds
+  // the contact-points debug view (what the tick that made `state` found).
+  Status render(const Model& model, const State& state, Image& out, const TickFindings& found = {});
   // The same with a given camera pose.
-  Status render(const Model& model, const State& state, const CameraPose& pose, Image& out);
+  Status render(const Model& model, const State& state, const CameraPose& pose, Image& out, const TickFindings& found = {});
 
   // Draws the meshes as last uploaded, without skinning or upload, and reads the frame back: the
   // bare draw that benchmarks set beside a full frame.
   Status redraw(const CameraPose& pose, Image& out);
+
+  // The vertex buffer of the `organ`-th drawn surface as the last render left it (positions and
+  // normals, read back from OpenGL): what was drawn, whichever side skinned it.
+  Status read_surface(std::size_t organ, std::vector<Vec3>& positions, std::vector<Vec3>& normals) const;
 
   const std::string& gl_renderer() const;  // GL_RENDERER
   const std::string& gl_version() const;   // GL_VERSION

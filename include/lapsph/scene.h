@@ -202,8 +202,12 @@ struct RenderDesc {
   CameraDesc camera;
   enum ParticleView { kNone, kStrain } particles = kNone;  // debug: particles as point sprites
   bool organs = true;               // draw the organs' skinned surfaces
+  // where the surfaces are skinned (eq. 12): on the CPU, or in compute shaders that write the
+  // vertex buffer (bench/bench_render.cpp measures both)
+  enum Skinning { kCpuSkinning, kGpuSkinning } skinning = kCpuSkinning;
   bool grid = false;                // debug: the occupied cells of a uniform grid of the particles (paper Fig. 4)
   bool force_arrow = false;         // debug: each load's force at its particles' centre, each instrument's contact force
+  bool contacts = false;            // debug: organ particles touching an instrument, drawn through everything
   std::string json_path;
 };
 

@@ -4,6 +4,7 @@
 #include <array>
 #include <limits>
 #include <memory>
+#include <span>
 #include <string>
 #include <cmath>
 #include <cstdint>
@@ -116,5 +117,11 @@ struct Scratch {
 };
 
 Scratch make_scratch(const Model& model);
+
+// What the last tick found besides the state, read-only, for debug views (valid until the next tick).
+struct TickFindings {
+  std::span<const Vec3> contact_points;  // organ particles touching an instrument in the last substep
+};
+inline TickFindings tick_findings(const Scratch& s) { return {s.contact.contact_points}; }
 
 }  // namespace lapsph

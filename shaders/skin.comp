@@ -1,0 +1,21 @@
+#version 450 core
+// GPU skinning, pass 1 (paper eq. 12): x_v = X_v + sum_j w_vj u_j, one invocation per surface vertex.
+// Writes the positions into the vertex buffer the draw reads (6 floats a vertex: position, normal).
+layout(local_size_x = 64) in;
+layout(std430, binding = 0) writeonly buffer Vertices { float vertex[]; };
+layout(std430, binding = 1) readonly buffer Rest { vec4 rest[]; };            // X_v
+layout(std430, binding = 2) readonly buffer Begin { uint begin[]; };          // CSR offsets, vertices + 1
+layout(std430, binding = 3) readonly buffer Particle { uint particle[]; };    // j
+layout(std430, binding = 4) readonly buffer Weight { float weight[]; };       // w_vj, summing to 1
+layout(std430, binding = 5) readonly buffer Displacement { vec4 displacement[]; };  // u_j, this frame
+uniform uint vertex_count;
+void main() {
+  uint v = gl_GlobalInvocationID.x;
+  if (v >= vertex_count) return;
+  vec3 u = vec3(0.0);
+  for (uint a = begin[v]; a < begin[v + 1u]; ++a) u += weight[a] * displacement[particle[a]].xyz;
+  vec3 x = rest[v].xyz + u;
+  vertex[6u * v] = x.x;
+  vertex[6u * v + 1u] = x.y;
+  vertex[6u * v + 2u] = x.z;
+}
