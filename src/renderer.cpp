@@ -434,7 +434,7 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     if (!d.organs) break;
     if (!gpu_skinning) {
       glBindBuffer(GL_ARRAY_BUFFER, o.vbo);
-      glBufferSubData(GL_ARRAY_BUFFER, 0, static_cast<GLsizeiptr>(o.interleaved.size() * sizeof(float)), o.interleaved.data());
+      glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(o.interleaved.size() * sizeof(float)), o.interleaved.data(), GL_STREAM_DRAW);
       continue;
     }
     // GPU skinning: the displacements up, then one pass for positions and one for normals, which
