@@ -65,7 +65,8 @@ usage:
           --voxel M                  mesh voxelisation edge in m (default spacing / 4)
         sampling: --particles N (a target count) or --spacing M; --near-surface refines the
           surface layer (8x density)
-        surface: --smoothing K (Taubin iterations, default 10), --triangles T (decimate to T)
+        surface: --smoothing K (Taubin iterations, default 10), --blur S (Gaussian sigma on the
+                 mask before extraction, voxels, default 1; 0: binary), --triangles T (decimate to T)
       A progress bar is drawn when stderr is a terminal.
   lapsph compare A.png B.png [--threshold T] [--max-abs N] [--max-fraction F] [--min-psnr DB]
                  [--min-ssim S] [--diff DIFF.png]
@@ -392,6 +393,10 @@ int cmd_prepare(const std::vector<std::string>& a) {
     } else if (s == "--smoothing") {
       if (!whole(0, 1000, n)) return usage_error("prepare: " + error);
       r.smoothing = static_cast<int>(n);
+    } else if (s == "--blur") {
+      if (!values(1, x)) return usage_error("prepare: " + error);
+      if (!(x[0] >= 0 && x[0] <= 10)) return usage_error("prepare: --blur: expected a sigma from 0 to 10 voxels, found '" + a[i] + "'");
+      r.blur_voxels = x[0];
     } else if (s == "--triangles") {
       if (!whole(8, 1e8, n)) return usage_error("prepare: " + error);
       r.triangles = n;

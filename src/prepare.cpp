@@ -44,7 +44,7 @@ std::string OrganRecipe::describe() const {
   if (o.opening || o.closing) s << " opening=" << o.opening << " closing=" << o.closing;
   if (o.kind == OrganSource::kMesh) s << " scale=" << num(o.mesh_scale) << " voxel=" << num(o.voxel);
   s << (particles ? " particles=" + std::to_string(particles) : " spacing=" + num(spacing));
-  s << " near_surface=" << (near_surface ? "true" : "false") << " smoothing=" << smoothing << " triangles=" << triangles
+  s << " near_surface=" << (near_surface ? "true" : "false") << " smoothing=" << smoothing << " blur_voxels=" << num(blur_voxels) << " triangles=" << triangles
     << " skin_support=" << num(skin_support);
   return s.str();
 }
@@ -142,7 +142,7 @@ Expected<PreparedOrgan> prepare_organ(const OrganRecipe& r, const std::string& s
   if (mesh) {
     out.surface = std::move(*mesh);
   } else {
-    out.surface = extract_surface(*mask);
+    out.surface = extract_surface(*mask, r.blur_voxels);
     report(progress, "smoothing", 0.65);
     taubin_smooth(out.surface, r.smoothing);
   }

@@ -358,6 +358,8 @@ OrganRecipe read_organ(Obj& b, const std::string& directory) {
     const double smoothing = o.non_negative("smoothing", "number of Taubin iterations", r.smoothing);
     if (smoothing != std::floor(smoothing) || smoothing > 1000) fail(file, o.at("smoothing"), "expected a whole number up to 1000, found " + fmt(smoothing));
     r.smoothing = static_cast<int>(smoothing);
+    r.blur_voxels = o.non_negative("blur_voxels", "Gaussian sigma in voxels", r.blur_voxels);
+    if (r.blur_voxels > 10) fail(file, o.at("blur_voxels"), "expected a sigma from 0 (the binary mask) to 10 voxels, found " + fmt(r.blur_voxels));
     const double triangles = o.non_negative("triangles", "triangle count", 0);
     if (triangles != std::floor(triangles) || (triangles > 0 && triangles < 8) || triangles > 1e8)
       fail(file, o.at("triangles"), "expected 0 (keep all) or a whole count from 8 to 1e8, found " + fmt(triangles));

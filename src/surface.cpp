@@ -2,6 +2,8 @@
 #include "lapsph/surface.h"
 
 #include <algorithm>
+#include <cmath>
+#include <functional>
 #include <map>
 #include <unordered_map>
 
@@ -32,19 +34,74 @@ std::int64_t TriangleMesh::open_or_inconsistent_edges() const {
   return bad;
 }
 
-TriangleMesh extract_surface(const OrganMask& mask) {
+namespace {
+
+// Separable Gaussian blur (sigma in nodes, truncated at 3 sigma, weights summing to 1) of a field on
+// an nx x ny x nz grid, zero beyond it.
+void gaussian_blur(std::vector<double>& field, std::int64_t nx, std::int64_t ny, std::int64_t nz, double sigma) {
+  const auto radius = static_cast<std::int64_t>(std::ceil(3.0 * sigma));
+  std::vector<double> w(static_cast<std::size_t>(2 * radius + 1));
+  double total = 0.0;
+  for (std::int64_t k = -radius; k <= radius; ++k) total += w[static_cast<std::size_t>(k + radius)] = std::exp(-0.5 * static_cast<double>(k * k) / (sigma * sigma));
+  for (double& x : w) x /= total;
+  std::vector<double> out(field.size());
+  const std::int64_t n[3] = {nx, ny, nz}, stride[3] = {1, nx, nx * ny};
+  for (int axis = 0; axis < 3; ++axis) {
+    for (std::int64_t c = 0; c < nz; ++c)
+      for (std::int64_t b = 0; b < ny; ++b)
+        for (std::int64_t a = 0; a < nx; ++a) {
+          const std::int64_t at[3] = {a, b, c}, index = (c * ny + b) * nx + a;
+          double sum = 0.0;
+          for (std::int64_t k = -radius; k <= radius; ++k) {
+            const std::int64_t m = at[axis] + k;
+            if (m < 0 || m >= n[axis]) continue;
+            sum += w[static_cast<std::size_t>(k + radius)] * field[static_cast<std::size_t>(index + k * stride[axis])];
+          }
+          out[static_cast<std::size_t>(index)] = sum;
+        }
+    field.swap(out);
+  }
+}
+
+}  // namespace
+
+TriangleMesh extract_surface(const OrganMask& mask, double blur_voxels) {
   const Volume& v = *mask.volume;
-  // nodes of the padded grid: node (a, b, c) is voxel (a - 1, b - 1, c - 1); outside the volume is outside
-  const std::int64_t nx = v.dims[0] + 2, ny = v.dims[1] + 2, nz = v.dims[2] + 2;
-  auto node = [&](std::int64_t a, std::int64_t b, std::int64_t c) { return (c * ny + b) * nx + a; };
-  // the mask on the padded node grid, so a cube's corners are plain lookups
-  std::vector<std::uint8_t> padded(static_cast<std::size_t>(nx * ny * nz), 0);
+  const bool blurred = blur_voxels > 0.0;
+  // nodes of a grid around the mask's voxels, padded so that the (blurred) field is 0 on its faces:
+  // node (a, b, c) is voxel lo + (a, b, c) - pad; outside the volume is outside
+  const std::int64_t pad = 1 + (blurred ? static_cast<std::int64_t>(std::ceil(3.0 * blur_voxels)) : 0);
+  std::int64_t lo[3] = {v.dims[0], v.dims[1], v.dims[2]}, hi[3] = {-1, -1, -1};
   for (std::int64_t k = 0; k < v.dims[2]; ++k)
     for (std::int64_t j = 0; j < v.dims[1]; ++j)
       for (std::int64_t i = 0; i < v.dims[0]; ++i)
-        padded[static_cast<std::size_t>(node(i + 1, j + 1, k + 1))] = mask.inside[static_cast<std::size_t>(v.index(i, j, k))] != 0;
+        if (mask.inside[static_cast<std::size_t>(v.index(i, j, k))]) {
+          const std::int64_t at[3] = {i, j, k};
+          for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], at[d]), hi[d] = std::max(hi[d], at[d]);
+        }
+  if (hi[0] < 0) return {};
+  const std::int64_t nx = hi[0] - lo[0] + 1 + 2 * pad, ny = hi[1] - lo[1] + 1 + 2 * pad, nz = hi[2] - lo[2] + 1 + 2 * pad;
+  auto node = [&](std::int64_t a, std::int64_t b, std::int64_t c) { return (c * ny + b) * nx + a; };
+  // the indicator (1 inside, 0 outside) on the node grid, blurred when asked, so a cube's corners
+  // are plain lookups
+  std::vector<double> field(static_cast<std::size_t>(nx * ny * nz), 0.0);
+  for (std::int64_t k = lo[2]; k <= hi[2]; ++k)
+    for (std::int64_t j = lo[1]; j <= hi[1]; ++j)
+      for (std::int64_t i = lo[0]; i <= hi[0]; ++i)
+        field[static_cast<std::size_t>(node(i - lo[0] + pad, j - lo[1] + pad, k - lo[2] + pad))] = mask.inside[static_cast<std::size_t>(v.index(i, j, k))] != 0;
+  // the iso-level: 1/2 for the binary mask; for the blurred field, the level that keeps as many
+  // nodes inside as the mask has voxels, so the blur's shrinking of convex parts (about
+  // sigma^2 / R) does not take volume away
+  double iso = 0.5;
+  if (blurred) {
+    gaussian_blur(field, nx, ny, nz, blur_voxels);
+    std::vector<double> sorted(field);
+    const auto rank = static_cast<std::ptrdiff_t>(std::min<std::int64_t>(mask.voxels, static_cast<std::int64_t>(sorted.size())) - 1);
+    std::nth_element(sorted.begin(), sorted.begin() + rank, sorted.end(), std::greater<>());
+    iso = std::clamp(sorted[static_cast<std::size_t>(rank)], 0.2, 0.8);
+  }
   auto node_position = [&](std::int64_t n) {
-    return v.position(static_cast<double>(n % nx - 1), static_cast<double>((n / nx) % ny - 1), static_cast<double>(n / (nx * ny) - 1));
+    return v.position(static_cast<double>(n % nx - pad + lo[0]), static_cast<double>((n / nx) % ny - pad + lo[1]), static_cast<double>(n / (nx * ny) - pad + lo[2]));
   };
 
   TriangleMesh mesh;
@@ -55,7 +112,14 @@ TriangleMesh extract_surface(const OrganMask& mask) {
     auto it = edge_vertex.find(key);
     if (it != edge_vertex.end()) return it->second;
     const auto id = static_cast<std::int32_t>(mesh.vertices.size());
-    mesh.vertices.push_back(0.5 * (node_position(p) + node_position(q)));  // iso 1/2 between 0 and 1
+    if (!blurred) {
+      mesh.vertices.push_back(0.5 * (node_position(p) + node_position(q)));  // iso 1/2 between 0 and 1
+    } else {
+      // the iso-level interpolated linearly along the edge, kept off its ends (no zero-area triangles)
+      const double fp = field[static_cast<std::size_t>(p)], fq = field[static_cast<std::size_t>(q)];
+      const double t = std::clamp((iso - fp) / (fq - fp), 0.01, 0.99);
+      mesh.vertices.push_back(node_position(p) + t * (node_position(q) - node_position(p)));
+    }
     edge_vertex.emplace(key, id);
     return id;
   };
@@ -71,12 +135,11 @@ TriangleMesh extract_surface(const OrganMask& mask) {
     for (std::int64_t b = 0; b + 1 < ny; ++b)
       for (std::int64_t a = 0; a + 1 < nx; ++a) {
         const std::int64_t base = node(a, b, c);
-        int count = 0;
-        for (int k = 0; k < 8; ++k) count += padded[static_cast<std::size_t>(base + step[k])];
-        if (count == 0 || count == 8) continue;
         std::int64_t corner[8];
         bool in[8];
-        for (int k = 0; k < 8; ++k) corner[k] = base + step[k], in[k] = padded[static_cast<std::size_t>(corner[k])] != 0;
+        int count = 0;
+        for (int k = 0; k < 8; ++k) corner[k] = base + step[k], in[k] = field[static_cast<std::size_t>(corner[k])] >= iso, count += in[k];
+        if (count == 0 || count == 8) continue;
         for (const auto& tet : kTets) {
           std::int64_t ins[4], outs[4];
           int ni = 0, no = 0;

@@ -254,17 +254,21 @@ TEST(Cli, GoldenImagesRenderHeadlessAndMatch) {
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
   for (const std::string scene : {"default", "fig3_block", "kidney_mesh", "mask_drag"}) {
     const fs::path out = dir / scene;
-    Result r = lapsph("run " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/" + scene + ".json --duration 0.1 --resolution 320x240 --out " + out.string());
+    // mask_drag at 0.3 s, once its probe is pressed in and shows its contact points
+    const bool pressed = scene == "mask_drag";
+    Result r = lapsph("run " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/" + scene + ".json --duration " + (pressed ? "0.3" : "0.1") +
+                      " --resolution 320x240 --out " + out.string());
     ASSERT_EQ(r.code, 0) << r.output;
-    ASSERT_TRUE(fs::exists(out / "frame_000005.png")) << scene << ": " << r.output;
+    const fs::path last = out / (pressed ? "frame_000015.png" : "frame_000005.png");
+    ASSERT_TRUE(fs::exists(last)) << scene << ": " << r.output;
     auto j = nlohmann::json::parse(slurp(out / "summary.json"));
     const std::string made_by = j["render"]["gl_renderer"].get<std::string>() + " | " + j["render"]["gl_version"].get<std::string>();
-    Result exact = lapsph("compare " + golden + "/" + scene + ".png " + (out / "frame_000005.png").string() + " --diff " + (out / "diff.png").string());
+    Result exact = lapsph("compare " + golden + "/" + scene + ".png " + last.string() + " --diff " + (out / "diff.png").string());
     std::printf("  %s (%s):\n%s", scene.c_str(), made_by.c_str(), exact.output.c_str());
     if (made_by == renderer) {
       EXPECT_NE(exact.output.find("max_abs_diff 0\n"), std::string::npos) << scene << ": the same renderer must give the same pixels";
     }
-    Result near = lapsph("compare " + golden + "/" + scene + ".png " + (out / "frame_000005.png").string() +
+    Result near = lapsph("compare " + golden + "/" + scene + ".png " + last.string() +
                          " --threshold 8 --max-fraction 0.005 --min-psnr 38 --min-ssim 0.985");
     EXPECT_EQ(near.code, 0) << scene << ":\n" << near.output;
   }

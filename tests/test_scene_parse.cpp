@@ -194,3 +194,27 @@ TEST(SceneParse, TopLevelNotAnObject) {
 TEST(SceneParse, NegativeRampTime) {
   expect_error(edit(kBeamScene, "\"ramp\": 0.005", "\"ramp\": -1"), "loads[0].ramp", "non-negative duration in s, found -1");
 }
+
+// The render settings this issue added: where skinning runs, the contact-points view; and the CT
+// surface's blur, bounded.
+TEST(SceneParse, RenderSkinningContactsAndSurfaceBlur) {
+  const std::string scene = R"({"format": "lapsph-scene", "version": 1,
+    "materials": {"m": {"youngs_modulus": 1e4, "poisson_ratio": 0.3, "density": 1000}},
+    "bodies": [{"name": "liver", "material": "m", "particles": 500,
+                "volume": {"file": "ct.nii.gz", "label": 5}, "surface": {"blur_voxels": 1.5}}],
+    "render": {"skinning": "gpu", "contacts": true, "camera": {"type": "free", "eye": [0, -0.3, 0], "target": [0, 0, 0]}}})";
+  auto s = parse_scene(scene, "scenes/ok.json");
+  ASSERT_TRUE(s) << s.error().what();
+  EXPECT_EQ(s->render.skinning, RenderDesc::kGpuSkinning);
+  EXPECT_TRUE(s->render.contacts);
+  ASSERT_TRUE(s->bodies[0].organ);
+  EXPECT_EQ(s->bodies[0].organ->blur_voxels, 1.5);
+  auto defaults = parse_scene(edit(edit(scene, "\"skinning\": \"gpu\", \"contacts\": true, ", ""), "\"surface\": {\"blur_voxels\": 1.5}", "\"surface\": {}"), "scenes/ok.json");
+  ASSERT_TRUE(defaults) << defaults.error().what();
+  EXPECT_EQ(defaults->render.skinning, RenderDesc::kCpuSkinning);
+  EXPECT_FALSE(defaults->render.contacts);
+  EXPECT_EQ(defaults->bodies[0].organ->blur_voxels, 1.0);
+  expect_error(edit(scene, "\"gpu\"", "\"vulkan\""), "render.skinning", "vulkan");
+  expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": 12"), "bodies[0].surface.blur_voxels", "from 0 (the binary mask) to 10 voxels, found 12");
+  expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": -1"), "bodies[0].surface.blur_voxels", "found -1");
+}

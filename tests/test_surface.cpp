@@ -2,6 +2,7 @@
 // and smoothed without shrinking.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <numbers>
 
 #include "lapsph/surface.h"
@@ -43,6 +44,40 @@ TEST(Surface, ClosedOutwardAndEnclosingTheVoxels) {
     // the iso-1/2 surface cuts voxel corners and fills notches about equally: measured -0.5 % here
     EXPECT_NEAR(enclosed, m->volume_m3, 0.02 * m->volume_m3);
   }
+}
+
+// The blurred indicator (extract_surface's blur_voxels) removes the voxel staircase: on a voxelised
+// ball of radius 12 voxels, the spread of the vertices' distances from the centre (the terraces'
+// height) falls at least 2.5x below the binary surface's, while the mean radius stays within 0.1
+// voxel of the ball's (the volume-keeping iso-level undoes the blur's sigma^2 / R = 0.08 voxel
+// shrinkage) and the volume within 2 % of the ball's (measured +0.8 %; the voxel count itself is
+// -1.2 % off it). The mesh stays closed and outward.
+TEST(Surface, BlurredIndicatorRemovesTheVoxelStaircase) {
+  Volume v = ball(12, false);
+  auto m = select_label(v, 1, "t.json", "x");
+  ASSERT_TRUE(m.ok());
+  const int n = v.dims[0];
+  const Vec3 centre = v.position(n / 2.0, n / 2.0, n / 2.0);
+  auto radii = [&](const TriangleMesh& mesh, double& mean, double& spread) {
+    mean = 0, spread = 0;
+    for (const Vec3& x : mesh.vertices) mean += (x - centre).norm() / 0.001;
+    mean /= static_cast<double>(mesh.vertices.size());
+    for (const Vec3& x : mesh.vertices) spread += std::pow((x - centre).norm() / 0.001 - mean, 2);
+    spread = std::sqrt(spread / static_cast<double>(mesh.vertices.size()));
+  };
+  const TriangleMesh binary = extract_surface(*m), blurred = extract_surface(*m, 1.0);
+  double binary_mean, binary_spread, blurred_mean, blurred_spread;
+  radii(binary, binary_mean, binary_spread);
+  radii(blurred, blurred_mean, blurred_spread);
+  std::printf("  radius (voxels): binary %.3f +- %.3f, blurred %.3f +- %.3f; volume %.4g vs voxels %.4g m^3\n", binary_mean, binary_spread,
+              blurred_mean, blurred_spread, blurred.enclosed_volume(), m->volume_m3);
+  EXPECT_EQ(blurred.open_or_inconsistent_edges(), 0);
+  EXPECT_GT(blurred.enclosed_volume(), 0.0);
+  EXPECT_LT(blurred_spread, binary_spread / 2.5);
+  EXPECT_NEAR(blurred_mean, 12.0, 0.1);
+  const double sphere = 4.0 / 3.0 * std::numbers::pi * std::pow(0.012, 3);
+  EXPECT_NEAR(blurred.enclosed_volume(), sphere, 0.02 * sphere);
+  EXPECT_EQ(extract_surface(*m, 0.0).vertices, binary.vertices) << "sigma 0 is the binary surface";
 }
 
 TEST(Surface, TaubinSmoothingChangesTheVolumeByUnderOnePercent) {

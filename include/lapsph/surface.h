@@ -22,8 +22,16 @@ struct TriangleMesh {
   std::int64_t open_or_inconsistent_edges() const;
 };
 
-// The boundary of the mask's voxels at the iso-level 1/2 between voxel centres.
-TriangleMesh extract_surface(const OrganMask& mask);
+// The boundary of the mask's voxels at the iso-level 1/2 between voxel centres. With
+// `blur_voxels` > 0 the indicator (1 inside, 0 outside) is first blurred by a Gaussian of that sigma
+// (in voxels, along each axis), and each vertex is placed where the blurred field crosses the
+// iso-level along its edge. The binary surface's vertices sit on the voxel staircase, whose terraces
+// on a gently sloping face are many voxels long and survive any Taubin smoothing that keeps the
+// shape; the blurred field crosses the level smoothly there. At level 1/2 the blur would shrink a
+// convex region of radius R by about sigma^2 / R (0.3 mm at R = 3 cm and sigma = one 3 mm voxel);
+// the level is instead the one that keeps as many grid nodes inside as the mask has voxels, so the
+// volume is kept. Parts thinner than about a sigma still fade out.
+TriangleMesh extract_surface(const OrganMask& mask, double blur_voxels = 0.0);
 
 // Taubin smoothing: `iterations` pairs of a shrinking (lambda) and an inflating (mu) Laplacian step.
 void taubin_smooth(TriangleMesh& mesh, int iterations, double lambda = 0.5, double mu = -0.53);
