@@ -1,4 +1,5 @@
 // The lapsph command line. Exit codes: 0 ok, 2 bad input, 1 internal failure.
+#include <array>
 #include <charconv>
 #include <chrono>
 #include <memory>
@@ -43,6 +44,9 @@ usage:
         --resolution WxH   rendered frame size, overriding render.width and render.height
         --replay FILE  drive the instruments from a recording (a run's instruments.csv) instead of
                        the scene's keyframes; a recording cut off mid-row replays to its last whole tick
+        --camera EX,EY,EZ,TX,TY,TZ   render through a free camera at eye E looking at target T (m,
+                       patient frame) instead of the scene's camera, lit from the eye: to watch a
+                       replay from another viewpoint (turns rendering on if the scene had none)
       A scene with instruments also writes instruments.csv: controls, contact and haptic force.
   lapsph mask-study SCENE [--out DIR] [--threads N] [--from S] [--duration S]
       Run a scene with an instrument twice, with and without the pressure mask (eq. 11), and compare
@@ -114,6 +118,7 @@ struct RunArgs {
   bool realtime = false;
   int width = 0, height = 0;  // --resolution overrides render.width/height
   std::string replay;         // --replay FILE: instruments from a recording
+  std::optional<std::array<double, 6>> camera;  // --camera: a free camera's eye and target, m
   double from = 0.0;          // mask-study --from S
 };
 
@@ -164,6 +169,23 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
     } else if (allow_options && s == "--replay") {
       auto v = value("--replay"); if (!v) return std::nullopt;
       r.replay = *v;
+    } else if (allow_options && s == "--camera") {
+      auto v = value("--camera"); if (!v) return std::nullopt;
+      std::array<double, 6> x{};
+      const char* p = v->data();
+      const char* end = v->data() + v->size();
+      bool ok = true;
+      for (std::size_t k = 0; k < 6 && ok; ++k) {
+        auto res = std::from_chars(p, end, x[k]);
+        ok = res.ec == std::errc() && std::isfinite(x[k]) && (k == 5 ? res.ptr == end : res.ptr < end && *res.ptr == ',');
+        p = res.ptr + 1;
+      }
+      if (ok) ok = (Vec3(x[0], x[1], x[2]) - Vec3(x[3], x[4], x[5])).norm() > 0;
+      if (!ok) {
+        error = "--camera: expected EX,EY,EZ,TX,TY,TZ (an eye and a different target, m), found '" + *v + "'";
+        return std::nullopt;
+      }
+      r.camera = x;
     } else if (allow_options && s == "--from") {
       auto v = value("--from"); if (!v) return std::nullopt;
       auto res = std::from_chars(v->data(), v->data() + v->size(), r.from);
@@ -202,6 +224,17 @@ int cmd_run(const RunArgs& args) {
   if (!scene) return report_error(scene.error());
   if (args.duration) scene->simulation.duration = *args.duration;
   if (args.width) scene->render.width = args.width, scene->render.height = args.height;
+  if (args.camera) {
+    // a free camera for replay; the light is at the eye, reaching the target at half strength or more
+    CameraDesc& c = scene->render.camera;
+    const auto& x = *args.camera;
+    scene->render.enabled = true;
+    c.kind = CameraDesc::kFree;
+    c.eye = Vec3(x[0], x[1], x[2]), c.target = Vec3(x[3], x[4], x[5]);
+    const Vec3 forward = (c.target - c.eye).normalized();
+    if ((c.up - c.up.dot(forward) * forward).norm() < 1e-3 * c.up.norm()) c.up = std::abs(forward.z()) < 0.9 ? Vec3::UnitZ() : Vec3::UnitY();
+    c.light_range = std::max(c.light_range, (c.target - c.eye).norm());
+  }
   OrganProgress progress;
   auto built = build_model(*scene, build_limits(progress));
   if (!built) return report_error(built.error());

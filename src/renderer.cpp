@@ -1,7 +1,8 @@
-// The frame: organs skinned to their particles on the CPU (eq. 12), lit from the scope tip, plus the
-// debug views (particles coloured by strain, the occupied grid cells of paper Fig. 4, the load force
-// as an arrow), drawn with OpenGL 4.5 core into a framebuffer object and read back. OpenGL is used
-// here and nowhere else (libepoxy loads it).
+// The frame: organs skinned to their particles (eq. 12) on the CPU or in compute shaders, lit from
+// the scope tip, the instruments at their poses, plus the debug views (particles coloured by strain
+// or stress, the contact points, the occupied grid cells of paper Fig. 4, force arrows), drawn with
+// OpenGL 4.5 core into a framebuffer object and read back. OpenGL is used here and nowhere else
+// (libepoxy loads it).
 #include <epoxy/gl.h>
 
 #include <algorithm>
@@ -336,17 +337,32 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     }
   // debug geometry
   r.point_data.clear();
-  if (d.particles == RenderDesc::kStrain) {
+  if (d.particles != RenderDesc::kNone) {
     const bool elastic = model.elastic.enabled && !model.elastic.neighbor_begin.empty();
     if (elastic) {
       r.displacement.resize(state.position.size());
       for (std::size_t i = 0; i < state.position.size(); ++i) r.displacement[i] = state.position[i] - model.rest_position[i];
     }
     for (std::int32_t i = 0; i < model.particle_count(); ++i) {
-      double value = 0.0;  // |E| (Green strain, Frobenius) / 0.1: red at 10 % strain
+      double value = 0.0;  // on the colour map, 1 (red) at the scale's maximum
       if (elastic) {
         const Mat3 F = deformation_gradient(model.elastic, r.displacement, i);
-        value = (0.5 * (F.transpose() * F - Mat3::Identity())).norm() / 0.1;
+        if (d.particles == RenderDesc::kStrain) {
+          value = (0.5 * (F.transpose() * F - Mat3::Identity())).norm() / 0.1;  // |E| (Green, Frobenius): red at 10 %
+        } else {
+          // von Mises of the Cauchy stress sigma = F S F^T / J (S from eqs. 8-10): red at 10 % of the body's E
+          const std::size_t body = static_cast<std::size_t>(model.body_of[static_cast<std::size_t>(i)]);
+          const MaterialLaw& law = model.elastic.laws[static_cast<std::size_t>(model.elastic.material_of_body[body])];
+          const double J = F.determinant();
+          if (J > 0) {
+            const Mat3 sigma = F * second_piola_stress(law, F, model.elastic.settings.strain) * F.transpose() / J;
+            const Mat3 deviator = sigma - sigma.trace() / 3.0 * Mat3::Identity();
+            value = std::sqrt(1.5 * deviator.squaredNorm()) / (0.1 * model.elastic.youngs_modulus[body]);
+          } else {
+            value = 1.0;  // inverted: shown at the top of the scale
+          }
+        }
+        if (!std::isfinite(value)) value = 1.0;
       }
       const Vec3& p = state.position[i];
       r.point_data.insert(r.point_data.end(), {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), static_cast<float>(value)});

@@ -394,7 +394,7 @@ RenderDesc read_render(const std::string& file, const json* j) {
   }
   d.organs = o.boolean("organs", d.organs);
   d.skinning = static_cast<RenderDesc::Skinning>(o.choice("skinning", {"cpu", "gpu"}, 0));
-  d.particles = static_cast<RenderDesc::ParticleView>(o.choice("particles", {"none", "strain"}, 0));
+  d.particles = static_cast<RenderDesc::ParticleView>(o.choice("particles", {"none", "strain", "stress"}, 0));
   d.grid = o.boolean("grid", d.grid);
   d.force_arrow = o.boolean("force_arrow", d.force_arrow);
   d.contacts = o.boolean("contacts", d.contacts);

@@ -367,3 +367,29 @@ TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
   EXPECT_EQ(bad.code, 2) << bad.output;
   EXPECT_NE(bad.output.find("bad.csv: line 1"), std::string::npos) << bad.output;
 }
+
+// An instructor's free camera: --camera renders the run from another eye, here the block seen from
+// its side instead of the scene's camera; the same eye gives the same pixels, another eye others,
+// and a malformed one is refused by name.
+TEST(Cli, FreeCameraForReplayFromAnotherViewpoint) {
+  fs::path dir = fresh_dir("free_camera");
+  const std::string scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json";
+  auto run = [&](const std::string& name, const std::string& camera) {
+    return lapsph("run " + scene + " --duration 0.02 --resolution 96x72 --camera " + camera + " --out " + (dir / name).string());
+  };
+  Result side = run("side", "0.25,0,0.05,0,0,0.05"), again = run("again", "0.25,0,0.05,0,0,0.05"), front = run("front", "0,-0.25,0.05,0,0,0.05");
+  ASSERT_EQ(side.code, 0) << side.output;
+  ASSERT_EQ(again.code, 0) << again.output;
+  ASSERT_EQ(front.code, 0) << front.output;
+  auto frame = [&](const std::string& name) { return slurp(dir / name / "frame_000000.png"); };
+  EXPECT_FALSE(frame("side").empty());
+  EXPECT_EQ(frame("side"), frame("again"));
+  // different pixels from the two eyes: the block is in view of both (two black frames would match)
+  EXPECT_NE(frame("side"), frame("front"));
+  for (const char* bad : {"0.25,0,0.05,0,0", "0.25,0,0.05,0,0,0.05,1", "a,b,c,d,e,f", "0,0,0,0,0,0"}) {
+    Result r = lapsph("run " + scene + " --camera " + std::string(bad) + " --out " + (dir / "bad").string());
+    EXPECT_EQ(r.code, 2) << bad;
+    EXPECT_NE(r.output.find("--camera: expected EX,EY,EZ,TX,TY,TZ"), std::string::npos) << r.output;
+  }
+  fs::remove_all(dir);
+}

@@ -310,3 +310,41 @@ TEST(Render, ContactPointsViewDrawsTheTickContacts) {
   }
   EXPECT_GT(on_target, static_cast<int>(found.contact_points.size()) / 2) << "of " << found.contact_points.size();
 }
+
+// The strain and stress sprites read the deformation: at rest every sprite is blue (zero on the
+// map); stretched 15 % along x (Green strain 0.16, a stress of about 15 % of E, both past the map's
+// 10 % top) they turn red.
+TEST(Render, StrainAndStressSpritesShowTheDeformation) {
+  setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
+  for (auto view : {RenderDesc::kStrain, RenderDesc::kStress}) {
+    SceneDesc scene;
+    auto m = build(kSceneDir + "/fig3_block.json", 160, 120, &scene);
+    ASSERT_TRUE(m) << m.error().what();
+    m->render.particles = view;
+    m->render.organs = false;
+    auto r = Renderer::create(*m, m->render, default_shader_dir());
+    ASSERT_TRUE(r) << r.error().what();
+    State rest = initial_state(*m, scene), stretched = rest;
+    Vec3 centre = Vec3::Zero();
+    for (const Vec3& p : rest.position) centre += p / static_cast<double>(rest.position.size());
+    for (Vec3& p : stretched.position) p.x() = centre.x() + 1.15 * (p.x() - centre.x());
+    auto count = [](const Image& im, long& red, long& blue) {
+      red = blue = 0;
+      for (std::size_t p = 0; p < im.rgb.size(); p += 3) {
+        red += im.rgb[p] > im.rgb[p + 2] + 40;
+        blue += im.rgb[p + 2] > im.rgb[p] + 40;
+      }
+    };
+    Image a, b;
+    ASSERT_TRUE((*r)->render(*m, rest, a));
+    ASSERT_TRUE((*r)->render(*m, stretched, b));
+    long red_a, blue_a, red_b, blue_b;
+    count(a, red_a, blue_a);
+    count(b, red_b, blue_b);
+    const char* name = view == RenderDesc::kStrain ? "strain" : "stress";
+    EXPECT_EQ(red_a, 0) << name << ": nothing is red at rest";
+    EXPECT_GT(blue_a, 200) << name;
+    EXPECT_GT(red_b, 200) << name;
+    EXPECT_LT(blue_b, red_b / 10) << name << ": stretched, the sprites are red";
+  }
+}

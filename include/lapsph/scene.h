@@ -201,7 +201,9 @@ struct RenderDesc {
   bool png = true;                  // frame_NNNNNN.png per frame
   std::string video;                // "" (none) or a file name ending .mp4 or .avi
   CameraDesc camera;
-  enum ParticleView { kNone, kStrain } particles = kNone;  // debug: particles as point sprites
+  // debug: particles as point sprites, coloured by Green strain (red at 10 %) or von Mises Cauchy
+  // stress (red at 10 % of the body's Young's modulus)
+  enum ParticleView { kNone, kStrain, kStress } particles = kNone;
   bool organs = true;               // draw the organs' skinned surfaces
   // where the surfaces are skinned (eq. 12): on the CPU, or in compute shaders that write the
   // vertex buffer (bench/bench_render.cpp measures both)
