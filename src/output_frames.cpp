@@ -15,6 +15,7 @@ Expected<std::unique_ptr<FrameWriter>> FrameWriter::open(const Model& model, con
   info.rendered = true;
   info.gl_renderer = renderer.gl_renderer(), info.gl_version = renderer.gl_version();
   info.width = d.width, info.height = d.height;
+  info.skinning = d.skinning == RenderDesc::kGpuSkinning ? "gpu" : "cpu";
   if (!d.video.empty()) {
     const double fps = 1.0 / (static_cast<double>(model.ticks_per_frame) * model.tick_dt);
     auto v = VideoOutput::open((std::filesystem::path(dir) / d.video).string(), fps, d.width, d.height);

@@ -97,7 +97,7 @@ Status write_summary(const std::string& path, const Model& model, const RunRepor
       return "{\"mean_ms\": " + number(v.empty() ? 0.0 : 1e3 * total / static_cast<double>(v.size())) + ", \"max_ms\": " + number(1e3 * worst) + "}";
     };
     s += "  \"render\": {\"gl_renderer\": " + quote(ri.gl_renderer) + ", \"gl_version\": " + quote(ri.gl_version) +
-         ", \"width\": " + std::to_string(ri.width) + ", \"height\": " + std::to_string(ri.height) +
+         ", \"skinning\": " + quote(ri.skinning) + ", \"width\": " + std::to_string(ri.width) + ", \"height\": " + std::to_string(ri.height) +
          ", \"frames\": " + std::to_string(ri.frame_seconds.size()) + ", \"frame_time\": " + stats(ri.frame_seconds) +
          ", \"skin_time\": " + stats(ri.skin_seconds) + ", \"draw_and_readback_time\": " + stats(ri.draw_seconds) +
          ", \"video\": " + quote(ri.video) + ", \"video_codec\": " + quote(ri.video_codec) + ", \"video_note\": " + quote(ri.video_note) + "},\n";

@@ -446,6 +446,7 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
   r.skin_s = seconds_since(t0);
 
   auto t1 = Clock::now();
+  double dispatch_s = 0;  // GPU skinning: the displacements' upload and the compute passes
   for (OrganMesh& o : r.organs) {
     if (!d.organs) break;
     if (!gpu_skinning) {
@@ -455,6 +456,7 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     }
     // GPU skinning: the displacements up, then one pass for positions and one for normals, which
     // write the vertex buffer the draw reads
+    const auto t_dispatch = Clock::now();
     const BodyModel& body = model.bodies[static_cast<std::size_t>(o.body)];
     const auto vertices = static_cast<GLuint>(body.surface.vertices.size());
     glBindBuffer(GL_SHADER_STORAGE_BUFFER, o.displacement_ssbo);
@@ -476,6 +478,7 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     glUseProgram(r.normals_program);
     glUniform1ui(glGetUniformLocation(r.normals_program, "vertex_count"), vertices);
     glDispatchCompute(groups, 1, 1);
+    dispatch_s += seconds_since(t_dispatch);
   }
   if (gpu_skinning) glMemoryBarrier(GL_VERTEX_ATTRIB_ARRAY_BARRIER_BIT | GL_BUFFER_UPDATE_BARRIER_BIT);
   if (!r.point_data.empty()) {
@@ -486,7 +489,9 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     glBindBuffer(GL_ARRAY_BUFFER, r.lines_vbo);
     glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(r.line_data.size() * sizeof(float)), r.line_data.data(), GL_STREAM_DRAW);
   }
-  r.upload_s = seconds_since(t1);
+  // GPU skinning counts as skinning (on llvmpipe the passes run at dispatch; on a GPU they overlap)
+  r.upload_s = seconds_since(t1) - dispatch_s;
+  r.skin_s += dispatch_s;
   return redraw(pose, out);
 }
 

@@ -386,6 +386,8 @@ TEST(Cli, FreeCameraForReplayFromAnotherViewpoint) {
   EXPECT_EQ(frame("side"), frame("again"));
   // different pixels from the two eyes: the block is in view of both (two black frames would match)
   EXPECT_NE(frame("side"), frame("front"));
+  auto summary = nlohmann::json::parse(slurp(dir / "side" / "summary.json"));
+  EXPECT_EQ(summary["render"]["skinning"], "cpu") << "the summary says where the surfaces were skinned";
   for (const char* bad : {"0.25,0,0.05,0,0", "0.25,0,0.05,0,0,0.05,1", "a,b,c,d,e,f", "0,0,0,0,0,0"}) {
     Result r = lapsph("run " + scene + " --camera " + std::string(bad) + " --out " + (dir / "bad").string());
     EXPECT_EQ(r.code, 2) << bad;

@@ -56,6 +56,7 @@ class VtkSeriesWriter final : public RunObserver {
 struct RenderInfo {
   bool rendered = false;
   std::string gl_renderer, gl_version;
+  std::string skinning;               // "cpu" or "gpu" (render.skinning)
   int width = 0, height = 0;
   std::vector<double> frame_seconds;  // skinning + upload + draw + read-back, per frame
   std::vector<double> skin_seconds, draw_seconds;

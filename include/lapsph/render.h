@@ -65,7 +65,8 @@ class Renderer {
 
   const std::string& gl_renderer() const;  // GL_RENDERER
   const std::string& gl_version() const;   // GL_VERSION
-  // Seconds of the last frame's parts: CPU skinning and normals, upload, draw and read-back.
+  // Seconds of the last frame's parts: skinning and normals (on the CPU, or the GPU passes' upload
+  // and dispatch), upload of the rest, draw and read-back.
   double last_skin_seconds() const;
   double last_upload_seconds() const;
   double last_draw_seconds() const;
