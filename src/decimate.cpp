@@ -108,6 +108,9 @@ TriangleMesh decimate(const TriangleMesh& in, std::int64_t target_triangles) {
     shared.clear();
     std::set_intersection(ring_keep.begin(), ring_keep.end(), ring_drop.begin(), ring_drop.end(), std::back_inserter(shared));
     if (shared.size() != 2) return false;
+    // a tetrahedron passes the link condition but collapses to two coincident triangles: the
+    // smallest closed component is kept whole
+    if (ring_keep.size() == 3 && ring_drop.size() == 3) return false;
     // bounded valence: flat regions cost nothing to collapse, and would otherwise fan out around
     // one vertex into slivers (and make every later ring walk long)
     if (ring_keep.size() + ring_drop.size() - 4 > kMaxValence) return false;

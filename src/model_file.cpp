@@ -24,6 +24,9 @@ namespace {
 constexpr char kMagic[] = "LAPSPH-ORGAN\n";
 constexpr std::size_t kMagicBytes = sizeof kMagic - 1;
 constexpr std::uint32_t kFormatVersion = 1;
+// The cache key's algorithm version: bumped when prepare_organ gives other output for the same
+// recipe (2: decimation keeps tetrahedra whole), so no stale cache entry is reused.
+constexpr std::uint32_t kPipelineVersion = 2;
 
 class Writer {
  public:
@@ -193,6 +196,7 @@ Expected<PreparedOrgan> prepare_cached(const OrganRecipe& recipe, const std::str
   key.mix(*digest);
   key.mix(recipe.describe());
   key.mix(&kFormatVersion, sizeof kFormatVersion);
+  key.mix(&kPipelineVersion, sizeof kPipelineVersion);
   char name[32];
   std::snprintf(name, sizeof name, "%016llx.lapm", static_cast<unsigned long long>(key.value));
   const std::filesystem::path file = std::filesystem::path(cache_dir) / name;

@@ -112,8 +112,8 @@ TEST(Render, GpuSkinningMatchesTheCpuPath) {
     for (std::size_t v = 0; v < exact.size(); ++v) {
       worst = std::max(worst, (gpu_x[v] - exact[v]).norm());
       moved_most = std::max(moved_most, (exact[v] - body.surface.vertices[v]).norm());
-      // a vertex whose triangles' areas cancel (decimation leaves a two-triangle sliver on the
-      // kidney) has no normal: exactly zero in double, rounding noise in float; it draws nothing
+      // a vertex whose triangles' areas cancel has no normal: exactly zero in double, rounding
+      // noise in float (decimation once left such a two-triangle pillow on the binary kidney)
       if (cpu_n[v].norm() < 0.5) continue;
       const double ang = std::acos(std::clamp(gpu_n[v].normalized().dot(cpu_n[v].normalized()), -1.0, 1.0));
       worst_angle = std::max(worst_angle, ang);

@@ -2,8 +2,11 @@
 // and smoothed without shrinking.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <numbers>
+#include <set>
 
 #include "lapsph/surface.h"
 
@@ -212,4 +215,37 @@ TEST(Surface, DecimationReachesTheTargetAndStaysWatertight) {
     EXPECT_LT(worst, 3e-3) << "within one CT voxel (3 mm) of the full surface";
   }
   EXPECT_EQ(decimate(full, 5000).vertices, decimate(full, 5000).vertices) << "deterministic";
+}
+
+// A tetrahedron passes the link condition, but collapsing one of its edges would leave two
+// coincident triangles of opposite orientation: closed by edge count, with no volume and no normal.
+// Decimation keeps it whole, and the kidney decimated hard, from the binary or the blurred mask, has
+// no such pair anywhere (the binary kidney had one at 5,000 and 300 triangles before this rule).
+TEST(Surface, DecimationNeverCollapsesATetrahedron) {
+  TriangleMesh tet;
+  tet.vertices = {Vec3(0, 0, 0), Vec3(0.01, 0, 0), Vec3(0, 0.01, 0), Vec3(0, 0, 0.01)};
+  tet.triangles = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+  ASSERT_GT(tet.enclosed_volume(), 0.0);
+  const TriangleMesh kept = decimate(tet, 2);
+  EXPECT_EQ(kept.triangles.size(), 4u);
+  EXPECT_NEAR(kept.enclosed_volume(), tet.enclosed_volume(), 1e-15);
+  auto v = read_nifti(kLabels);
+  ASSERT_TRUE(v.ok());
+  auto m = select_label(*v, 2, "t.json", "x");
+  ASSERT_TRUE(m.ok());
+  for (double blur : {0.0, 1.0}) {
+  TriangleMesh kidney = extract_surface(*m, blur);
+  taubin_smooth(kidney, 40);
+  for (std::int64_t target : {5000LL, 300LL}) {
+    const TriangleMesh low = decimate(kidney, target);
+    std::set<std::array<std::int32_t, 3>> seen;
+    std::int64_t coincident = 0;
+    for (auto t : low.triangles) {
+      std::sort(t.begin(), t.end());
+      coincident += !seen.insert(t).second;
+    }
+    EXPECT_EQ(coincident, 0) << "kidney at " << target << " triangles, blur " << blur;
+    EXPECT_EQ(low.open_or_inconsistent_edges(), 0);
+  }
+  }
 }
