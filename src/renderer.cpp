@@ -380,24 +380,33 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
     r.line_data.insert(r.line_data.end(), {static_cast<float>(a.x()), static_cast<float>(a.y()), static_cast<float>(a.z()),
                                            static_cast<float>(b.x()), static_cast<float>(b.y()), static_cast<float>(b.z())});
   };
-  if (d.grid && model.particle_count() > 0) {
-    // the occupied cells of a uniform grid of cell size h (paper Sec. 4, Fig. 4)
+  auto cube = [&](const Vec3& lo, double h) {  // the 12 edges of a cube
+    for (int e = 0; e < 12; ++e) {
+      const int axis = e / 4, a = (axis + 1) % 3, b = (axis + 2) % 3;
+      Vec3 p = lo;
+      p[a] += (e & 1) ? h : 0, p[b] += (e & 2) ? h : 0;
+      Vec3 q = p;
+      q[axis] += h;
+      line(p, q);
+    }
+  };
+  const UniformGrid* contact_grid = found.contact_grid;
+  if (d.grid && contact_grid && contact_grid->start.size() > static_cast<std::size_t>(contact_grid->cells())) {
+    // the occupied cells of the contact grid the last substep searched (paper Sec. 4, Fig. 4)
+    const UniformGrid& g = *contact_grid;
+    for (std::int64_t c = 0; c < g.cells(); ++c) {
+      if (g.start[static_cast<std::size_t>(c) + 1] == g.start[static_cast<std::size_t>(c)]) continue;
+      const std::int64_t x = c % g.dims[0], y = (c / g.dims[0]) % g.dims[1], z = c / (static_cast<std::int64_t>(g.dims[0]) * g.dims[1]);
+      cube(g.lo + g.cell * Vec3(static_cast<double>(x), static_cast<double>(y), static_cast<double>(z)), g.cell);
+    }
+  } else if (d.grid && model.particle_count() > 0) {
+    // no contact grid in this scene: the occupied cells of a uniform grid of cell size h
     double h = 0;
     for (const BodyModel& b : model.bodies) h = std::max(h, model.elastic.settings.support * b.spacing);
     std::set<std::array<std::int64_t, 3>> cells;
     for (const Vec3& p : state.position) cells.insert({static_cast<std::int64_t>(std::floor(p.x() / h)), static_cast<std::int64_t>(std::floor(p.y() / h)),
                                                        static_cast<std::int64_t>(std::floor(p.z() / h))});
-    for (const auto& c : cells) {
-      const Vec3 lo = h * Vec3(static_cast<double>(c[0]), static_cast<double>(c[1]), static_cast<double>(c[2]));
-      for (int e = 0; e < 12; ++e) {  // the 12 edges of the cube
-        const int axis = e / 4, a = (axis + 1) % 3, b = (axis + 2) % 3;
-        Vec3 p = lo;
-        p[a] += (e & 1) ? h : 0, p[b] += (e & 2) ? h : 0;
-        Vec3 q = p;
-        q[axis] += h;
-        line(p, q);
-      }
-    }
+    for (const auto& c : cells) cube(h * Vec3(static_cast<double>(c[0]), static_cast<double>(c[1]), static_cast<double>(c[2])), h);
   }
   const std::size_t grid_lines = r.line_data.size() / 6;
   r.grid_lines = grid_lines;

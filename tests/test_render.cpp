@@ -266,7 +266,7 @@ TEST(Render, GpuSkinningNamesAMissingComputeShader) {
 
 // The contact-points debug view draws the organ particles an instrument touched in the last
 // substep, in cyan, where they project, through the probe that hides them; a frame given no
-// contacts has no cyan at all.
+// contacts has no cyan at all. The grid view draws the contact grid's occupied cells.
 TEST(Render, ContactPointsViewDrawsTheTickContacts) {
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
   auto scene = load_scene(kSceneDir + "/mask_drag.json");
@@ -309,6 +309,22 @@ TEST(Render, ContactPointsViewDrawsTheTickContacts) {
     on_target += cyan(with, x, y);
   }
   EXPECT_GT(on_target, static_cast<int>(found.contact_points.size()) / 2) << "of " << found.contact_points.size();
+  // the grid view draws the contact grid the substep searched (paper Fig. 4): green cell edges,
+  // on the grid's own lattice rather than the fallback of support-sized cells
+  ASSERT_NE(found.contact_grid, nullptr);
+  RenderDesc grid_desc = m->render;
+  grid_desc.grid = true;
+  grid_desc.contacts = false;
+  auto g = Renderer::create(*m, grid_desc, default_shader_dir());
+  ASSERT_TRUE(g) << g.error().what();
+  Image contact_grid, fallback_grid;
+  ASSERT_TRUE((*g)->render(*m, state, contact_grid, found));
+  ASSERT_TRUE((*g)->render(*m, state, fallback_grid));
+  long green = 0;
+  for (std::size_t p = 0; p < contact_grid.rgb.size(); p += 3)
+    green += contact_grid.rgb[p + 1] > 150 && contact_grid.rgb[p] < 120 && contact_grid.rgb[p + 2] < 120;
+  EXPECT_GT(green, 200) << "cell edges drawn";
+  EXPECT_NE(contact_grid.rgb, fallback_grid.rgb) << "the contact grid's cells, not the fallback's";
 }
 
 // The strain and stress sprites read the deformation: at rest every sprite is blue (zero on the

@@ -121,7 +121,10 @@ Scratch make_scratch(const Model& model);
 // What the last tick found besides the state, read-only, for debug views (valid until the next tick).
 struct TickFindings {
   std::span<const Vec3> contact_points;  // organ particles touching an instrument in the last substep
+  const UniformGrid* contact_grid = nullptr;  // the last substep's contact grid (paper Fig. 4), if one was built
 };
-inline TickFindings tick_findings(const Scratch& s) { return {s.contact.contact_points}; }
+inline TickFindings tick_findings(const Scratch& s) {
+  return {s.contact.contact_points, s.contact.grid.cell > 0 && !s.contact.grid.start.empty() ? &s.contact.grid : nullptr};
+}
 
 }  // namespace lapsph
