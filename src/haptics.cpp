@@ -139,6 +139,12 @@ Expected<ReplayDevice> ReplayDevice::open(const std::string& path, const Model& 
   return d;
 }
 
+bool ReplayDevice::start(const Model&, std::int64_t tick, std::vector<ToolControls>& controls) {
+  if (tick < 0 || tick >= static_cast<std::int64_t>(rows_.size())) return false;
+  controls = rows_[static_cast<std::size_t>(tick)];
+  return true;
+}
+
 bool ReplayDevice::read(const Model&, std::int64_t tick, std::vector<ToolControls>& controls) {
   if (tick + 1 >= static_cast<std::int64_t>(rows_.size())) return false;
   controls = rows_[static_cast<std::size_t>(tick + 1)];

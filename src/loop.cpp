@@ -74,6 +74,9 @@ RunReport run_loop(const Model& model, State& state, Scratch& scratch, ThreadPoo
     }
   };
 
+  // the device may place the instruments where the run starts (a recording's own first row)
+  if (std::vector<ToolControls> start; !model.instruments.empty() && device.start(model, state.tick, start) && start.size() == state.tools.size())
+    for (std::size_t t = 0; t < start.size(); ++t) state.tools[t].controls = start[t];
   if (state.tick % model.ticks_per_frame == 0) {
     if (Status st = output(true); !st) r.failure = st.error().what();
     else ++r.frames;

@@ -344,6 +344,17 @@ TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
   EXPECT_EQ(hash_of(again.output), hash_of(rec.output));
   // the recording's rows are identical: the replay recorded what it replayed
   EXPECT_EQ(slurp(dir / "again" / "instruments.csv"), slurp(csv));
+  // a recording starts from its own first row, not from the scene's keyframes: replayed against the
+  // same scene scripted to start 3 mm further out, the run is still the recorded one, bit for bit
+  std::string moved = slurp(scene);
+  const std::string first = "{\"time\": 0, \"insertion\": 0.093}";
+  ASSERT_NE(moved.find(first), std::string::npos);
+  moved.replace(moved.find(first), first.size(), "{\"time\": 0, \"insertion\": 0.090}");
+  std::ofstream(dir / "moved.json") << moved;
+  Result elsewhere = lapsph("run " + (dir / "moved.json").string() + " --replay " + csv.string() + " --out " + (dir / "elsewhere").string());
+  ASSERT_EQ(elsewhere.code, 0) << elsewhere.output;
+  EXPECT_EQ(hash_of(elsewhere.output), hash_of(rec.output));
+  EXPECT_EQ(slurp(dir / "elsewhere" / "instruments.csv"), slurp(csv));
 
   // cut the file in the middle of the row of tick 100
   std::string text = slurp(csv);

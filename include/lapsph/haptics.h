@@ -42,6 +42,9 @@ Expected<MaskStudy> run_mask_study(const SceneDesc& scene, int threads, double f
 class HapticDevice {
  public:
   virtual ~HapticDevice() = default;
+  // The controls the instruments hold at tick `tick`, where a run starts (before its first output).
+  // False when the device has no say there, and the scene's keyframes place them.
+  virtual bool start(const Model&, std::int64_t /*tick*/, std::vector<ToolControls>& /*controls*/) { return false; }
   // The controls every instrument should reach at the end of tick `tick` (time (tick + 1) dt).
   // False when the device has no more (the end of a recording): the run ends there.
   virtual bool read(const Model& model, std::int64_t tick, std::vector<ToolControls>& controls) = 0;
@@ -63,6 +66,9 @@ class ReplayDevice final : public HapticDevice {
  public:
   // Reads and checks the recording against the model's instruments.
   static Expected<ReplayDevice> open(const std::string& path, const Model& model);
+  // The recording's own row for the starting tick: a recording from another source (a live device,
+  // another scene's keyframes) starts where it was recorded, not where the scene's keyframes are.
+  bool start(const Model& model, std::int64_t tick, std::vector<ToolControls>& controls) override;
   bool read(const Model& model, std::int64_t tick, std::vector<ToolControls>& controls) override;
   void write(std::int64_t, const std::vector<Vec3>&) override {}
   std::int64_t last_tick() const { return static_cast<std::int64_t>(rows_.size()) - 1; }  // the last whole tick
