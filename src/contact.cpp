@@ -18,6 +18,7 @@
 // in particle order: the result is the same for any thread count.
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "lapsph/step.h"
 
@@ -188,8 +189,31 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
 void organ_organ(const Model& m, State& s, ContactScratch& w) {
   const UniformGrid& grid = w.grid;
   const double mu = m.contact.organ_friction;
+  // each body's box around its surface particles: a particle farther than twice the largest contact
+  // reach from every other body's box (a margin for the corrections made during this pass) can
+  // touch none of them, and skips the 27-cell search; in the default scene that is most of them
+  const std::size_t bodies = m.bodies.size();
+  w.body_lo.assign(bodies, Vec3::Constant(std::numeric_limits<double>::infinity()));
+  w.body_hi.assign(bodies, Vec3::Constant(-std::numeric_limits<double>::infinity()));
+  double reach_max = 0.0;
+  for (double r : m.contact.radius) reach_max = std::max(reach_max, 2.0 * r);
   for (std::int32_t i = 0; i < m.particle_count(); ++i) {
     if (!m.contact.surface[i]) continue;
+    const auto b = static_cast<std::size_t>(m.body_of[i]);
+    w.body_lo[b] = w.body_lo[b].cwiseMin(s.position[i]), w.body_hi[b] = w.body_hi[b].cwiseMax(s.position[i]);
+  }
+  const double margin = 2.0 * reach_max;
+  auto near_another_body = [&](std::int32_t i) {
+    const Vec3& x = s.position[i];
+    for (std::size_t b = 0; b < bodies; ++b) {
+      if (static_cast<std::int32_t>(b) == m.body_of[i]) continue;
+      if (((x - w.body_hi[b]).cwiseMax(w.body_lo[b] - x).array() < margin).all()) return true;  // inside the grown box
+    }
+    return false;
+  };
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    if (!m.contact.surface[i]) continue;
+    if (!near_another_body(i)) continue;
     const std::int32_t bi = m.body_of[i];
     const double ri = m.contact.radius[static_cast<std::size_t>(bi)];
     grid.for_each_near(s.position[i], [&](std::int32_t j) {
