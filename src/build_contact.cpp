@@ -11,12 +11,7 @@
 namespace lapsph {
 namespace {
 
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(3);
-  o << v;
-  return o.str();
-}
+std::string num(double v) { return format_number(v, 3); }
 
 // A particle is on its body's surface when it has fewer than 90 % of the most neighbours any
 // particle of the body has (a full SPH neighbourhood means the interior).

@@ -29,12 +29,7 @@ std::string bytes_text(double b) {
   return s.str();
 }
 
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(4);
-  s << v;
-  return s.str();
-}
+std::string num(double v) { return format_number(v, 4); }
 
 std::uint64_t memory_budget(const BuildLimits& limits) {
   if (limits.memory_budget_bytes) return limits.memory_budget_bytes;

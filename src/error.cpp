@@ -1,5 +1,7 @@
 #include "lapsph/error.h"
 
+#include <sstream>
+
 namespace lapsph {
 
 std::string Error::what() const {
@@ -15,6 +17,13 @@ Error bad_input(std::string file, std::string path, std::string message) {
 
 Error internal_error(std::string file, std::string message) {
   return Error{ErrorKind::kInternal, std::move(file), "", std::move(message)};
+}
+
+std::string format_number(double v, int precision) {
+  std::ostringstream s;
+  s.precision(precision);
+  s << v;
+  return s.str();
 }
 
 }  // namespace lapsph

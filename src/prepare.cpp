@@ -13,12 +13,7 @@
 namespace lapsph {
 namespace {
 
-std::string num(double v) {
-  std::ostringstream s;
-  s.precision(17);
-  s << v;
-  return s.str();
-}
+std::string num(double v) { return format_number(v, 17); }
 
 // "bodies[1]" + "volume" -> "bodies[1].volume"; from the command line (no path) just "volume"
 std::string join(const std::string& path, const std::string& key) { return path.empty() ? key : path + "." + key; }

@@ -46,11 +46,7 @@ std::string found(const json& j) {
   return std::string(j.type_name()) + " " + text;
 }
 
-std::string fmt(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string fmt(double v) { return format_number(v); }
 
 class Obj {
  public:

@@ -11,11 +11,7 @@
 namespace lapsph {
 namespace {
 
-std::string num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string num(double v) { return format_number(v); }
 
 // Visits the 6 face neighbours of voxel (i, j, k) that lie inside the volume.
 template <class F>

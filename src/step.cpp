@@ -63,12 +63,7 @@ void contact(const Model& m, const Controls& c, int k, int n, double dt, State& 
   resolve_contacts(m, c, static_cast<double>(k) / n, static_cast<double>(k + 1) / n, dt, s, w);
 }
 
-std::string num(double v) {
-  std::ostringstream o;
-  o.precision(3);
-  o << v;
-  return o.str();
-}
+std::string num(double v) { return format_number(v, 3); }
 
 void fail(Scratch& w, bool bad_input, std::int32_t particle, std::string message) {
   w.failure = {true, bad_input, particle, std::move(message)};

@@ -15,11 +15,7 @@ namespace {
 
 constexpr double kMillimetre = 1e-3;
 
-std::string num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string num(double v) { return format_number(v); }
 
 template <class T>
 T get(const unsigned char* p) {

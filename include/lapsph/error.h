@@ -26,6 +26,9 @@ struct Error {
 };
 
 Error bad_input(std::string file, std::string path, std::string message);
+
+// A number for a message, as an ostream writes it with `precision` significant digits.
+std::string format_number(double v, int precision = 6);
 Error internal_error(std::string file, std::string message);
 
 // A value or an Error. Small on purpose: C++20 has no std::expected yet.
