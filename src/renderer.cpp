@@ -173,7 +173,7 @@ struct Renderer::Impl {
   GLuint points_vao = 0, points_vbo = 0, lines_vao = 0, lines_vbo = 0;
   std::vector<float> point_data, line_data;
   std::size_t grid_lines = 0;  // line_data: the grid's lines first, then the arrows'
-  std::size_t strain_points = 0;  // point_data: the strain sprites first, then the contact points
+  std::size_t sprite_points = 0;  // point_data: the strain or stress sprites first, then the contact points
   double point_size = 0;       // sprite pixels at 1 m
   std::vector<Vec3> displacement;
   double skin_s = 0, upload_s = 0, draw_s = 0;
@@ -368,7 +368,7 @@ Status Renderer::render(const Model& model, const State& state, const CameraPose
       r.point_data.insert(r.point_data.end(), {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), static_cast<float>(value)});
     }
   }
-  r.strain_points = r.point_data.size() / 4;  // point_data: the strain sprites first, then the contacts
+  r.sprite_points = r.point_data.size() / 4;  // point_data: the strain or stress sprites first, then the contacts
   if (d.contacts)
     for (const Vec3& p : found.contact_points)
       r.point_data.insert(r.point_data.end(), {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()), 0.0f});
@@ -554,15 +554,15 @@ Status Renderer::redraw(const CameraPose& pose, Image& out) {
     set_matrix(r.points_program, "view_projection", vp);
     const float size = static_cast<float>(r.point_size / std::tan(0.5 * pose.fov_rad));
     glUniform1f(glGetUniformLocation(r.points_program, "point_size"), size);
-    glUniform4f(glGetUniformLocation(r.points_program, "flat_color"), 0, 0, 0, 0);  // the strain colour map
+    glUniform4f(glGetUniformLocation(r.points_program, "flat_color"), 0, 0, 0, 0);  // the colour map (strain or stress)
     glBindVertexArray(r.points_vao);
-    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(r.strain_points));
-    if (const std::size_t contacts = r.point_data.size() / 4 - r.strain_points) {
+    glDrawArrays(GL_POINTS, 0, static_cast<GLsizei>(r.sprite_points));
+    if (const std::size_t contacts = r.point_data.size() / 4 - r.sprite_points) {
       // contact points in cyan, through the instrument that hides them
       glDisable(GL_DEPTH_TEST);
       glUniform1f(glGetUniformLocation(r.points_program, "point_size"), size);
       glUniform4f(glGetUniformLocation(r.points_program, "flat_color"), 0.1f, 0.95f, 0.95f, 1.0f);
-      glDrawArrays(GL_POINTS, static_cast<GLint>(r.strain_points), static_cast<GLsizei>(contacts));
+      glDrawArrays(GL_POINTS, static_cast<GLint>(r.sprite_points), static_cast<GLsizei>(contacts));
       glEnable(GL_DEPTH_TEST);
     }
   }
