@@ -1,6 +1,9 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# The engine's own tests link lapsph_engine alone: they build and run in the LAPSPH_ENGINE_ONLY
+# configuration, without EGL, GDCM, assimp or OpenCV (.ci/run checks that).
+set(LAPSPH_ENGINE_TESTS test_kernels test_materials test_spatial_grid test_engine_step)
 set(LAPSPH_TESTS
   test_scene_parse
   test_sampling
@@ -10,8 +13,7 @@ set(LAPSPH_TESTS
   test_determinism
   test_output
   test_cli
-  test_kernels
-  test_materials
+  test_session
   test_elasticity
   test_cantilever
   test_energy
@@ -25,9 +27,20 @@ set(LAPSPH_TESTS
   test_contact
   test_contact_slow
 )
+foreach(t ${LAPSPH_ENGINE_TESTS})
+  add_executable(${t} ${t}.cpp)
+  target_link_libraries(${t} PRIVATE lapsph_engine GTest::gtest_main)
+  target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS fast TIMEOUT 600)
+endforeach()
+if(LAPSPH_ENGINE_ONLY)
+  return()
+endif()
+
 foreach(t ${LAPSPH_TESTS})
   add_executable(${t} ${t}.cpp)
-  target_link_libraries(${t} PRIVATE lapsph_core GTest::gtest_main nlohmann_json::nlohmann_json)
+  target_link_libraries(${t} PRIVATE lapsph_app GTest::gtest_main nlohmann_json::nlohmann_json)
   target_include_directories(${t} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_compile_definitions(${t} PRIVATE
     LAPSPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

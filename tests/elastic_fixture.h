@@ -4,15 +4,17 @@
 
 #include <string>
 
-#include "lapsph/elastic.h"
-#include "lapsph/loop.h"
-#include "lapsph/step.h"
+#include "lapsph/app/loop.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/engine/elastic.h"
+#include "lapsph/engine/step.h"
 
 namespace lapsph::test {
 
 struct Block {
   SceneDesc scene;
   Model model;
+  RunConfig config;
 };
 
 // A box of nx x ny x nz particles at spacing dx, centred at the origin, no gravity.
@@ -26,9 +28,9 @@ inline Block make_block(int nx, int ny, int nz, double dx, const std::string& ma
                            ", " + std::to_string(nz * dx) + "]}}]" + extra + "}";
   auto scene = parse_scene(text, "block.json");
   if (!scene) throw std::runtime_error(scene.error().what());
-  auto model = build_model(*scene);
-  if (!model) throw std::runtime_error(model.error().what());
-  return {*scene, *model};
+  auto built = build_scene(*scene);
+  if (!built) throw std::runtime_error(built.error().what());
+  return {*scene, built->model, built->config};
 }
 
 inline const std::string kSoft = R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})";

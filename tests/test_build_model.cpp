@@ -1,7 +1,6 @@
 // Building the Model: region selection, probes, the memory estimate, time stepping and the stage plan.
 #include <gtest/gtest.h>
 
-#include "lapsph/model.h"
 #include "test_scenes.h"
 
 using namespace lapsph;
@@ -10,14 +9,14 @@ using lapsph::test::kBeamScene;
 
 namespace {
 
-Expected<Model> build(const std::string& text, BuildLimits limits = {}) {
+Expected<BuiltScene> build(const std::string& text, BuildLimits limits = {}) {
   auto scene = parse_scene(text, "scenes/t.json");
   if (!scene) return scene.error();
-  return build_model(*scene, limits);
+  return build_scene(*scene, limits);
 }
 
-const Stage& stage(const Model& m, const std::string& name) {
-  for (const Stage& s : m.stages)
+const Stage& stage(const BuiltScene& m, const std::string& name) {
+  for (const Stage& s : m.config.stages)
     if (s.name == name) return s;
   static Stage missing{"missing", false, ""};
   ADD_FAILURE() << "no stage " << name;
@@ -33,34 +32,34 @@ const std::string kSecondBody =
 TEST(BuildModel, BeamParticlesRegionsAndProbe) {
   auto m = build(kBeamScene);
   ASSERT_TRUE(m.ok()) << m.error().what();
-  EXPECT_EQ(m->particle_count(), 10 * 4 * 4);
+  EXPECT_EQ(m->model.particle_count(), 10 * 4 * 4);
   int clamped = 0;
-  for (auto c : m->clamped) clamped += c;
+  for (auto c : m->model.clamped) clamped += c;
   EXPECT_EQ(clamped, 16) << "the fixed box selects one end layer";
-  for (std::int32_t i = 0; i < m->particle_count(); ++i)
-    EXPECT_EQ(m->inverse_mass[i] == 0.0, m->clamped[i] == 1);
-  ASSERT_EQ(m->loads.size(), 1u);
+  for (std::int32_t i = 0; i < m->model.particle_count(); ++i)
+    EXPECT_EQ(m->model.inverse_mass[i] == 0.0, m->model.clamped[i] == 1);
+  ASSERT_EQ(m->model.loads.size(), 1u);
   double w = 0;
-  for (double x : m->loads[0].weight) w += x;
+  for (double x : m->model.loads[0].weight) w += x;
   EXPECT_NEAR(w, 1.0, 1e-14) << "load weights distribute the whole force";
-  ASSERT_EQ(m->probes.size(), 1u);
-  EXPECT_NEAR(m->probes[0].distance, 0.0, 1e-12);
-  EXPECT_NEAR(m->rest_position[m->probes[0].particle].x(), 0.045, 1e-12);
-  EXPECT_NEAR(m->bodies[0].mass, 1000 * 0.1 * 0.04 * 0.04, 1e-12);
+  ASSERT_EQ(m->config.probes.size(), 1u);
+  EXPECT_NEAR(m->config.probes[0].distance, 0.0, 1e-12);
+  EXPECT_NEAR(m->model.rest_position[m->config.probes[0].particle].x(), 0.045, 1e-12);
+  EXPECT_NEAR(m->config.bodies[0].mass, 1000 * 0.1 * 0.04 * 0.04, 1e-12);
 }
 
 TEST(BuildModel, TimeStepping) {
   auto m = build(kBeamScene);
   ASSERT_TRUE(m.ok());
-  EXPECT_DOUBLE_EQ(m->tick_dt, 1e-3);
-  EXPECT_EQ(m->substeps_per_tick, 4) << "max_substep 0.25 ms in a 1 ms tick";
-  EXPECT_DOUBLE_EQ(m->substep_dt, 2.5e-4);
-  EXPECT_EQ(m->ticks_total, 10);
-  EXPECT_EQ(m->ticks_per_frame, 5);
+  EXPECT_DOUBLE_EQ(m->model.tick_dt, 1e-3);
+  EXPECT_EQ(m->model.min_substeps_per_tick, 4) << "max_substep 0.25 ms in a 1 ms tick";
+  EXPECT_DOUBLE_EQ(m->model.max_substep_dt, 2.5e-4);
+  EXPECT_EQ(m->config.ticks_total, 10);
+  EXPECT_EQ(m->config.ticks_per_frame, 5);
   auto odd = build(edit(kBeamScene, "\"max_substep\": 0.00025", "\"max_substep\": 0.0003"));
   ASSERT_TRUE(odd.ok());
-  EXPECT_EQ(odd->substeps_per_tick, 4) << "ceil(1 / 0.3)";
-  EXPECT_LE(odd->substep_dt, 3e-4);
+  EXPECT_EQ(odd->model.min_substeps_per_tick, 4) << "ceil(1 / 0.3)";
+  EXPECT_LE(odd->model.max_substep_dt, 3e-4);
 }
 
 TEST(BuildModel, RegionOutsideEveryBody) {
@@ -108,15 +107,15 @@ TEST(BuildModel, AbsurdSpacingIsRefusedOnAnyMachine) {
 TEST(BuildModel, VolumeMismatchIsAWarning) {
   auto m = build(edit(kBeamScene, "\"size\": [0.1, 0.04, 0.04]", "\"size\": [0.1, 0.04, 0.045]"));
   ASSERT_TRUE(m.ok()) << m.error().what();
-  ASSERT_FALSE(m->warnings.empty());
-  EXPECT_NE(m->warnings[0].find("sampled volume"), std::string::npos) << m->warnings[0];
+  ASSERT_FALSE(m->config.warnings.empty());
+  EXPECT_NE(m->config.warnings[0].find("sampled volume"), std::string::npos) << m->config.warnings[0];
 }
 
 TEST(StagePlan, OneBodyNoInstrumentBuildsNoContactGridAndNoRenderer) {
   auto m = build(kBeamScene);
   ASSERT_TRUE(m.ok());
-  EXPECT_FALSE(stage(*m, "contact_grid").built);
-  EXPECT_EQ(stage(*m, "contact_grid").reason, "one body and no instrument");
+  EXPECT_FALSE(stage(*m, "contact").built);
+  EXPECT_EQ(stage(*m, "contact").reason, "one body and no instrument");
   EXPECT_FALSE(stage(*m, "renderer").built);
   EXPECT_EQ(stage(*m, "renderer").reason, "no \"render\" section");
   EXPECT_TRUE(stage(*m, "external_forces").built);
@@ -137,14 +136,14 @@ TEST(StagePlan, StagesFollowTheScene) {
 TEST(StagePlan, TwoMovableBodiesBuildTheContactGrid) {
   auto m = build(edit(kBeamScene, "\"bodies\": [", kSecondBody));
   ASSERT_TRUE(m.ok()) << m.error().what();
-  EXPECT_TRUE(stage(*m, "contact_grid").built);
-  EXPECT_NE(stage(*m, "contact_grid").reason.find("organ-organ"), std::string::npos);
-  EXPECT_TRUE(m->contact.organ_organ);
+  EXPECT_TRUE(stage(*m, "contact").built);
+  EXPECT_NE(stage(*m, "contact").reason.find("organ-organ"), std::string::npos);
+  EXPECT_TRUE(m->model.contact.organ_organ);
 }
 
 TEST(StagePlan, OneBodyWithoutInstrumentsBuildsNoGrid) {
   auto m = build(kBeamScene);
   ASSERT_TRUE(m.ok()) << m.error().what();
-  EXPECT_FALSE(stage(*m, "contact_grid").built);
-  EXPECT_FALSE(m->contact.enabled);
+  EXPECT_FALSE(stage(*m, "contact").built);
+  EXPECT_FALSE(m->model.contact.enabled);
 }

@@ -1,4 +1,4 @@
-// Cantilever beams against beam theory (PHYSICS.md Sec. 5): small deflection under a tip load at two
+// Cantilever beams against beam theory (README Physics notes 5): small deflection under a tip load at two
 // resolutions (convergence), large deflection against the elastica table, and the first bending
 // frequency against Euler-Bernoulli. Statics are solved by dynamic relaxation: mass-proportional
 // damping near critical for the first mode, run until the tip has settled (checked).
@@ -43,9 +43,9 @@ class TipRecorder final : public RunObserver {
     for (int i = 0; i < m.particle_count(); ++i)
       if (m.rest_position[i].x() > xmax - 1e-9) tip.push_back(i);
   }
-  Status on_tick(const Model& m, const State& s) override {
+  Status on_tick(const BuiltScene& m, const State& s) override {
     Vec3 u = Vec3::Zero();
-    for (int i : tip) u += s.position[i] - m.rest_position[i];
+    for (int i : tip) u += s.position[i] - m.model.rest_position[i];
     history.push_back(u / static_cast<double>(tip.size()));
     return Ok{};
   }
@@ -56,14 +56,15 @@ class TipRecorder final : public RunObserver {
 TipRecorder run(const std::string& text) {
   auto scene = parse_scene(text, "cantilever.json");
   EXPECT_TRUE(scene.ok()) << scene.error().what();
-  auto model = build_model(*scene);
-  EXPECT_TRUE(model.ok()) << model.error().what();
-  State s = initial_state(*model, *scene);
+  auto built = build_scene(*scene);
+  const Model* model = built ? &built->model : nullptr;
+  EXPECT_TRUE(built.ok()) << built.error().what();
+  State s = initial_state(*model);
   Scratch w = make_scratch(*model);
   ThreadPool pool(1);  // ctest runs tests side by side: one thread each keeps the cores honest
   SteadyClock clock;
   TipRecorder tip(*model);
-  RunReport r = run_loop(*model, s, w, pool, {model->ticks_total, false}, clock, {&tip});
+  RunReport r = run_loop(*built, s, w, pool, {built->config.ticks_total, false}, clock, {&tip});
   EXPECT_TRUE(r.completed) << r.failure;
   return tip;
 }
@@ -81,7 +82,7 @@ double settled_deflection(const TipRecorder& tip) {
 // (spiky kernel without correction, kernel-sum volumes). Measured (release build): corrected 38 % too
 // soft at 4 particles across and 17 % at 6; seed 39 % too stiff at 4 and 9 % at 6. Both converge at
 // about second order; at 6 across the kernel support spans a third of the thickness, so the bending
-// strain gradient is smoothed. PHYSICS.md expects 2-5 % only at 10-20 across.
+// strain gradient is smoothed. README Physics notes expect 2-5 % only at 10-20 across.
 TEST(Cantilever, SmallDeflectionConvergesToBeamTheory) {
   const double P = 0.0025, exact = P * kL * kL * kL / (3 * kE * kI);
   struct Mode {

@@ -93,7 +93,7 @@ TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
 TEST(Cli, ValidateDescribesWhatItWouldBuild) {
   Result r = lapsph("validate " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
   ASSERT_EQ(r.code, 0) << r.output;
-  for (const char* s : {"particles: 3000", "liver_block", "[off]   contact_grid: one body and no instrument",
+  for (const char* s : {"particles: 3000", "liver_block", "[off]   contact: one body and no instrument",
                         "[built] renderer: 640x480, free camera, PNG frames", "[built] constraints", "[built] elasticity: total-Lagrangian SPH",
                         "substeps: 15 per tick at rest", "[off]   surface_output: no body has a display surface"})
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
@@ -106,7 +106,7 @@ TEST(Cli, DefaultSceneIsTheCtLiverAndKidney) {
   ASSERT_EQ(r.code, 0) << r.output;
   for (const char* s : {"bodies: 2", "liver: volume file=example_seg_fast_force_split.nii.gz label=5", "(41692 voxels, 1126 mL)",
                         "kidney_right: volume file=example_seg_fast_force_split.nii.gz label=2", "(7134 voxels, 192.6 mL)",
-                        "[built] surface_output: skinned organ surfaces", "[built] contact_grid: uniform grid",
+                        "[built] surface_output: skinned organ surfaces", "[built] contact: uniform grid",
                         "1 instrument(s), organ-organ pairs", "[built] haptics"})
     EXPECT_NE(r.output.find(s), std::string::npos) << s << "\n" << r.output;
 }

@@ -8,9 +8,9 @@
 #include <filesystem>
 #include <fstream>
 
-#include "lapsph/haptics.h"
-#include "lapsph/loop.h"
-#include "lapsph/step.h"
+#include "lapsph/app/haptics.h"
+#include "lapsph/app/loop.h"
+#include "lapsph/engine/step.h"
 #include "contact_fixture.h"
 
 namespace lapsph::test {
@@ -42,7 +42,7 @@ void push_through(bool elastic, double rate) {
   ThreadPool pool(2);
   const double R = 0.005;
   double deepest = 0.0;
-  for (std::int64_t k = 0; k < s.model.ticks_total; ++k) {
+  for (std::int64_t k = 0; k < s.config.ticks_total; ++k) {
     if (!tick(s, pool)) return;
     const Vec3 c = tool_pose(s.model.instruments[0], s.state.tools[0].controls).origin;
     for (std::int32_t i = 0; i < s.model.particle_count(); ++i) {
@@ -100,7 +100,7 @@ TEST(ContactInput, TheGrasperSceneBuildsWithParticlesOnEveryPart) {
   }
   EXPECT_GT(shaft, 100);
   EXPECT_EQ(outward, shaft);
-  EXPECT_TRUE(s.model.stage_built("contact_grid"));
+  EXPECT_TRUE(s.config.stage_built("contact"));
 }
 
 TEST(ContactInput, BadInstrumentsAreRefusedByField) {
@@ -156,7 +156,7 @@ TEST(Contact, SameBitsForAnyThreadCount) {
   for (int k = 0; k < 2; ++k) {
     Sim s = make_sim(kGrasperScene);
     ThreadPool pool(k + 1);
-    while (s.state.tick < s.model.ticks_total && tick(s, pool)) {}
+    while (s.state.tick < s.config.ticks_total && tick(s, pool)) {}
     hash[k] = state_hash(s.state);
     EXPECT_GT(s.state.tools[0].contacts + static_cast<int>(s.state.grasped.size()), 0) << "the jaws reached the pad";
   }
@@ -188,7 +188,7 @@ TEST(Contact, OrganOrganContactConservesMomentum) {
   const double scale = momentum(0).norm();
   double closest = 1.0;
   std::int64_t touching_ticks = 0;
-  while (s.state.tick < s.model.ticks_total && tick(s, pool)) {
+  while (s.state.tick < s.config.ticks_total && tick(s, pool)) {
     EXPECT_LT((momentum(-1) - p0).norm(), 1e-9 * scale) << "tick " << s.state.tick;
     touching_ticks += s.scratch.contact.organ_pairs > 0 ? 1 : 0;
     for (std::int32_t i = 0; i < s.model.particle_count(); ++i) {
@@ -241,7 +241,7 @@ TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
     if (X.x() > 0.02 && std::abs(X.y()) > 0.004) edge.push_back(i), edge_z0 += X.z();
   }
   edge_z0 /= static_cast<double>(edge.size());
-  while (s.state.tick < s.model.ticks_total) {
+  while (s.state.tick < s.config.ticks_total) {
     if (!tick(s, pool)) return;
     const double t = state_time(s.model, s.state);
     if (held.empty() && !s.state.grasped.empty()) {
@@ -254,7 +254,7 @@ TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
       const ToolPose pose = tool_pose(s.model.instruments[0], s.state.tools[0].controls);
       for (const GraspedParticle& g : s.state.grasped)
         ASSERT_LT((s.state.position[g.particle] - (pose.origin + pose.rotation * g.local)).norm(), 1e-12);
-      ASSERT_LE(s.state.tools[0].haptic_force.norm(), s.model.haptics.max_force + 1e-12);
+      ASSERT_LE(s.state.tools[0].haptic_force.norm(), s.config.haptics.max_force + 1e-12);
     }
     if (std::abs(t - 0.30) < 5e-4) {
       double z = 0.0, edge_z = 0.0;
@@ -281,7 +281,7 @@ TEST(Grasp, ClosingGraspsAndOpeningReleases) {
   ThreadPool pool(2);
   std::size_t most = 0;
   double closed_at = -1, released_at = -1;
-  while (s.state.tick < s.model.ticks_total && tick(s, pool)) {
+  while (s.state.tick < s.config.ticks_total && tick(s, pool)) {
     const double t = state_time(s.model, s.state);
     if (closed_at < 0 && !s.state.grasped.empty()) closed_at = t;
     if (closed_at > 0 && released_at < 0 && s.state.grasped.empty()) released_at = t;
@@ -294,7 +294,7 @@ TEST(Grasp, ClosingGraspsAndOpeningReleases) {
   EXPECT_NEAR(released_at, 0.268, 0.0015);
 }
 
-// The safety filter, tick by tick (PHYSICS.md Sec. 6): clamp, rate limit, ramp-in, fade.
+// The safety filter, tick by tick (README Physics notes 6): clamp, rate limit, ramp-in, fade.
 TEST(Haptics, TheFilterClampsRateLimitsRampsAndFades) {
   HapticsDesc limits;  // 3.3 N, 1000 N/s, 50 ms ramp, 10 ms fade
   const double dt = 1e-3;
@@ -344,9 +344,9 @@ TEST(Haptics, TheDeviceGetsAFadeWhenATickFails) {
     void sleep_until(double) override {}
   } clock;
   LoopOptions options;
-  options.ticks = s.model.ticks_total;
+  options.ticks = s.config.ticks_total;
   options.device = &device;
-  const RunReport r = run_loop(s.model, s.state, s.scratch, pool, options, clock, {});
+  const RunReport r = run_loop({s.model, s.config}, s.state, s.scratch, pool, options, clock, {});
   ASSERT_FALSE(r.completed);
   EXPECT_NE(r.failure.find("slow its keyframes down"), std::string::npos) << r.failure;
   ASSERT_GT(device.sent.size(), 20u);

@@ -1,5 +1,5 @@
 // The long contact runs, labelled slow and left out of the sanitizer run:
-// - Hertz indentation (../shared/PHYSICS.md Sec. 5): a rigid sphere pressed into an elastic block
+// - Hertz indentation (README Physics notes 5): a rigid sphere pressed into an elastic block
 //   through the instrument contact, force against depth beside F = 4/3 E* sqrt(R) d^1.5
 //   (32,000 particles);
 // - the pressure mask's effect on the shipped drag scene (paper Fig. 6, right);
@@ -11,8 +11,8 @@
 #include <fstream>
 
 #include "contact_fixture.h"
-#include "lapsph/haptics.h"
-#include "lapsph/image.h"
+#include "lapsph/app/haptics.h"
+#include "lapsph/render/image.h"
 
 #include <cstdlib>
 #include <filesystem>
@@ -55,7 +55,7 @@ void indent(bool mask) {
   ThreadPool pool(2);
   const double E = 1e4, nu = 0.45, R = 0.01, Estar = E / (1 - nu * nu);
   std::vector<double> depth, force;
-  const auto ticks = s.model.ticks_total;
+  const auto ticks = s.config.ticks_total;
   for (std::int64_t k = 0; k < ticks; ++k) {
     if (!tick(s, pool)) return;
     const double t = state_time(s.model, s.state);
@@ -68,7 +68,7 @@ void indent(bool mask) {
       if (std::abs(depth[k] - d) <= 0.05e-3) sum += force[k], ++n;
     const double f = sum / n, ref = 4.0 / 3.0 * Estar * std::sqrt(R) * std::pow(d, 1.5);
     std::printf("d %.2f mm  F %.5f N  Hertz %.5f N  ratio %.3f\n", d * 1e3, f, ref, f / ref);
-    // the issue's bar; PHYSICS.md expects 5-10 % from a particle surface at a / dx = 1.8 to 4
+    // the issue's bar; README Physics notes expect 5-10 % from a particle surface at a / dx = 1.8 to 4
     EXPECT_NEAR(f / ref, 1.0, 0.10) << "at d = " << d * 1e3 << " mm";
   }
 }
@@ -133,10 +133,10 @@ TEST(Haptics, SixtySecondsOfScriptedMotionStayFiniteAndClamped) {
     "haptics": {"max_force": 0.2}
   })");
   ThreadPool pool(2);
-  const double limit = s.model.haptics.max_force, rate = s.model.haptics.max_rate * s.model.tick_dt;
+  const double limit = s.config.haptics.max_force, rate = s.config.haptics.max_rate * s.model.tick_dt;
   double peak_raw = 0.0, peak_out = 0.0;
   Vec3 last = Vec3::Zero();
-  while (s.state.tick < s.model.ticks_total) {
+  while (s.state.tick < s.config.ticks_total) {
     if (!tick(s, pool)) return;
     const ToolState& t = s.state.tools[0];
     ASSERT_TRUE(t.haptic_force.allFinite() && t.contact_force.allFinite()) << "tick " << s.state.tick;

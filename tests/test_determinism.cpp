@@ -5,7 +5,7 @@
 
 #include <mutex>
 
-#include "lapsph/loop.h"
+#include "lapsph/app/loop.h"
 #include "test_scenes.h"
 
 using namespace lapsph;
@@ -22,12 +22,13 @@ const std::string kElasticBeam = lapsph::test::edit(lapsph::test::kBeamScene, "\
 
 std::uint64_t run_hash(int threads, std::int64_t ticks, const std::string& text = kFineBeam) {
   auto scene = parse_scene(text, "t.json");
-  auto model = build_model(*scene);
-  State s = initial_state(*model, *scene);
+  auto built = build_scene(*scene);
+  const Model* model = built ? &built->model : nullptr;
+  State s = initial_state(*model);
   Scratch w = make_scratch(*model);
   ThreadPool pool(threads);
   SteadyClock clock;
-  RunReport r = run_loop(*model, s, w, pool, {ticks, false}, clock, {});
+  RunReport r = run_loop(*built, s, w, pool, {ticks, false}, clock, {});
   EXPECT_EQ(r.final_hash, state_hash(s));
   return r.final_hash;
 }
@@ -104,17 +105,18 @@ TEST(Determinism, HashOfAKnownStateIsStable) {
 
 TEST(Determinism, ResumingFromASavedStateIsBitIdentical) {
   auto scene = parse_scene(lapsph::test::kBeamScene, "t.json");
-  auto model = build_model(*scene);
+  auto built = build_scene(*scene);
+  const Model* model = built ? &built->model : nullptr;
   ThreadPool pool(2);
   SteadyClock clock;
-  State straight = initial_state(*model, *scene);
+  State straight = initial_state(*model);
   Scratch w1 = make_scratch(*model);
-  run_loop(*model, straight, w1, pool, {40, false}, clock, {});
-  State resumed = initial_state(*model, *scene);
+  run_loop(*built, straight, w1, pool, {40, false}, clock, {});
+  State resumed = initial_state(*model);
   Scratch w2 = make_scratch(*model);
-  run_loop(*model, resumed, w2, pool, {17, false}, clock, {});
+  run_loop(*built, resumed, w2, pool, {17, false}, clock, {});
   State saved = resumed;  // what a replay stores
   Scratch w3 = make_scratch(*model);
-  run_loop(*model, saved, w3, pool, {23, false}, clock, {});
+  run_loop(*built, saved, w3, pool, {23, false}, clock, {});
   EXPECT_EQ(state_hash(saved), state_hash(straight));
 }

@@ -11,7 +11,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "lapsph/volume.h"
+#include "lapsph/organ/volume.h"
 
 namespace fs = std::filesystem;
 using namespace lapsph;

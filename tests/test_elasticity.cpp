@@ -1,4 +1,4 @@
-// SPH elasticity patch tests (PHYSICS.md Sec. 5): affine fields, rigid rotation, objectivity, the
+// SPH elasticity patch tests (README Physics notes 5): affine fields, rigid rotation, objectivity, the
 // rank-deficient guard, and the zero-energy mode that hourglass control suppresses.
 #include <gtest/gtest.h>
 
@@ -41,7 +41,7 @@ TEST(PatchTest, AffineFieldIsReproducedExactlyWithCorrection) {
   EXPECT_LT(max_force(w, deep), 1e-10 * force_scale(b.model));
 }
 
-// Without it, the spiky kernel at h = 2 dx misses grad u (PHYSICS.md: about 0.77 A in the interior
+// Without it, the spiky kernel at h = 2 dx misses grad u (README Physics notes 3: about 0.77 A in the interior
 // with the paper's kernel-sum volumes, much worse at surfaces): why the correction is on by default.
 // The lattice sum of the spiky kernel is 1.236 (test_kernels), so kernel-sum volumes are dx^3 / 1.236
 // and the interior ratio is that of lattice volumes (0.956) over 1.236: 0.773.
@@ -167,7 +167,7 @@ TEST(Hourglass, AffineFieldIsNotPenalised) {
   for (int i = 0; i < b.model.particle_count(); ++i) EXPECT_LT((a.force[i] - p.force[i]).norm(), 1e-10 * force_scale(b.model));
 }
 
-// Uniaxial stress of an SPH cube with the paper's liver law (PHYSICS.md Sec. 5): the cube is given
+// Uniaxial stress of an SPH cube with the paper's liver law (README Physics notes 5): the cube is given
 // the affine uniaxial state (axial stretch a, lateral stretch t with S22 = S33 = 0 from the law);
 // the pair forces between its two halves are the traction across the mid-plane, so their sum over
 // the +x half is -P11 A and over the +y half is 0. With the correction this flux is exact for an

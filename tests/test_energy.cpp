@@ -1,6 +1,6 @@
 // Energy: the elastic force is minus the gradient of the discrete strain energy, velocity Verlet
 // keeps an undamped vibration's energy bounded, and RK2 gains energy at the derived rate
-// 1 + (w dt)^4 / 4 per step (PHYSICS.md Sec. 4).
+// 1 + (w dt)^4 / 4 per step (README Physics notes 4).
 #include <gtest/gtest.h>
 
 #include <random>
@@ -21,8 +21,8 @@ struct Oscillation {
 Oscillation oscillate(Model m, IntegratorKind integrator, double dt, std::vector<Vec3> x0, int steps,
                       const std::function<double(const Model&, const State&, Scratch&)>& energy) {
   m.integrator = integrator;
-  m.tick_dt = m.substep_dt = dt;
-  m.substeps_per_tick = 1;
+  m.tick_dt = m.max_substep_dt = dt;
+  m.min_substeps_per_tick = 1;
   m.cfl = 1e9;
   State s;
   s.position = std::move(x0);
@@ -32,7 +32,7 @@ Oscillation oscillate(Model m, IntegratorKind integrator, double dt, std::vector
   const Controls c = scripted_controls(m, 0.0);
   Oscillation o;
   for (int k = 0; k < steps; ++k) {
-    step_tick(m, c, s, w, pool);
+    step_tick(m, c, s, w, pool, nullptr);
     EXPECT_FALSE(w.failure.failed) << w.failure.message;
     o.energy.push_back(energy(m, s, w));
   }
@@ -132,7 +132,7 @@ TEST_F(PairOscillator, RK2GainsEnergyAtTheDerivedRate) {
 TEST(Energy, VerletKeepsAMultiModeVibrationBounded) {
   Block b = make_block(5, 5, 5, 0.01, kSoft, "{}", R"(, "fixed": [{"region": {"type": "box", "center": [0, 0, -0.02], "size": [1, 1, 0.011]}}])");
   Model& m = b.model;
-  State s = initial_state(m, b.scene);
+  State s = initial_state(m);
   std::mt19937 rng(3);
   std::normal_distribution<double> v(0, 0.01);
   for (int i = 0; i < m.particle_count(); ++i)
@@ -142,8 +142,9 @@ TEST(Energy, VerletKeepsAMultiModeVibrationBounded) {
   SteadyClock clock;
   const double e0 = kinetic(m, s);
   std::vector<double> energy;
+  const BuiltScene built{m, b.config};
   for (int tick = 0; tick < 200; ++tick) {
-    run_loop(m, s, w, pool, {1, false}, clock, {});
+    run_loop(built, s, w, pool, {1, false}, clock, {});
     energy.push_back(kinetic(m, s) + elastic_energy(m, w));
   }
   double worst = 0;

@@ -32,7 +32,7 @@ std::string hookean(double E, double nu) {
 // Every position the outputs would see must be finite.
 class FiniteCheck final : public RunObserver {
  public:
-  Status on_tick(const Model&, const State& s) override {
+  Status on_tick(const BuiltScene&, const State& s) override {
     for (std::size_t i = 0; i < s.position.size(); ++i) finite &= s.position[i].allFinite() && s.velocity[i].allFinite();
     return Ok{};
   }
@@ -50,15 +50,16 @@ Outcome attempt(const std::string& text, const std::function<void(Model&, State&
   Outcome o;
   auto scene = parse_scene(text, "extreme.json");
   if (!scene) return {true, scene.error().what(), {}, true};
-  auto model = build_model(*scene);
-  if (!model) return {true, model.error().what(), {}, true};
-  State s = initial_state(*model, *scene);
+  auto built = build_scene(*scene);
+  Model* model = built ? &built->model : nullptr;
+  if (!model) return {true, built.error().what(), {}, true};
+  State s = initial_state(*model);
   if (tweak) tweak(*model, s);
   Scratch w = make_scratch(*model);
   ThreadPool pool(2);
   SteadyClock clock;
   FiniteCheck check;
-  o.report = run_loop(*model, s, w, pool, {model->ticks_total, false}, clock, {&check});
+  o.report = run_loop(*built, s, w, pool, {built->config.ticks_total, false}, clock, {&check});
   o.finite = check.finite;  // what the outputs saw; the loop stops before a non-finite state is written
   o.message = o.report.failure;
   return o;
@@ -127,7 +128,7 @@ TEST(Extremes, HalfCompression) {
 // or (policy adapt) the tick is split into enough substeps.
 TEST(Extremes, StepAroundTheStableLimit) {
   auto scene = parse_scene(cube(hookean(1e4, 0.45)), "x.json");
-  const double limit = build_model(*scene)->rest_stable_dt;
+  const double limit = build_scene(*scene)->config.rest_stable_dt;
   auto with_step = [&](double factor, const char* policy) {
     std::ostringstream s;
     s << R"(, "max_substep": )" << factor * limit << R"(, "step_policy": ")" << policy << "\"";
@@ -152,7 +153,7 @@ TEST(Extremes, StepAroundTheStableLimit) {
 TEST(Extremes, StiffeningIsCaughtDuringTheRun) {
   const std::string liver = R"({"model": "organ_paper", "preset": "liver"})";
   auto scene = parse_scene(cube(liver, R"(, "gravity": [0, 0, 0])", "{}", 0.05, 0.005), "x.json");
-  const double limit = build_model(*scene)->rest_stable_dt;
+  const double limit = build_scene(*scene)->config.rest_stable_dt;
   std::ostringstream sim;
   sim << R"(, "gravity": [0, 0, 0], "max_substep": )" << 0.9 * limit << R"(, "step_policy": "refuse")";
   Outcome o = attempt(cube(liver, sim.str(), "{}", 0.05, 0.005), [](Model& m, State& s) {

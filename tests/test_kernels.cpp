@@ -4,8 +4,8 @@
 
 #include <numbers>
 
-#include "lapsph/kernels.h"
-#include "lapsph/scene.h"
+#include "lapsph/engine/kernels.h"
+#include "lapsph/engine/types.h"
 
 using namespace lapsph;
 

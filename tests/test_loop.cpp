@@ -2,7 +2,7 @@
 // nothing here measures wall time), and the stop on non-finite numbers.
 #include <gtest/gtest.h>
 
-#include "lapsph/loop.h"
+#include "lapsph/app/loop.h"
 #include "test_scenes.h"
 
 using namespace lapsph;
@@ -13,7 +13,7 @@ namespace {
 
 struct Sim {
   SceneDesc scene;
-  Model model;
+  BuiltScene built;
   State state;
   Scratch scratch;
 };
@@ -21,11 +21,11 @@ struct Sim {
 Sim make(const std::string& text) {
   auto scene = parse_scene(text, "t.json");
   EXPECT_TRUE(scene.ok()) << scene.error().what();
-  auto model = build_model(*scene);
-  EXPECT_TRUE(model.ok()) << model.error().what();
-  Sim s{*scene, *model, {}, {}};
-  s.state = initial_state(s.model, s.scene);
-  s.scratch = make_scratch(s.model);
+  auto built = build_scene(*scene);
+  EXPECT_TRUE(built.ok()) << built.error().what();
+  Sim s{*scene, *built, {}, {}};
+  s.state = initial_state(s.built.model);
+  s.scratch = make_scratch(s.built.model);
   return s;
 }
 
@@ -41,12 +41,12 @@ class FakeClock final : public Clock {
 class CostObserver final : public RunObserver {
  public:
   CostObserver(FakeClock& c, std::function<double(std::int64_t)> cost) : clock_(c), cost_(std::move(cost)) {}
-  Status on_tick(const Model&, const State& s) override {
+  Status on_tick(const BuiltScene&, const State& s) override {
     clock_.t += cost_(s.tick);
     ++ticks;
     return Ok{};
   }
-  Status on_frame(const Model&, const State& s, const TickFindings&) override {
+  Status on_frame(const BuiltScene&, const State& s, const TickFindings&) override {
     frame_ticks.push_back(s.tick);
     return Ok{};
   }
@@ -65,7 +65,7 @@ TEST(Loop, TickCountAndOutputCadence) {
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t) { return 0.0; });
   ThreadPool pool(1);
-  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, false}, clock, {&obs});
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, false}, clock, {&obs});
   EXPECT_TRUE(r.completed) << r.failure;
   EXPECT_EQ(r.ticks, 10);
   EXPECT_EQ(s.state.tick, 10);
@@ -82,8 +82,8 @@ TEST(Loop, ContinuingRunKeepsTheFrameCadence) {
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t) { return 0.0; });
   ThreadPool pool(1);
-  run_loop(s.model, s.state, s.scratch, pool, {3, false}, clock, {});
-  run_loop(s.model, s.state, s.scratch, pool, {7, false}, clock, {&obs});
+  run_loop(s.built, s.state, s.scratch, pool, {3, false}, clock, {});
+  run_loop(s.built, s.state, s.scratch, pool, {7, false}, clock, {&obs});
   EXPECT_EQ(obs.frame_ticks, (std::vector<std::int64_t>{5, 10})) << "frames stay on multiples of ticks_per_frame";
 }
 
@@ -92,7 +92,7 @@ TEST(Loop, RealtimeFastEnoughMissesNothing) {
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t) { return 0.4e-3; });
   ThreadPool pool(1);
-  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, true}, clock, {&obs});
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
   EXPECT_EQ(r.ticks, 100);
   EXPECT_EQ(r.pacing.deadlines_missed, 0);
   EXPECT_EQ(clock.sleeps, 100);
@@ -106,7 +106,7 @@ TEST(Loop, RealtimeTooSlowCountsEveryMissedDeadline) {
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t) { return 1.5e-3; });  // each tick takes 1.5 ms for 1 ms
   ThreadPool pool(1);
-  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, true}, clock, {&obs});
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
   EXPECT_EQ(r.pacing.deadlines_missed, 20);
   EXPECT_NEAR(r.pacing.worst_lateness, 20 * 0.5e-3, 1e-9) << "0.5 ms later each tick";
   EXPECT_NEAR(r.pacing.achieved_tick_rate, 1.0 / 1.5e-3, 1e-6);
@@ -119,14 +119,14 @@ TEST(Loop, RealtimeCatchesUpAfterASlowTick) {
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t tick) { return tick % 10 == 0 ? 2.5e-3 : 0.4e-3; });
   ThreadPool pool(1);
-  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, true}, clock, {&obs});
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
   EXPECT_EQ(r.pacing.deadlines_missed, 9 * 3 + 1);
   EXPECT_NEAR(r.pacing.worst_lateness, 1.5e-3, 1e-9);
 }
 
 TEST(Loop, ObserverErrorStopsTheRun) {
   struct Failing final : RunObserver {
-    Status on_tick(const Model&, const State& s) override {
+    Status on_tick(const BuiltScene&, const State& s) override {
       if (s.tick == 4) return internal_error("probes.csv", "write failed (disk full?)");
       return Ok{};
     }
@@ -134,7 +134,7 @@ TEST(Loop, ObserverErrorStopsTheRun) {
   Sim s = make(kBeamScene);
   FakeClock clock;
   ThreadPool pool(1);
-  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, false}, clock, {&failing});
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, false}, clock, {&failing});
   EXPECT_FALSE(r.completed);
   EXPECT_EQ(r.ticks, 4);
   EXPECT_NE(r.failure.find("disk full"), std::string::npos);
@@ -148,7 +148,7 @@ TEST(Loop, NonFiniteStateStopsBeforeItIsWritten) {
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t) { return 0.0; });
   ThreadPool pool(1);
-  RunReport r = run_loop(s.model, s.state, s.scratch, pool, {s.model.ticks_total, false}, clock, {&obs});
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, false}, clock, {&obs});
   EXPECT_FALSE(r.completed);
   EXPECT_EQ(r.ticks, 1);
   EXPECT_EQ(obs.ticks, 0) << "the non-finite tick reached no writer";

@@ -1,10 +1,10 @@
 // Constitutive laws against analytic results: small-strain moduli, the paper's rest moduli and the
-// uniaxial table of PHYSICS.md Sec. 5, energy consistency, and the checks at load.
+// uniaxial table of README Physics notes 5, energy consistency, and the checks at load.
 #include <gtest/gtest.h>
 
 #include <functional>
 
-#include "lapsph/materials.h"
+#include "lapsph/engine/materials.h"
 #include "uniaxial.h"
 
 using namespace lapsph;
@@ -62,7 +62,7 @@ TEST(Materials, PaperStrainAsPrintedDoublesTheStiffness) {
   EXPECT_NEAR(u.P11 / 0.001, 24000, 0.005 * 24000);
 }
 
-// PHYSICS.md Sec. 2 (derived): liver lambda = 314,334, mu = 3,964, E = 11.8 kPa, nu = 0.494.
+// README Physics notes 2 (derived): liver lambda = 314,334, mu = 3,964, E = 11.8 kPa, nu = 0.494.
 TEST(Materials, PaperLiverRestModuli) {
   const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
   const double lambda = law.lambda, mu = law.rest_shear_modulus();
@@ -76,7 +76,7 @@ TEST(Materials, PaperLiverRestModuli) {
   EXPECT_NEAR(u.P11 / 1e-4, E, 0.01 * E) << "the law's small-strain tension modulus";
 }
 
-// PHYSICS.md Sec. 5: uniaxial stress of the liver law with Green strain. The table gives 4
+// README Physics notes 5: uniaxial stress of the liver law with Green strain. The table gives 4
 // significant figures, so 1 Pa or 0.1 % is the comparison; J about 0.94 at both +-20 % shows the
 // volume loss of the non-hyperelastic law.
 TEST(Materials, PaperLiverUniaxialTable) {
@@ -127,7 +127,7 @@ TEST(Materials, PaperLawHasNoEnergy) {
 }
 
 TEST(Materials, StiffnessRisesWithCompressionForThePaperLaw) {
-  // PHYSICS.md Sec. 4: c_p = 17.4 m/s at rest for the liver; the tensor stiffens with tr E
+  // README Physics notes 4: c_p = 17.4 m/s at rest for the liver; the tensor stiffens with tr E
   const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
   double rest = 0, stretched = 0;
   second_piola_stress(law, Mat3::Identity(), StrainMeasure::kGreen, &rest);
@@ -147,19 +147,3 @@ TEST(MaterialChecks, KidneyAsPrintedIsRejected) {
   EXPECT_FALSE(check_material(organ(MaterialModel::kOrganPaper, kLiverPreset)).has_value());
 }
 
-TEST(MaterialChecks, SceneNamesTheParameterAndTheModulus) {
-  auto s = parse_scene(R"({"format": "lapsph-scene", "version": 1,
-    "materials": {"kidney": {"model": "organ_paper", "preset": "kidney"}},
-    "bodies": [{"name": "k", "material": "kidney", "spacing": 0.01, "shape": {"type": "sphere", "center": [0,0,0], "radius": 0.03}}]})",
-                       "k.json");
-  ASSERT_FALSE(s.ok());
-  EXPECT_EQ(s.error().path, "materials.kidney.preset");
-  EXPECT_NE(s.error().message.find("shear modulus mu = -2 lambda2 = -7007.9 Pa"), std::string::npos) << s.error().message;
-  auto t = parse_scene(R"({"format": "lapsph-scene", "version": 1,
-    "materials": {"soft": {"model": "organ_hyperelastic", "lambda1": 1000, "lambda2": -5000, "lambda3": 2, "density": 1000}},
-    "bodies": [{"name": "k", "material": "soft", "spacing": 0.01, "shape": {"type": "sphere", "center": [0,0,0], "radius": 0.03}}]})",
-                       "k.json");
-  ASSERT_FALSE(t.ok());
-  EXPECT_EQ(t.error().path, "materials.soft.lambda2");
-  EXPECT_NE(t.error().message.find("-6000 Pa"), std::string::npos) << t.error().message;
-}

@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <fstream>
 
-#include "lapsph/mesh.h"
-#include "lapsph/volume.h"
+#include "lapsph/organ/mesh.h"
+#include "lapsph/organ/volume.h"
 
 namespace fs = std::filesystem;
 using namespace lapsph;

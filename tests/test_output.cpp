@@ -8,7 +8,7 @@
 #include <regex>
 #include <sstream>
 
-#include "lapsph/output.h"
+#include "lapsph/app/output.h"
 #include "test_scenes.h"
 
 namespace fs = std::filesystem;
@@ -45,24 +45,24 @@ std::vector<std::string> data_array(const std::string& xml, const std::string& n
 
 struct Built {
   SceneDesc scene;
-  Model model;
+  BuiltScene built;
 };
 
 Built beam() {
   auto scene = parse_scene(lapsph::test::kBeamScene, "t.json");
-  auto model = build_model(*scene);
-  return {*scene, *model};
+  auto built = build_scene(*scene);
+  return {*scene, *built};
 }
 
 }  // namespace
 
 TEST(VtkOutput, VtuHasPointsCellsAndPointDataThatReadBack) {
   Built b = beam();
-  State s = initial_state(b.model, b.scene);
+  State s = initial_state(b.built.model);
   s.position[7] += Vec3(0.001, -0.002, 0.125);
   const fs::path dir = fresh_dir("vtu");
   fs::create_directories(dir);
-  ASSERT_TRUE(write_vtu((dir / "f.vtu").string(), b.model, s).ok());
+  ASSERT_TRUE(write_vtu((dir / "f.vtu").string(), b.built.model, s).ok());
   const std::string xml = slurp(dir / "f.vtu");
   const std::size_t n = 160;
   EXPECT_NE(xml.find("<VTKFile type=\"UnstructuredGrid\""), std::string::npos);
@@ -74,7 +74,7 @@ TEST(VtkOutput, VtuHasPointsCellsAndPointDataThatReadBack) {
   EXPECT_EQ(std::stod(pos[3 * 7 + 2]), s.position[7].z()) << "numbers round-trip exactly";
   auto disp = data_array(xml, "displacement");
   ASSERT_EQ(disp.size(), 3 * n);
-  EXPECT_EQ(std::stod(disp[3 * 7 + 1]), s.position[7].y() - b.model.rest_position[7].y());
+  EXPECT_EQ(std::stod(disp[3 * 7 + 1]), s.position[7].y() - b.built.model.rest_position[7].y());
   EXPECT_EQ(data_array(xml, "velocity").size(), 3 * n);
   EXPECT_EQ(data_array(xml, "body").size(), n);
   auto clamped = data_array(xml, "clamped");
@@ -94,10 +94,10 @@ TEST(VtkOutput, SeriesCollectionListsEveryFrameWithItsTime) {
   const fs::path dir = fresh_dir("pvd");
   fs::create_directories(dir);
   VtkSeriesWriter w(dir.string(), "particles");
-  State s = initial_state(b.model, b.scene);
+  State s = initial_state(b.built.model);
   for (int f = 0; f < 3; ++f) {
     s.tick = 5 * f;
-    ASSERT_TRUE(w.on_frame(b.model, s, {}).ok());
+    ASSERT_TRUE(w.on_frame(b.built, s, {}).ok());
   }
   ASSERT_TRUE(w.finish().ok());
   const std::string pvd = slurp(dir / "particles.pvd");
@@ -117,14 +117,14 @@ TEST(ProbeOutput, OneRowPerTickWithDisplacement) {
   const fs::path dir = fresh_dir("csv");
   fs::create_directories(dir);
   {
-    auto w = ProbeCsvWriter::open(b.model, (dir / "probes.csv").string());
+    auto w = ProbeCsvWriter::open(b.built, (dir / "probes.csv").string());
     ASSERT_TRUE(w.ok());
-    State s = initial_state(b.model, b.scene);
-    ASSERT_TRUE((*w)->on_frame(b.model, s, {}).ok());
+    State s = initial_state(b.built.model);
+    ASSERT_TRUE((*w)->on_frame(b.built, s, {}).ok());
     s.tick = 1;
-    s.position[b.model.probes[0].particle].z() -= 0.003;
-    ASSERT_TRUE((*w)->on_tick(b.model, s).ok());
-    ASSERT_TRUE((*w)->on_frame(b.model, s, {}).ok()) << "a frame on the same tick writes no second row";
+    s.position[b.built.config.probes[0].particle].z() -= 0.003;
+    ASSERT_TRUE((*w)->on_tick(b.built, s).ok());
+    ASSERT_TRUE((*w)->on_frame(b.built, s, {}).ok()) << "a frame on the same tick writes no second row";
   }
   std::istringstream in(slurp(dir / "probes.csv"));
   std::vector<std::string> lines;
@@ -150,14 +150,14 @@ TEST(Summary, WrittenAtomicallyAsValidJson) {
   info.version = "9.9";
   info.threads = 2;
   info.outputs = {"probes.csv"};
-  ASSERT_TRUE(write_summary((dir / "summary.json").string(), b.model, r, info).ok());
+  ASSERT_TRUE(write_summary((dir / "summary.json").string(), b.built, r, info).ok());
   auto j = nlohmann::json::parse(slurp(dir / "summary.json"));
   EXPECT_EQ(j["status"], "failed");
   EXPECT_EQ(j["failure"], r.failure) << "quotes are escaped";
   EXPECT_EQ(j["final_state_hash"], "abcdef0123456789");
   EXPECT_EQ(j["particles"], 160);
   EXPECT_EQ(j["threads"], 2);
-  EXPECT_EQ(j["stages"].size(), b.model.stages.size());
+  EXPECT_EQ(j["stages"].size(), b.built.config.stages.size());
   EXPECT_TRUE(j["timings"].contains("integrate"));
   EXPECT_TRUE(j["pacing"].contains("deadlines_missed"));
   EXPECT_FALSE(fs::exists(dir / "summary.json.partial"));

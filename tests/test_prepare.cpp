@@ -6,9 +6,10 @@
 #include <filesystem>
 #include <fstream>
 
-#include "lapsph/model.h"
-#include "lapsph/prepare.h"
-#include "lapsph/progress.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/build/build_model.h"
+#include "lapsph/organ/prepare.h"
+#include "lapsph/app/progress.h"
 
 namespace fs = std::filesystem;
 using namespace lapsph;
@@ -181,15 +182,15 @@ TEST(Prepare, ScenesReferenceModelFilesAndMeshes) {
   ASSERT_TRUE(scene) << scene.error().what();
   BuildLimits limits;
   limits.cache_dir = (dir / "cache").string();
-  auto m = build_model(*scene, limits);
+  auto m = build_scene(*scene, limits);
   ASSERT_TRUE(m) << m.error().what();
-  ASSERT_EQ(m->bodies.size(), 2u);
-  EXPECT_EQ(m->bodies[0].count, static_cast<std::int32_t>(o->points.size()));
-  EXPECT_EQ(m->bodies[0].surface.triangles.size(), o->surface.triangles.size());
-  EXPECT_EQ(std::vector<Vec3>(m->rest_position.begin(), m->rest_position.begin() + m->bodies[0].count), o->points);
-  EXPECT_NEAR(m->bodies[1].sampled_volume, 190.7e-6, 0.02 * 190.7e-6) << "the kidney mesh's 191 mL";
-  EXPECT_LE(m->bodies[1].surface.triangles.size(), 2000u);
-  EXPECT_EQ(m->bodies[1].surface.open_or_inconsistent_edges(), 0);
+  ASSERT_EQ(m->model.bodies.size(), 2u);
+  EXPECT_EQ(m->model.bodies[0].count, static_cast<std::int32_t>(o->points.size()));
+  EXPECT_EQ(m->config.bodies[0].surface.triangles.size(), o->surface.triangles.size());
+  EXPECT_EQ(std::vector<Vec3>(m->model.rest_position.begin(), m->model.rest_position.begin() + m->model.bodies[0].count), o->points);
+  EXPECT_NEAR(m->config.bodies[1].sampled_volume, 190.7e-6, 0.02 * 190.7e-6) << "the kidney mesh's 191 mL";
+  EXPECT_LE(m->config.bodies[1].surface.triangles.size(), 2000u);
+  EXPECT_EQ(m->config.bodies[1].surface.open_or_inconsistent_edges(), 0);
   // a model file that is not there names the scene field
   auto bad = parse_scene(R"({"format": "lapsph-scene", "version": 1, "materials": {"l": {"model": "organ_paper", "preset": "liver"}},
     "bodies": [{"name": "a", "material": "l", "model": "none.lapm"}]})", (dir / "s.json").string());

@@ -8,10 +8,12 @@
 #include <cstdlib>
 #include <filesystem>
 
-#include "lapsph/image.h"
-#include "lapsph/render.h"
-#include "lapsph/skinning.h"
-#include "lapsph/step.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/render/image.h"
+#include "lapsph/render/render.h"
+#include "lapsph/engine/skinning.h"
+#include "lapsph/engine/rigid.h"
+#include "lapsph/engine/step.h"
 
 namespace fs = std::filesystem;
 using namespace lapsph;
@@ -20,12 +22,12 @@ namespace {
 
 const std::string kSceneDir = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes";
 
-Expected<Model> build(const std::string& scene_file, int width, int height, SceneDesc* out = nullptr) {
+Expected<BuiltScene> build(const std::string& scene_file, int width, int height, SceneDesc* out = nullptr) {
   auto scene = load_scene(scene_file);
   if (!scene) return scene.error();
   scene->render.width = width, scene->render.height = height;
   if (out) *out = *scene;
-  return build_model(*scene);
+  return build_scene(*scene);
 }
 
 
@@ -35,12 +37,12 @@ TEST(Render, HeadlessContextDrawsTheDefaultSceneDeterministically) {
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);  // llvmpipe's SIMD width, pinned as for the goldens
   auto m = build(kSceneDir + "/default.json", 160, 120);
   ASSERT_TRUE(m) << m.error().what();
-  auto r = Renderer::create(*m, m->render, default_shader_dir());
+  auto r = Renderer::create(*m, m->config.render, default_shader_dir());
   ASSERT_TRUE(r) << r.error().what();
   std::printf("  renderer: %s, %s\n", (*r)->gl_renderer().c_str(), (*r)->gl_version().c_str());
   EXPECT_NE((*r)->gl_version().find("4."), std::string::npos) << "an OpenGL 4.x core context";
   State state;
-  state.position = m->rest_position;
+  state.position = m->model.rest_position;
   state.velocity.assign(state.position.size(), Vec3::Zero());
   Image a, b;
   ASSERT_TRUE((*r)->render(*m, state, a));
@@ -63,7 +65,7 @@ TEST(Render, HeadlessContextDrawsTheDefaultSceneDeterministically) {
   ASSERT_TRUE((*r)->render(*m, moved, c));
   EXPECT_NE(c.rgb, a.rgb);
   // a second renderer (a fresh context) draws the same pixels
-  auto r2 = Renderer::create(*m, m->render, default_shader_dir());
+  auto r2 = Renderer::create(*m, m->config.render, default_shader_dir());
   ASSERT_TRUE(r2);
   Image d;
   ASSERT_TRUE((*r2)->render(*m, state, d));
@@ -81,13 +83,13 @@ TEST(Render, GpuSkinningMatchesTheCpuPath) {
   auto m = build(kSceneDir + "/default.json", 160, 120);
   ASSERT_TRUE(m) << m.error().what();
   State state;
-  state.position = m->rest_position;
+  state.position = m->model.rest_position;
   for (std::size_t i = 0; i < state.position.size(); ++i)  // a smooth field of up to 5 mm
-    state.position[i] += 0.005 * Vec3(std::sin(30.0 * m->rest_position[i].y()), 0.5 * std::cos(20.0 * m->rest_position[i].x()), std::sin(25.0 * m->rest_position[i].z()));
+    state.position[i] += 0.005 * Vec3(std::sin(30.0 * m->model.rest_position[i].y()), 0.5 * std::cos(20.0 * m->model.rest_position[i].x()), std::sin(25.0 * m->model.rest_position[i].z()));
   state.velocity.assign(state.position.size(), Vec3::Zero());
-  RenderDesc gpu_desc = m->render;
+  RenderDesc gpu_desc = m->config.render;
   gpu_desc.skinning = RenderDesc::kGpuSkinning;
-  auto cpu = Renderer::create(*m, m->render, default_shader_dir());
+  auto cpu = Renderer::create(*m, m->config.render, default_shader_dir());
   auto gpu = Renderer::create(*m, gpu_desc, default_shader_dir());
   ASSERT_TRUE(cpu) << cpu.error().what();
   ASSERT_TRUE(gpu) << gpu.error().what();
@@ -97,13 +99,14 @@ TEST(Render, GpuSkinningMatchesTheCpuPath) {
   ASSERT_TRUE((*gpu)->render(*m, state, b2));
   EXPECT_EQ(b.rgb, b2.rgb) << "GPU skinning is deterministic too";
   std::size_t organ = 0;
-  for (std::size_t k = 0; k < m->bodies.size(); ++k) {
-    const BodyModel& body = m->bodies[k];
-    if (body.surface.triangles.empty()) continue;
-    const std::vector<Vec3> rest(m->rest_position.begin() + body.first, m->rest_position.begin() + body.first + body.count);
+  for (std::size_t k = 0; k < m->model.bodies.size(); ++k) {
+    const BodyModel& body = m->model.bodies[k];
+    const BodyInfo& info = m->config.bodies[k];
+    if (info.surface.triangles.empty()) continue;
+    const std::vector<Vec3> rest(m->model.rest_position.begin() + body.first, m->model.rest_position.begin() + body.first + body.count);
     const std::vector<Vec3> moved(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
     std::vector<Vec3> exact, cpu_x, cpu_n, gpu_x, gpu_n;
-    skin_vertices(body.skin, body.surface.vertices, rest, moved, {}, exact);
+    skin_vertices(info.skin, info.surface.vertices, rest, moved, {}, exact);
     ASSERT_TRUE((*cpu)->read_surface(organ, cpu_x, cpu_n));
     ASSERT_TRUE((*gpu)->read_surface(organ, gpu_x, gpu_n));
     ++organ;
@@ -111,7 +114,7 @@ TEST(Render, GpuSkinningMatchesTheCpuPath) {
     double worst = 0, worst_angle = 0, moved_most = 0;
     for (std::size_t v = 0; v < exact.size(); ++v) {
       worst = std::max(worst, (gpu_x[v] - exact[v]).norm());
-      moved_most = std::max(moved_most, (exact[v] - body.surface.vertices[v]).norm());
+      moved_most = std::max(moved_most, (exact[v] - info.surface.vertices[v]).norm());
       // a vertex whose triangles' areas cancel has no normal: exactly zero in double, rounding
       // noise in float (decimation once left such a two-triangle pillow on the binary kidney)
       if (cpu_n[v].norm() < 0.5) continue;
@@ -238,7 +241,7 @@ TEST(Render, BadResolutionAndMissingShadersAreRefused) {
   ASSERT_TRUE(m) << m.error().what();
   const fs::path empty = fs::temp_directory_path() / "lapsph_no_shaders";
   fs::create_directories(empty);
-  auto r = Renderer::create(*m, m->render, empty.string());
+  auto r = Renderer::create(*m, m->config.render, empty.string());
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().what().find("organ.vert"), std::string::npos) << r.error().what();
   EXPECT_NE(r.error().what().find("missing shader file"), std::string::npos) << r.error().what();
@@ -253,7 +256,7 @@ TEST(Render, GpuSkinningNamesAMissingComputeShader) {
   fs::create_directories(dir);
   for (const auto& f : fs::directory_iterator(default_shader_dir()))
     if (f.path().filename() != "skin.comp") fs::copy_file(f.path(), dir / f.path().filename());
-  RenderDesc desc = m->render;
+  RenderDesc desc = m->config.render;
   desc.skinning = RenderDesc::kGpuSkinning;
   auto r = Renderer::create(*m, desc, dir.string());
   ASSERT_FALSE(r);
@@ -275,16 +278,17 @@ TEST(Render, ContactPointsViewDrawsTheTickContacts) {
   scene->render.contacts = true;
   scene->render.particles = RenderDesc::kNone;
   scene->instruments[0].keyframes[0].insertion = 0.0935;  // pressed 1.5 mm in from the start
-  auto m = build_model(*scene);
+  auto m = build_scene(*scene);
   ASSERT_TRUE(m) << m.error().what();
-  State state = initial_state(*m, *scene);
-  Scratch scratch = make_scratch(*m);
+  State state = initial_state(m->model);
+  Scratch scratch = make_scratch(m->model);
   ThreadPool pool(1);
-  for (int t = 0; t < 5; ++t) step_tick(*m, scripted_controls(*m, state_time(*m, state)), state, scratch, pool);
+  const std::shared_ptr<RigidWorld> rigid = RigidWorld::create(m->model);
+  for (int t = 0; t < 5; ++t) step_tick(m->model, scripted_controls(m->model, state_time(m->model, state)), state, scratch, pool, rigid.get());
   ASSERT_FALSE(scratch.failure.failed) << scratch.failure.message;
   const TickFindings found = tick_findings(scratch);
   ASSERT_GE(found.contact_points.size(), 3u) << "the pressed ball touches the pad";
-  auto r = Renderer::create(*m, m->render, default_shader_dir());
+  auto r = Renderer::create(*m, m->config.render, default_shader_dir());
   ASSERT_TRUE(r) << r.error().what();
   Image with, without;
   ASSERT_TRUE((*r)->render(*m, state, with, found));
@@ -299,7 +303,7 @@ TEST(Render, ContactPointsViewDrawsTheTickContacts) {
   EXPECT_EQ(cyan_without, 0);
   EXPECT_GT(cyan_with, 10);
   // each contact point lands where the camera projects it
-  const CameraPose pose = camera_pose(m->render.camera, state_time(*m, state));
+  const CameraPose pose = camera_pose(m->config.render.camera, state_time(m->model, state));
   const Mat4 vp = projection_matrix(pose.fov_rad, 320.0 / 180.0) * view_matrix(pose);
   int on_target = 0;
   for (const Vec3& p : found.contact_points) {
@@ -312,7 +316,7 @@ TEST(Render, ContactPointsViewDrawsTheTickContacts) {
   // the grid view draws the contact grid the substep searched (paper Fig. 4): green cell edges,
   // on the grid's own lattice rather than the fallback of support-sized cells
   ASSERT_NE(found.contact_grid, nullptr);
-  RenderDesc grid_desc = m->render;
+  RenderDesc grid_desc = m->config.render;
   grid_desc.grid = true;
   grid_desc.contacts = false;
   auto g = Renderer::create(*m, grid_desc, default_shader_dir());
@@ -336,11 +340,11 @@ TEST(Render, StrainAndStressSpritesShowTheDeformation) {
     SceneDesc scene;
     auto m = build(kSceneDir + "/fig3_block.json", 160, 120, &scene);
     ASSERT_TRUE(m) << m.error().what();
-    m->render.particles = view;
-    m->render.organs = false;
-    auto r = Renderer::create(*m, m->render, default_shader_dir());
+    m->config.render.particles = view;
+    m->config.render.organs = false;
+    auto r = Renderer::create(*m, m->config.render, default_shader_dir());
     ASSERT_TRUE(r) << r.error().what();
-    State rest = initial_state(*m, scene), stretched = rest;
+    State rest = initial_state(m->model), stretched = rest;
     Vec3 centre = Vec3::Zero();
     for (const Vec3& p : rest.position) centre += p / static_cast<double>(rest.position.size());
     for (Vec3& p : stretched.position) p.x() = centre.x() + 1.15 * (p.x() - centre.x());

@@ -3,7 +3,7 @@
 
 #include <numbers>
 
-#include "lapsph/sampling.h"
+#include "lapsph/build/sampling.h"
 
 using namespace lapsph;
 

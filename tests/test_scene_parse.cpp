@@ -1,7 +1,7 @@
 // Scene parsing: valid scenes, and bad input checked for its message (file, JSON path, reason).
 #include <gtest/gtest.h>
 
-#include "lapsph/scene.h"
+#include "lapsph/build/scene.h"
 #include "test_scenes.h"
 
 using namespace lapsph;
@@ -217,4 +217,22 @@ TEST(SceneParse, RenderSkinningContactsAndSurfaceBlur) {
   expect_error(edit(scene, "\"gpu\"", "\"vulkan\""), "render.skinning", "vulkan");
   expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": 12"), "bodies[0].surface.blur_voxels", "from 0 (the binary mask) to 10 voxels, found 12");
   expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": -1"), "bodies[0].surface.blur_voxels", "found -1");
+}
+
+// (from the material tests: the scene names the parameter of an unstable law)
+TEST(MaterialChecks, SceneNamesTheParameterAndTheModulus) {
+  auto s = parse_scene(R"({"format": "lapsph-scene", "version": 1,
+    "materials": {"kidney": {"model": "organ_paper", "preset": "kidney"}},
+    "bodies": [{"name": "k", "material": "kidney", "spacing": 0.01, "shape": {"type": "sphere", "center": [0,0,0], "radius": 0.03}}]})",
+                       "k.json");
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.error().path, "materials.kidney.preset");
+  EXPECT_NE(s.error().message.find("shear modulus mu = -2 lambda2 = -7007.9 Pa"), std::string::npos) << s.error().message;
+  auto t = parse_scene(R"({"format": "lapsph-scene", "version": 1,
+    "materials": {"soft": {"model": "organ_hyperelastic", "lambda1": 1000, "lambda2": -5000, "lambda3": 2, "density": 1000}},
+    "bodies": [{"name": "k", "material": "soft", "spacing": 0.01, "shape": {"type": "sphere", "center": [0,0,0], "radius": 0.03}}]})",
+                       "k.json");
+  ASSERT_FALSE(t.ok());
+  EXPECT_EQ(t.error().path, "materials.soft.lambda2");
+  EXPECT_NE(t.error().message.find("-6000 Pa"), std::string::npos) << t.error().message;
 }

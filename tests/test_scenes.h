@@ -3,7 +3,8 @@
 
 #include <string>
 
-#include "lapsph/model.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/build/build_model.h"
 
 namespace lapsph::test {
 

@@ -8,7 +8,7 @@
 #include <numbers>
 #include <set>
 
-#include "lapsph/surface.h"
+#include "lapsph/organ/surface.h"
 
 using namespace lapsph;
 
@@ -116,7 +116,7 @@ TEST(Surface, PlainLaplacianWouldShrink) {
 }
 
 // Skinning (eq. 12) on the CT kidney: its smoothed surface bound to its particles.
-#include "lapsph/skinning.h"
+#include "lapsph/engine/skinning.h"
 
 namespace {
 

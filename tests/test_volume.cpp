@@ -7,8 +7,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "lapsph/model.h"
-#include "lapsph/volume.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/build/build_model.h"
+#include "lapsph/organ/volume.h"
 
 namespace fs = std::filesystem;
 using namespace lapsph;
@@ -225,10 +226,10 @@ std::string organ_scene(const std::string& body_extra, const std::string& volume
 // Scene paths are relative to the scene file: parse as if the scene sat in assets/.
 const std::string kSceneFile = std::string(LAPSPH_SOURCE_DIR) + "/assets/organ.json";
 
-Expected<Model> build_organ(const std::string& text) {
+Expected<BuiltScene> build_organ(const std::string& text) {
   auto scene = parse_scene(text, kSceneFile);
   if (!scene) return scene.error();
-  return build_model(*scene);
+  return build_scene(*scene);
 }
 
 }  // namespace
@@ -236,13 +237,14 @@ Expected<Model> build_organ(const std::string& text) {
 TEST(OrganBodies, SceneBodyFromALabelMapKeepsTheOrganVolume) {
   auto m = build_organ(organ_scene(R"(, "particles": 3000)"));
   ASSERT_TRUE(m.ok()) << m.error().what();
-  const BodyModel& b = m->bodies[0];
-  std::printf("  liver body: %d particles at %.2f mm, volume %.1f mL of %.1f mL\n", b.count, b.spacing * 1e3, b.sampled_volume * 1e6,
+  const BodyModel& b = m->model.bodies[0];
+  const BodyInfo& info = m->config.bodies[0];
+  std::printf("  liver body: %d particles at %.2f mm, volume %.1f mL of %.1f mL\n", b.count, b.spacing * 1e3, info.sampled_volume * 1e6,
               41692 * 27e-3);
   EXPECT_NEAR(b.count, 3000, 300);
-  EXPECT_NEAR(b.sampled_volume, 41692 * 27e-9, 0.02 * 41692 * 27e-9);
-  EXPECT_NEAR(b.mass, 1060 * b.sampled_volume, 1e-12);
-  EXPECT_TRUE(m->stage_built("elasticity"));
+  EXPECT_NEAR(info.sampled_volume, 41692 * 27e-9, 0.02 * 41692 * 27e-9);
+  EXPECT_NEAR(info.mass, 1060 * info.sampled_volume, 1e-12);
+  EXPECT_TRUE(m->config.stage_built("elasticity"));
 }
 
 TEST(OrganBodies, BadOrganInputNamesTheField) {

@@ -1,12 +1,12 @@
-// Uniaxial stress at a material point, and the liver reference of PHYSICS.md Sec. 5, shared by the
+// Uniaxial stress at a material point, and the liver reference of README Physics notes 5, shared by the
 // material test and the SPH cube test.
 #pragma once
 
-#include "lapsph/materials.h"
+#include "lapsph/engine/materials.h"
 
 namespace lapsph::test {
 
-// PHYSICS.md Sec. 5: the liver law with Green strain, engineering strain -> nominal stress P11 (Pa).
+// README Physics notes 5: the liver law with Green strain, engineering strain -> nominal stress P11 (Pa).
 inline constexpr double kLiverStrain[6] = {-0.20, -0.10, -0.05, 0.05, 0.10, 0.20};
 inline constexpr double kLiverP11[6] = {-1705, -1012, -548, 637, 1368, 3127};
 

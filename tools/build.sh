@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
 # Configures and builds lapsph. Usage: tools/build.sh [release|asan]  (default release)
-#   release -> build/       asan -> build-asan/ (AddressSanitizer + UndefinedBehaviorSanitizer)
+#   release -> build/       Release
+#   asan    -> build-asan/  RelWithDebInfo with AddressSanitizer + UndefinedBehaviorSanitizer, no benchmarks
 set -euo pipefail
 cd "$(dirname "$0")/.."
-preset="${1:-release}"
-case "$preset" in release|asan) ;; *) echo "usage: tools/build.sh [release|asan]" >&2; exit 2 ;; esac
-dir=build; [ "$preset" = asan ] && dir=build-asan
+kind="${1:-release}"
+case "$kind" in
+  release) dir=build; flags=(-DCMAKE_BUILD_TYPE=Release) ;;
+  asan) dir=build-asan; flags=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DLAPSPH_SANITIZE=ON -DLAPSPH_BUILD_BENCH=OFF) ;;
+  *) echo "usage: tools/build.sh [release|asan]" >&2; exit 2 ;;
+esac
 if [ ! -f "$dir/build.ninja" ]; then
-  cmake --preset "$preset" >/dev/null
+  cmake -S . -B "$dir" -G Ninja "${flags[@]}" >/dev/null
 fi
 cmake --build "$dir" -j "$(nproc)"

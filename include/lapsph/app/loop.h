@@ -1,0 +1,84 @@
+// The fixed-rate loop: ticks of 1/haptic_rate s, outputs every RunConfig::ticks_per_frame ticks, as fast
+// as possible or paced against a clock. The clock is an interface so that pacing can be tested
+// without measuring wall time.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lapsph/build/build_model.h"
+#include "lapsph/engine/controls.h"
+#include "lapsph/engine/scratch.h"
+#include "lapsph/engine/state.h"
+#include "lapsph/engine/threads.h"
+
+namespace lapsph {
+
+class Clock {
+ public:
+  virtual ~Clock() = default;
+  virtual double now() = 0;                   // s, monotonic
+  virtual void sleep_until(double t) = 0;     // s, on the same scale as now()
+};
+
+// std::chrono::steady_clock.
+class SteadyClock final : public Clock {
+ public:
+  double now() override;
+  void sleep_until(double t) override;
+};
+
+// Receives the run as it goes; the output writers implement it, and tests count calls with it.
+class RunObserver {
+ public:
+  virtual ~RunObserver() = default;
+  virtual Status on_tick(const BuiltScene&, const State&) { return Ok{}; }   // after every tick
+  // tick 0, then every k ticks; `found` is what that tick found besides the state (contacts)
+  virtual Status on_frame(const BuiltScene&, const State&, const TickFindings& /*found*/) { return Ok{}; }
+};
+
+struct PacingReport {
+  bool realtime = false;
+  double wall_seconds = 0.0;          // whole loop
+  double simulated_seconds = 0.0;
+  double target_tick_rate = 0.0;      // Hz
+  double achieved_tick_rate = 0.0;    // ticks / wall second
+  double target_frame_rate = 0.0;     // Hz
+  double achieved_frame_rate = 0.0;   // frames / wall second
+  std::int64_t deadlines_missed = 0;  // realtime: ticks that ended after their wall-clock deadline
+  double worst_lateness = 0.0;        // s, largest amount a tick ended past its deadline
+};
+
+struct RunReport {
+  bool completed = false;
+  std::string failure;                // why the run stopped early ("" when completed)
+  bool failure_is_bad_input = false;  // the scene asked for what failed (exit code 2)
+  std::int64_t ticks = 0;
+  std::int64_t frames = 0;
+  std::int64_t substeps = 0;
+  double min_stable_dt = 0.0;         // s, smallest CFL limit met (0 without elasticity)
+  int max_substeps = 0;               // most substeps one tick needed
+  std::uint64_t final_hash = 0;
+  std::string ended_early;            // why a completed run stopped before options.ticks (the end of a replay)
+  PacingReport pacing;
+  StageTimers timers;
+};
+
+class HapticDevice;  // include/lapsph/app/haptics.h
+
+struct LoopOptions {
+  std::int64_t ticks = 0;             // how many ticks to run
+  bool realtime = false;
+  HapticDevice* device = nullptr;     // the instruments' controls and forces (null: the scene's keyframes)
+};
+
+// Runs `options.ticks` ticks from `state`, with the Bullet world built from the model. An observer
+// error stops the run (completed = false). A non-finite position or velocity stops it before that
+// tick's output is written. After every tick the instruments' reaction forces go through the
+// safety filter (RunConfig::haptics) to the device; when a tick fails, the device gets the fade to
+// zero (HapticsDesc::fade) before the loop returns.
+RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, ThreadPool& pool,
+                   const LoopOptions& options, Clock& clock, std::vector<RunObserver*> observers);
+
+}  // namespace lapsph

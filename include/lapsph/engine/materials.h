@@ -1,0 +1,87 @@
+// Constitutive laws: second Piola-Kirchhoff stress S from the deformation gradient F.
+//
+// hookean              S = lambda tr(eps) I + 2 mu eps (St.Venant-Kirchhoff), lambda, mu from E, nu
+// organ_paper          the paper's eqs. 8-10 as printed: S = eta(tr eps) tr(eps) I + 2 mu eps with
+//                      mu = -2 l2, eta = 4 l1 l3^2 exp(2 l3 tr eps) + 4 l2. Not the derivative of an
+//                      energy (README.md, "Physics notes"): loses volume at large strain.
+// organ_hyperelastic   W = l1 (exp(l3 (I1bar - 3)) - 1) + l2 (I2bar - 3) + K/2 (J - 1)^2 with the
+//                      isochoric invariants of C = F^T F: stress-free at rest, small-strain shear
+//                      modulus 2 (l1 l3 + l2), bulk modulus K.
+// `eps` is the strain measure the scene selects (Green, or the paper's as printed).
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <optional>
+#include <string>
+
+#include "lapsph/engine/types.h"
+
+namespace lapsph {
+
+// Constitutive models (see below and README "Materials").
+enum class MaterialModel {
+  kHookean,           // St.Venant-Kirchhoff from E and nu: S = lambda tr(E) I + 2 mu E
+  kOrganPaper,        // the paper's organ tensor, eqs. 8-10, as printed: S = C(eps) eps
+  kOrganHyperelastic, // energy-consistent form of the same law, stress-free at rest
+};
+
+struct MaterialDesc {
+  std::string name;
+  MaterialModel model = MaterialModel::kHookean;
+  double youngs_modulus = 0.0;   // hookean: E, Pa
+  double poisson_ratio = 0.0;    // hookean: nu, in (-1, 0.5)
+  double lambda1 = 0.0, lambda2 = 0.0, lambda3 = 0.0;  // organ: Table 1 coefficients (Pa, Pa, -)
+  double bulk_modulus = 0.0;     // organ_hyperelastic: K, Pa
+  double density = 0.0;          // rho, kg/m^3
+};
+
+// The strain measure eps that the stress is computed from (paper eq. 5).
+enum class StrainMeasure {
+  kGreen,  // E = 1/2 (F^T F - I): the Green-St.Venant strain
+  kPaper,  // eps = grad u + grad u^T + grad u grad u^T, as printed: about 2 E, so about twice as stiff
+};
+
+// Table 1 of the paper (Pa, Pa, dimensionless) and literature densities (kg/m^3).
+struct OrganPreset {
+  const char* name;
+  double lambda1, lambda2, lambda3, density;
+};
+inline constexpr OrganPreset kLiverPreset{"liver", 1788.32, -1981.95, 6.712, 1060.0};
+inline constexpr OrganPreset kKidneyPreset{"kidney", 1646.02, 3503.93, 5.569, 1050.0};
+
+struct MaterialLaw {
+  MaterialModel model = MaterialModel::kHookean;
+  double lambda = 0.0, mu = 0.0;              // hookean Lame constants, Pa
+  double l1 = 0.0, l2 = 0.0, l3 = 0.0, bulk = 0.0;
+  double density = 0.0;
+
+  // Small-strain moduli at rest, Pa: shear, bulk, and the p-wave modulus lambda + 2 mu.
+  double rest_shear_modulus() const;
+  double rest_bulk_modulus() const;
+  double rest_wave_modulus() const;
+};
+
+MaterialLaw material_law(const MaterialDesc& d);
+
+// Why a law is unstable at rest (its tangent is not positive definite), or nothing when it is fine.
+// `parameter` names the scene key to blame ("lambda2", "bulk_modulus", ...).
+struct MaterialProblem {
+  std::string parameter;
+  std::string message;
+};
+std::optional<MaterialProblem> check_material(const MaterialLaw& law);
+
+// The strain measure from F.
+Mat3 strain(const Mat3& F, StrainMeasure measure);
+
+// Second Piola-Kirchhoff stress at F. `wave_modulus` (optional) receives the current p-wave
+// modulus (lambda_t + 2 mu_t of the tangent), which sets the stable time step.
+Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double* wave_modulus = nullptr);
+
+// Strain energy density W(F), J/m^3, for the models that have one (hookean, organ_hyperelastic);
+// NaN for organ_paper, which is not hyperelastic.
+double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasure measure);
+
+}  // namespace lapsph

@@ -1,0 +1,125 @@
+// Model: everything the step reads that is constant once a scene is built (after MuJoCo's mjModel).
+// Nothing else: how long to run, what to write, what to draw and the haptic device's limits are the
+// run's configuration (include/lapsph/build/build_model.h, RunConfig). Particle data is stored as
+// flat arrays over all bodies; body b owns the particle range
+// [bodies[b].first, bodies[b].first + bodies[b].count).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lapsph/engine/instrument.h"
+#include "lapsph/engine/kernels.h"
+#include "lapsph/engine/materials.h"
+#include "lapsph/engine/mesh.h"
+
+namespace lapsph {
+
+enum class IntegratorKind { kVelocityVerlet, kSymplecticEuler, kRK2 };
+
+// What happens when the stable time step (CFL) is shorter than the scene's max_substep.
+enum class StepPolicy { kAdapt, kRefuse };
+
+// SPH elasticity settings, shared by every body (paper Sec. 3).
+struct ElasticityDesc {
+  bool enabled = true;
+  KernelKind kernel = KernelKind::kSpiky;
+  double support = 2.0;          // kernel support radius h in units of each body's spacing
+  bool correction = true;        // Bonet-Lok kernel-gradient correction
+  bool kernel_sum_volumes = false;  // V = m / rho with rho = sum_j m_j W_ij (the paper) instead of dx^3
+  StrainMeasure strain = StrainMeasure::kGreen;
+  double hourglass = 0.0;        // zero-energy mode penalty (Ganzenmueller 2015), dimensionless
+  double xsph = 0.0;             // XSPH velocity smoothing epsilon in [0, 1]
+  double damping = 0.0;          // mass-proportional damping rate c, 1/s: f = -c m v
+};
+
+struct BodyModel {
+  std::string name;
+  int material = -1;             // index into ElasticModel::laws
+  std::int32_t first = 0;        // first particle
+  std::int32_t count = 0;        // number of particles
+  double spacing = 0.0;          // lattice spacing, m
+  Vec3 initial_velocity = Vec3::Zero();  // m/s, of every particle that is not clamped
+};
+// A distributed load: particle k of the load gets weight[k] * factor(t) * total_force.
+struct LoadModel {
+  std::vector<std::int32_t> particles;
+  std::vector<double> weight;    // V_i / sum V, sums to 1
+  Vec3 total_force = Vec3::Zero();  // N
+  double start = 0.0, ramp = 0.0;   // s (the script that drives Controls::load_factor)
+};
+
+// Total-Lagrangian SPH data, all computed once from the rest configuration (paper Sec. 3.1:
+// "the neighbor information and density of each particle is pre-computed"). Neighbours of particle
+// i are neighbor[neighbor_begin[i] .. neighbor_begin[i+1]), in increasing index order, all in i's body.
+struct ElasticModel {
+  bool enabled = false;
+  ElasticityDesc settings;
+  std::vector<MaterialLaw> laws;            // (materials)
+  std::vector<Kernel> kernel;               // (bodies) support h = settings.support * spacing
+  std::vector<std::int32_t> neighbor_begin; // (n + 1)
+  std::vector<std::int32_t> neighbor;       // (nnz) j
+  std::vector<Vec3> vgrad;                  // (nnz) V_j grad W(X_i - X_j), the d_ij of eq. 7
+  std::vector<double> vw;                   // (nnz) V_j W(|X_i - X_j|), for XSPH and hourglass control
+  std::vector<Vec3> vgrad_sum;              // (n) sum_j V_j grad W(X_i - X_j): zero in the interior
+  std::vector<int> material_of_body;        // (bodies) index into laws
+  std::vector<Mat3> correction;             // (n) B_i: Bonet-Lok correction, pseudo-inverse of M_i (I when off)
+                                            //     (a thin neighbourhood's blind directions get F = I)
+  std::vector<std::int8_t> rank;            // (n) rank of M_i (3 in the interior of a solid)
+  std::vector<double> density;              // (n) rest density by kernel summation, kg/m^3
+  std::vector<double> volume;               // (n) V_i in the SPH sums: dx^3, or m_i / density_i
+  std::vector<double> youngs_modulus;       // (bodies) small-strain E of the body's law, for hourglass control
+};
+
+// Contact (paper Sec. 4): a uniform grid over the organ particles, rebuilt every substep, finds
+// instrument-organ and organ-organ pairs within its cell edge; impulses with Coulomb friction answer
+// them. The pressure mask (eq. 11) shares each instrument contact among the instrument's particles
+// around the nearest one (InstrumentModel::mask_points).
+struct ContactModel {
+  bool enabled = false;                 // the grid is built: instruments, or bodies that can touch
+  bool organ_organ = false;             // two or more bodies, at least one movable
+  double cell = 0.0;                    // m, grid cell edge = the largest search radius
+  double organ_friction = 0.0;
+  bool pressure_mask = false;
+  double environment_stiffness = 0.0;  // N/m, the wall force per metre an instrument is inside rigid geometry
+  std::vector<double> radius;           // (bodies) contact radius of a particle: half its spacing, m
+  std::vector<std::uint8_t> surface;    // (n) 1 for particles on a body's surface (organ-organ pairs)
+};
+
+// Static rigid geometry for Bullet.
+struct EnvironmentModel {
+  std::string name;
+  TriangleMesh mesh;                    // m, world frame
+};
+
+struct Model {
+  // time
+  double tick_dt = 1e-3;            // s, 1/haptic_rate
+  int min_substeps_per_tick = 1;    // from max_substep; the CFL guard and the instruments' travel add more
+  double max_substep_dt = 1e-3;     // s, tick_dt / min_substeps_per_tick: no substep is longer
+  double cfl = 0.3;
+  StepPolicy step_policy = StepPolicy::kAdapt;
+  IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
+  Vec3 gravity = Vec3::Zero();      // m/s^2
+
+  // particles (n = rest_position.size())
+  std::vector<Vec3> rest_position;      // (n) X, m
+  std::vector<double> volume;           // (n) V, m^3
+  std::vector<double> mass;             // (n) m, kg
+  std::vector<double> inverse_mass;     // (n) 1/m, 0 for clamped particles
+  std::vector<std::int32_t> body_of;    // (n) owning body
+  std::vector<std::uint8_t> clamped;    // (n) 1 when inside a fixed region along every axis
+  std::vector<std::uint8_t> fixed_axes; // (n) bit a set: held along axis a (7 for clamped particles)
+
+  std::vector<BodyModel> bodies;
+  std::vector<LoadModel> loads;
+  ElasticModel elastic;
+  std::vector<InstrumentModel> instruments;
+  std::vector<EnvironmentModel> environment;
+  ContactModel contact;
+
+  std::int32_t particle_count() const { return static_cast<std::int32_t>(rest_position.size()); }
+};
+
+}  // namespace lapsph

@@ -1,0 +1,93 @@
+// Scratch: buffers a tick writes and reads again, never saved and never part of the State hash.
+#pragma once
+
+#include <array>
+#include <limits>
+#include <span>
+#include <string>
+#include <cmath>
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "lapsph/engine/model.h"
+#include "lapsph/engine/spatial_grid.h"
+
+namespace lapsph {
+
+// The stages of a tick, in the order step_tick runs them (see src/engine/step.cpp).
+enum class StageId : int { kExternalForces = 0, kElasticity, kHourglass, kIntegrate, kConstraints, kContact, kHaptics, kOutput, kCount };
+const char* stage_name(StageId id);
+
+struct StageTimers {
+  std::array<double, static_cast<int>(StageId::kCount)> seconds{};  // wall time per stage
+  std::array<std::int64_t, static_cast<int>(StageId::kCount)> calls{};
+};
+
+// Why a tick could not go on: the first bad particle and what was wrong with it.
+struct TickFailure {
+  bool failed = false;
+  bool bad_input = false;            // the scene asked for it (a fixed step past the stable limit)
+  std::int32_t particle = -1;
+  std::string message;
+};
+
+// Contact scratch: the grid, the instruments' particles in world space, the nearest instrument
+// particle of each organ particle, and the impulses summed over a tick.
+struct ContactScratch {
+  SpatialGrid grid;                           // the uniform grid of the organ particles (paper Fig. 4)
+  std::vector<Vec3> tool_x, tool_v, tool_n;   // (all instrument particles) world position, velocity, contact normal at the substep's end
+  std::vector<std::int32_t> tool_first;       // (instruments + 1) where each instrument's particles start
+  std::vector<std::pair<std::int32_t, std::int32_t>> tool_window;  // (parts of all instruments) the particles placed this substep
+  std::vector<std::int32_t> touched;          // organ particles with a candidate this substep
+  std::vector<std::int32_t> part_touched;     // the same, for the instrument part being searched
+  // For each organ particle near an instrument part: the nearest instrument particle and, for the
+  // pressure mask (eq. 11), kernel-weighted sums over the part's particles near it: weight,
+  // signed plane distance, point, normal, velocity
+  struct MaskSum {
+    double best_d2 = std::numeric_limits<double>::infinity();
+    std::int32_t nearest = -1;
+    double w = 0.0, d = 0.0;
+    Vec3 p = Vec3::Zero(), n = Vec3::Zero(), v = Vec3::Zero();
+  };
+  std::vector<MaskSum> mask;                  // (n) of the part holding the nearest particle
+  std::vector<MaskSum> part_mask;             // (n) of the part being searched
+  std::vector<std::uint8_t> held;             // (n) 1 while grasped
+  std::vector<Vec3> body_lo, body_hi;         // (bodies) the box around each body's surface particles, this substep
+  std::vector<Vec3> tool_impulse;             // (instruments) N s the organs received from each, this tick
+  std::vector<std::int32_t> tool_contacts;    // (instruments) most organ particles touched in one substep
+  std::vector<Vec3> contact_points;           // organ particles touching an instrument in the last substep
+  std::vector<std::pair<std::int32_t, std::int32_t>> jaw_contacts;  // (instrument, particle) touching a jaw, last substep
+  std::int64_t pairs_tested = 0, organ_pairs = 0;  // this tick
+};
+
+struct Scratch {
+  std::vector<Vec3> force;           // (n) total force on each particle, N
+  std::vector<Vec3> displacement;    // (n) u = x - X
+  std::vector<Mat3> deformation;     // (n) F_i, eq. 4 (with correction)
+  std::vector<Mat3> piola_b;         // (n) P_i B_i: first Piola stress times the correction
+  std::vector<double> wave_modulus;  // (n) current p-wave modulus, Pa (sets the stable step)
+  std::vector<std::uint8_t> bad;     // (n) 1 where F is not finite, inverted or absurdly strained
+  std::vector<Vec3> smoothed_velocity;         // (n) XSPH velocity used by the drift
+  std::vector<Vec3> start_position, start_velocity;  // (n) RK2 state at the start of a substep
+  int substeps_last_tick = 0;
+  double stable_dt_last_tick = 0.0;  // s
+  double min_stable_dt = 0.0;        // s, smallest CFL limit seen in the run
+  int max_substeps = 0;
+  ContactScratch contact;
+  TickFailure failure;
+  StageTimers timers;
+};
+
+Scratch make_scratch(const Model& model);
+
+// What the last tick found besides the state, read-only, for debug views (valid until the next tick).
+struct TickFindings {
+  std::span<const Vec3> contact_points;  // organ particles touching an instrument in the last substep
+  const SpatialGrid* contact_grid = nullptr;  // the last substep's contact grid (paper Fig. 4), if one was built
+};
+inline TickFindings tick_findings(const Scratch& s) {
+  return {s.contact.contact_points, s.contact.grid.cell > 0 && !s.contact.grid.start.empty() ? &s.contact.grid : nullptr};
+}
+
+}  // namespace lapsph

@@ -1,0 +1,51 @@
+// State: exactly what a replay needs to continue a run, nothing else (after MuJoCo's mjData, less
+// the scratch). Positions and velocities are per particle, in the Model's particle order.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "lapsph/engine/model.h"
+
+namespace lapsph {
+
+// One instrument at a tick boundary: where it is and what the device was last sent.
+struct ToolState {
+  ToolControls controls;                 // the controls the last tick ended with (the pose now)
+  Vec3 contact_force = Vec3::Zero();     // N, the reaction on the instrument over the last tick, before the safety filter
+  Vec3 haptic_force = Vec3::Zero();      // N, after it: what the device was sent
+  double engaged = -1.0;                 // s in contact so far (the ramp-in), -1 while not touching
+  double gain = 1.0;                     // output gain: 1, falling to 0 after a failed tick
+  std::int32_t contacts = 0;             // organ particles it touched in the last tick
+  std::int32_t rigid_contacts = 0;       // Bullet contact points with other instruments or the environment
+};
+
+// An organ particle held between an instrument's jaws: it follows the instrument frame.
+struct GraspedParticle {
+  std::int32_t tool = 0;
+  std::int32_t particle = 0;
+  Vec3 local = Vec3::Zero();             // m, in the instrument frame
+};
+
+struct State {
+  std::int64_t tick = 0;           // ticks completed; simulated time = tick * Model::tick_dt
+  std::vector<Vec3> position;      // (n) x, m
+  std::vector<Vec3> velocity;      // (n) v, m/s
+  std::vector<ToolState> tools;    // (instruments)
+  std::vector<GraspedParticle> grasped;  // in the order they were grasped
+};
+
+// The rest state: x = X, v = each body's initial velocity (zero for clamped particles).
+State initial_state(const Model& model);
+
+// Stable 64-bit hash: FNV-1a over tick, then every position and velocity component as the
+// IEEE-754 bytes of a double, in particle order, then the instruments and the grasped particles. Equal states give equal hashes on any run of the
+// same build; this is what determinism tests and replay checks compare.
+std::uint64_t state_hash(const State& state);
+
+// Simulated time of a state, s.
+inline double state_time(const Model& model, const State& state) {
+  return static_cast<double>(state.tick) * model.tick_dt;
+}
+
+}  // namespace lapsph

@@ -1,0 +1,62 @@
+// One tick of the fixed-rate loop (src/engine/step.cpp): the order of the stages is written there once.
+#pragma once
+
+#include "lapsph/engine/controls.h"
+#include "lapsph/engine/scratch.h"
+#include "lapsph/engine/state.h"
+#include "lapsph/engine/threads.h"
+
+namespace lapsph {
+
+class RigidWorld;  // include/lapsph/engine/rigid.h
+
+// Advances `state` by one tick (Model::tick_dt) in at least Model::min_substeps_per_tick physics
+// substeps. `rigid` is the Bullet world of the model's instruments and environment
+// (RigidWorld::create(model)); it may be null only for a model without instruments.
+// (model, controls, state) => (state, scratch)
+void step_tick(const Model& model, const Controls& controls, State& state, Scratch& scratch,
+               ThreadPool& pool, RigidWorld* rigid);
+
+// Stage functions, one file each; each comment says what it reads and what it writes.
+
+// (model, controls, state.velocity) => (scratch.force): gravity, distributed loads, damping -c m v.
+void accumulate_external_forces(const Model& model, const Controls& controls, const State& state,
+                                Scratch& scratch, ThreadPool& pool);
+
+// Integrator parts. Velocity Verlet: kick(dt/2), drift(dt), forces, kick(dt/2).
+// Symplectic Euler: kick(dt), drift(dt). RK2 (midpoint): half steps to the midpoint, forces there,
+// then full steps from the start. Clamped particles (inverse mass 0) do not move.
+// (scratch.force) => (state.velocity)
+void kick(const Model& model, const Scratch& scratch, double dt, State& state, ThreadPool& pool);
+// (state.velocity) => (state.position), through XSPH smoothing when the scene sets elasticity.xsph
+void drift(const Model& model, double dt, State& state, Scratch& scratch, ThreadPool& pool);
+
+// (model.clamped) => (state.position, state.velocity): clamped particles held at rest.
+void apply_constraints(const Model& model, State& state, ThreadPool& pool);
+
+// Contact (src/engine/contact_grid.cpp, contact.cpp). The grid: (state.position) => (grid).
+void build_grid(const Model& model, const State& state, SpatialGrid& grid);
+// Zeroes the tick's impulse sums. (model) => (scratch.contact)
+void begin_contact_tick(const Model& model, Scratch& scratch);
+// One substep's contacts, the instruments moving from fraction f0 to f1 of the tick over dt.
+// (model, controls, state) => (state.position, state.velocity, scratch.contact)
+void resolve_contacts(const Model& model, const Controls& controls, double f0, double f1, double dt, State& state,
+                      Scratch& scratch);
+// Grasping (src/engine/grasp.cpp). Each substep, grasped particles follow their instrument's frame
+// from fraction f0 to f1 of the tick; the impulse that moves them is the instrument's.
+// (model, controls, state.grasped) => (state.position, state.velocity, scratch.contact.tool_impulse)
+void follow_grasps(const Model& model, const Controls& controls, State& state, double f0, double f1, double dt,
+                   ContactScratch& scratch);
+// After a tick: jaws that closed past grasp_below hold the tissue between them; jaws that opened
+// let it go. (model, controls, scratch.contact) => (state.grasped)
+void update_grasps(const Model& model, const Controls& controls, State& state, Scratch& scratch);
+// The farthest any instrument particle moves over the tick, m (bounds the substep: no tunnelling).
+double tool_travel(const Model& model, const Controls& controls, const State& state);
+
+// Stage: haptics, at the end of a tick (src/engine/haptics.cpp): the reaction on each instrument,
+// minus the impulses it gave the organs over the tick plus Bullet's wall force (the environment's
+// stiffness times the depth). The device's safety filter is the application's
+// (include/lapsph/app/haptics.h). (scratch.contact impulses, rigid contacts) => (state.tools)
+void update_tool_forces(const Model& model, RigidWorld* rigid, State& state, Scratch& scratch);
+
+}  // namespace lapsph

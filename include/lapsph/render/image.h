@@ -1,0 +1,60 @@
+// Images and video: PNG frames, MP4/AVI video, and image comparison for regression tests
+// (`lapsph compare`). OpenCV is used in src/render/image_io.cpp and nowhere else.
+#pragma once
+
+#include <array>
+#include <cstdint>
+
+#include <memory>
+#include <string>
+
+#include "lapsph/render/render.h"
+
+namespace lapsph {
+
+Status write_png(const std::string& path, const Image& image);
+
+// One curve of a line plot: y against the plot's shared x, in an RGB colour.
+struct PlotSeries {
+  std::string label;
+  std::vector<double> y;
+  std::array<std::uint8_t, 3> rgb{0, 0, 0};
+};
+
+// A line plot with axes, tick labels, a title and a legend (drawn with OpenCV).
+Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& series, const std::string& title,
+                 const std::string& x_label, const std::string& y_label, int width = 960, int height = 540);
+Expected<Image> read_png(const std::string& path);
+
+// Frames to a video file. ".mp4" asks for H.264 ("avc1"); where the OpenCV build cannot encode it,
+// the video falls back to Motion-JPEG in an .avi next to it, and `note()` says so.
+class VideoOutput {
+ public:
+  static Expected<std::unique_ptr<VideoOutput>> open(const std::string& path, double fps, int width, int height);
+  ~VideoOutput();
+  Status add(const Image& frame);
+  const std::string& path() const { return path_; }    // the file actually written
+  const std::string& codec() const { return codec_; }  // "H.264" or "MJPG"
+  const std::string& note() const { return note_; }    // "" or why it fell back
+
+  struct Impl;
+
+ private:
+  VideoOutput() = default;
+  std::unique_ptr<Impl> impl_;
+  std::string path_, codec_, note_;
+};
+
+struct ImageDifference {
+  int max_abs = 0;                // largest channel difference, 0..255
+  double fraction_differing = 0;  // pixels with any channel differing by more than the threshold
+  double psnr_db = 0;             // infinity when identical
+  double ssim = 1;                // mean structural similarity of the grey images (Wang et al. 2004)
+  Image diff;                     // |A - B| per channel, scaled x4 to be visible
+};
+
+// A and B must have the same size. `threshold` is the channel difference a pixel may have and still
+// count as the same.
+Expected<ImageDifference> compare_images(const Image& a, const Image& b, int threshold = 0);
+
+}  // namespace lapsph

@@ -1,0 +1,149 @@
+// The fixed-rate loop (see include/lapsph/app/loop.h).
+#include "lapsph/app/loop.h"
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+#include <thread>
+
+#include "lapsph/app/haptics.h"
+#include "lapsph/engine/rigid.h"
+#include "lapsph/engine/step.h"
+
+namespace lapsph {
+
+double SteadyClock::now() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+void SteadyClock::sleep_until(double t) {
+  const double wait = t - now();
+  if (wait > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(wait));
+}
+
+namespace {
+
+// First particle whose position or velocity is not finite, or -1.
+std::int64_t first_non_finite(const State& s) {
+  for (std::size_t i = 0; i < s.position.size(); ++i)
+    if (!s.position[i].allFinite() || !s.velocity[i].allFinite()) return static_cast<std::int64_t>(i);
+  return -1;
+}
+
+Status notify(std::vector<RunObserver*>& observers, const BuiltScene& scene, const State& s, const TickFindings& found, bool frame) {
+  for (RunObserver* o : observers) {
+    Status st = frame ? o->on_frame(scene, s, found) : o->on_tick(scene, s);
+    if (!st) return st;
+  }
+  return Ok{};
+}
+
+}  // namespace
+
+RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, ThreadPool& pool,
+                   const LoopOptions& options, Clock& clock, std::vector<RunObserver*> observers) {
+  const Model& model = scene.model;
+  const RunConfig& config = scene.config;
+  const std::shared_ptr<RigidWorld> rigid = RigidWorld::create(model);  // null without instruments
+  RunReport r;
+  r.pacing.realtime = options.realtime;
+  r.pacing.target_tick_rate = 1.0 / model.tick_dt;
+  r.pacing.target_frame_rate = 1.0 / (model.tick_dt * static_cast<double>(config.ticks_per_frame));
+  const double t_start = clock.now();
+  const std::int64_t first_tick = state.tick;
+
+  auto output = [&](bool frame) {
+    const auto t0 = std::chrono::steady_clock::now();
+    Status st = notify(observers, scene, state, tick_findings(scratch), frame);
+    scratch.timers.seconds[static_cast<int>(StageId::kOutput)] +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ++scratch.timers.calls[static_cast<int>(StageId::kOutput)];
+    return st;
+  };
+
+  ScriptedDevice script;
+  HapticDevice& device = options.device ? *options.device : script;
+  std::vector<Vec3> sent(model.instruments.size());
+  auto send = [&] {
+    for (std::size_t t = 0; t < sent.size(); ++t) sent[t] = state.tools[t].haptic_force;
+    if (!sent.empty()) device.write(state.tick, sent);
+  };
+  // a failed tick: the device's force fades to zero over the fade time (the state is kept as it was)
+  auto fade_out = [&] {
+    if (model.instruments.empty()) return;
+    const auto ticks = static_cast<std::int64_t>(std::ceil(config.haptics.fade / model.tick_dt));
+    for (std::int64_t k = 0; k <= ticks; ++k) {
+      for (ToolState& t : state.tools) haptic_filter(config.haptics, Vec3::Zero(), false, false, model.tick_dt, t);
+      send();
+    }
+  };
+
+  // the device may place the instruments where the run starts (a recording's own first row)
+  if (std::vector<ToolControls> start; !model.instruments.empty() && device.start(model, state.tick, start) && start.size() == state.tools.size())
+    for (std::size_t t = 0; t < start.size(); ++t) state.tools[t].controls = start[t];
+  if (state.tick % config.ticks_per_frame == 0) {
+    if (Status st = output(true); !st) r.failure = st.error().what();
+    else ++r.frames;
+  }
+  for (std::int64_t k = 0; k < options.ticks && r.failure.empty(); ++k) {
+    Controls controls = scripted_controls(model, state_time(model, state));
+    if (!model.instruments.empty() && !device.read(model, state.tick, controls.tool_end)) {
+      r.ended_early = "the recording ends at tick " + std::to_string(state.tick) + " (its last whole record)";
+      break;
+    }
+    const std::int64_t before = state.tick;
+    step_tick(model, controls, state, scratch, pool, rigid.get());
+    if (state.tick > before) filter_haptics(config.haptics, model, state);  // the tick reached its end
+    r.ticks = state.tick - first_tick;
+    if (scratch.failure.failed) {
+      r.failure = scratch.failure.message;
+      r.failure_is_bad_input = scratch.failure.bad_input;
+      fade_out();
+      break;
+    }
+    send();
+    r.substeps += scratch.substeps_last_tick;
+
+    // never write a non-finite number: stop before this tick's outputs
+    if (std::int64_t bad = first_non_finite(state); bad >= 0) {
+      std::ostringstream msg;
+      msg << "tick " << state.tick << ": particle " << bad << " has a non-finite "
+          << (state.position[bad].allFinite() ? "velocity" : "position") << "; the run stopped before writing it";
+      r.failure = msg.str();
+      fade_out();
+      break;
+    }
+    if (Status st = output(false); !st) { r.failure = st.error().what(); break; }
+    if (state.tick % config.ticks_per_frame == 0) {
+      if (Status st = output(true); !st) { r.failure = st.error().what(); break; }
+      ++r.frames;
+    }
+
+    if (options.realtime) {
+      // tick k is due at t_start + (k + 1) * tick_dt of wall time
+      const double deadline = t_start + static_cast<double>(state.tick - first_tick) * model.tick_dt;
+      const double now = clock.now();
+      if (now > deadline) {
+        ++r.pacing.deadlines_missed;
+        r.pacing.worst_lateness = std::max(r.pacing.worst_lateness, now - deadline);
+      } else {
+        clock.sleep_until(deadline);
+      }
+    }
+  }
+
+  r.completed = r.failure.empty();
+  r.pacing.wall_seconds = clock.now() - t_start;
+  r.pacing.simulated_seconds = static_cast<double>(r.ticks) * model.tick_dt;
+  if (r.pacing.wall_seconds > 0.0) {
+    r.pacing.achieved_tick_rate = static_cast<double>(r.ticks) / r.pacing.wall_seconds;
+    r.pacing.achieved_frame_rate = static_cast<double>(r.frames) / r.pacing.wall_seconds;
+  }
+  r.final_hash = state_hash(state);
+  r.min_stable_dt = scratch.min_stable_dt;
+  r.max_substeps = scratch.max_substeps;
+  r.timers = scratch.timers;
+  return r;
+}
+
+}  // namespace lapsph

@@ -1,0 +1,48 @@
+// The output folder: preparation and atomic file writes shared by the writers.
+#include <filesystem>
+#include <fstream>
+
+#include "lapsph/app/output.h"
+#include "output_files.h"
+
+namespace fs = std::filesystem;
+
+namespace lapsph {
+
+Status prepare_output_dir(const std::string& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec || !fs::is_directory(dir)) return bad_input(dir, "--out", "cannot create the output folder: " + (ec ? ec.message() : std::string("not a folder")));
+  // a previous run's files would make this folder look finished: remove them first
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    const std::string name = e.path().filename().string();
+    const bool ours = name == "summary.json" || name == "probes.csv" || name == "particles.pvd" || name == "surfaces.pvd" ||
+                      (name.rfind("particles_", 0) == 0 && e.path().extension() == ".vtu") ||
+                      (name.rfind("surfaces_", 0) == 0 && e.path().extension() == ".vtp");
+    if (ours && e.is_regular_file()) fs::remove(e.path(), ec);
+  }
+  const fs::path probe = fs::path(dir) / ".lapsph-write-test";
+  {
+    std::ofstream out(probe);
+    if (!out) return bad_input(dir, "--out", "the output folder is not writable");
+  }
+  fs::remove(probe, ec);
+  return Ok{};
+}
+
+Status write_file_atomically(const std::string& path, const std::string& contents) {
+  const std::string tmp = path + ".partial";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return internal_error(path, "cannot open for writing");
+    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
+    out.flush();
+    if (!out) return internal_error(path, "write failed (disk full?)");
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) return internal_error(path, "cannot move into place: " + ec.message());
+  return Ok{};
+}
+
+}  // namespace lapsph

@@ -1,0 +1,52 @@
+// Rendered frames as a run output: on each frame the renderer draws the state, and the image goes to
+// frame_NNNNNN.png and to the video.
+#include <cstdio>
+#include <filesystem>
+
+#include "lapsph/render/image.h"
+#include "lapsph/app/output.h"
+
+namespace lapsph {
+
+Expected<std::unique_ptr<FrameWriter>> FrameWriter::open(const BuiltScene& scene, const std::string& dir, Renderer& renderer, RenderInfo& info) {
+  const Model& model = scene.model;
+  const RunConfig& config = scene.config;
+  std::unique_ptr<FrameWriter> w(new FrameWriter(dir, renderer, info));
+  const RenderDesc& d = config.render;
+  w->png_ = d.png;
+  info.rendered = true;
+  info.gl_renderer = renderer.gl_renderer(), info.gl_version = renderer.gl_version();
+  info.width = d.width, info.height = d.height;
+  info.skinning = d.skinning == RenderDesc::kGpuSkinning ? "gpu" : "cpu";
+  if (!d.video.empty()) {
+    const double fps = 1.0 / (static_cast<double>(config.ticks_per_frame) * model.tick_dt);
+    auto v = VideoOutput::open((std::filesystem::path(dir) / d.video).string(), fps, d.width, d.height);
+    if (!v) return v.error();
+    w->video_ = std::move(*v);
+    info.video = std::filesystem::path(w->video_->path()).filename().string();
+    info.video_codec = w->video_->codec(), info.video_note = w->video_->note();
+  }
+  return w;
+}
+
+Status FrameWriter::on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) {
+  if (Status s = renderer_.render(scene, state, image_, found); !s) return s;
+  info_.frame_seconds.push_back(renderer_.last_skin_seconds() + renderer_.last_upload_seconds() + renderer_.last_draw_seconds());
+  info_.skin_seconds.push_back(renderer_.last_skin_seconds());
+  info_.draw_seconds.push_back(renderer_.last_draw_seconds());
+  if (png_) {
+    char name[32];
+    std::snprintf(name, sizeof name, "frame_%06lld.png", static_cast<long long>(files_.size()));
+    if (Status s = write_png((std::filesystem::path(dir_) / name).string(), image_); !s) return s;
+    files_.push_back(name);
+  }
+  if (video_) return video_->add(image_);
+  return Ok{};
+}
+
+FrameWriter::FrameWriter(std::string dir, Renderer& renderer, RenderInfo& info) : dir_(std::move(dir)), renderer_(renderer), info_(info) {}
+FrameWriter::~FrameWriter() = default;
+
+void FrameWriter::finish() { video_.reset(); }
+
+}  // namespace lapsph

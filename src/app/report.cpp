@@ -1,0 +1,43 @@
+// What `lapsph validate` prints: the bodies, particle counts, time stepping and stages a scene builds.
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "lapsph/app/report.h"
+
+namespace lapsph {
+
+std::string describe_model(const BuiltScene& scene) {
+  const Model& m = scene.model;
+  const RunConfig& config = scene.config;
+  std::ostringstream s;
+  s.precision(4);
+  s << "scene " << config.scene_name << " (" << config.scene_file << ")\n";
+  s << "bodies: " << m.bodies.size() << ", particles: " << m.particle_count() << "\n";
+  for (const BodyModel& b : m.bodies) {
+    std::int32_t clamped = 0;
+    for (std::int32_t i = b.first; i < b.first + b.count; ++i) clamped += m.clamped[i];
+    const BodyInfo& info = config.bodies[static_cast<std::size_t>(&b - m.bodies.data())];
+    s << "  " << b.name << ": " << info.shape << ", spacing " << b.spacing << " m, " << b.count << " particles ("
+      << clamped << " clamped), volume " << info.sampled_volume << " m^3 (shape " << info.shape_volume << "), mass " << info.mass
+      << " kg, material " << config.materials[static_cast<std::size_t>(b.material)] << "\n";
+  }
+  for (std::size_t l = 0; l < m.loads.size(); ++l)
+    s << "load " << l << ": " << m.loads[l].particles.size() << " particles, total force (" << m.loads[l].total_force.x()
+      << ", " << m.loads[l].total_force.y() << ", " << m.loads[l].total_force.z() << ") N\n";
+  for (const ProbeModel& p : config.probes)
+    s << "probe " << p.name << ": particle " << p.particle << ", " << p.distance << " m from the point\n";
+  s << "time: tick " << m.tick_dt << " s (" << 1.0 / m.tick_dt << " Hz), " << config.ticks_total << " ticks, a frame every "
+    << config.ticks_per_frame << " ticks\n";
+  const int cfl_substeps = std::isfinite(config.rest_stable_dt) ? static_cast<int>(std::ceil(m.tick_dt / config.rest_stable_dt - 1e-9)) : 1;
+  s << "substeps: " << std::max(m.min_substeps_per_tick, cfl_substeps) << " per tick at rest (" << m.min_substeps_per_tick
+    << " from max_substep; stable step at rest " << config.rest_stable_dt << " s at CFL " << m.cfl << "), "
+    << (m.step_policy == StepPolicy::kAdapt ? "more when the tissue stiffens" : "refused if the tissue stiffens past it") << "\n";
+  s << "stages:\n";
+  for (const Stage& st : config.stages) s << "  " << (st.built ? "[built] " : "[off]   ") << st.name << ": " << st.reason << "\n";
+  for (const std::string& w : config.warnings) s << "warning: " << w << "\n";
+  return s.str();
+}
+
+}  // namespace lapsph

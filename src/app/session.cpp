@@ -1,0 +1,173 @@
+// A session: what `lapsph run` wires (see include/lapsph/app/session.h).
+#include "lapsph/app/session.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <memory>
+#include <thread>
+
+#include "lapsph/app/haptics.h"
+#include "lapsph/app/output.h"
+#include "lapsph/app/progress.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/render/image.h"
+#include "lapsph/render/render.h"
+#include "lapsph/version.h"
+
+namespace fs = std::filesystem;
+
+namespace lapsph {
+namespace {
+
+// Draws one progress bar per organ while a scene's organs are prepared.
+struct OrganProgress {
+  std::unique_ptr<ProgressBar> bar;
+  std::string body;
+  void operator()(const std::string& name, const std::string& stage, double fraction) {
+    if (!bar || name != body) bar = std::make_unique<ProgressBar>(stderr, "preparing " + name), body = name;
+    bar->update(stage, fraction);
+    if (fraction >= 1.0) bar.reset();
+  }
+};
+
+// The scene as the options change it: duration, resolution, and a free camera for replay, lit from
+// the eye and reaching the target at half strength or more.
+void apply_overrides(const SessionOptions& o, SceneDesc& scene) {
+  if (o.duration) scene.simulation.duration = *o.duration;
+  if (o.width) scene.render.width = o.width, scene.render.height = o.height;
+  if (!o.camera) return;
+  CameraDesc& c = scene.render.camera;
+  const auto& x = *o.camera;
+  scene.render.enabled = true;
+  c.kind = CameraDesc::kFree;
+  c.eye = Vec3(x[0], x[1], x[2]), c.target = Vec3(x[3], x[4], x[5]);
+  const Vec3 forward = (c.target - c.eye).normalized();
+  if ((c.up - c.up.dot(forward) * forward).norm() < 1e-3 * c.up.norm())
+    c.up = std::abs(forward.z()) < 0.9 ? Vec3::UnitZ() : Vec3::UnitY();
+  c.light_range = std::max(c.light_range, (c.target - c.eye).norm());
+}
+
+}  // namespace
+
+Expected<BuiltScene> load_and_build(const std::string& scene_file, const SessionOptions* overrides) {
+  auto scene = load_scene(scene_file);
+  if (!scene) return scene.error();
+  if (overrides) apply_overrides(*overrides, *scene);
+  OrganProgress progress;
+  BuildLimits limits;
+  limits.progress = [&progress](const std::string& name, const std::string& stage, double f) {
+    progress(name, stage, f);
+  };
+  return build_scene(*scene, limits);
+}
+
+Expected<SessionResult> run_session(const SessionOptions& options, std::ostream& log, std::ostream& warn) {
+  auto built = load_and_build(options.scene, &options);
+  if (!built) return built.error();
+  const BuiltScene& scene = *built;
+  const Model& model = scene.model;
+  const RunConfig& config = scene.config;
+
+  SessionResult result;
+  result.out = options.out.empty() ? (fs::path("out") / config.scene_name).string() : options.out;
+  const std::string& out = result.out;
+  if (Status st = prepare_output_dir(out); !st) return st.error();
+
+  result.threads =
+      options.threads ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  ThreadPool pool(result.threads);
+  State state = initial_state(model);
+  Scratch scratch = make_scratch(model);
+  result.warnings = config.warnings;
+
+  std::vector<RunObserver*> observers;
+  SummaryInfo info;
+  info.version = kVersion;
+  info.threads = result.threads;
+  std::unique_ptr<ProbeCsvWriter> probes;
+  if (config.stage_built("probe_output")) {
+    auto w = ProbeCsvWriter::open(scene, (fs::path(out) / "probes.csv").string());
+    if (!w) return w.error();
+    probes = std::move(w.value());
+    observers.push_back(probes.get());
+    info.outputs.push_back("probes.csv");
+  }
+  // the instruments' recording is read whole before instruments.csv is written (it may be that file)
+  std::optional<ReplayDevice> replay;
+  const std::string replay_path = options.replay.empty() ? config.haptics.replay : options.replay;
+  if (!replay_path.empty()) {
+    auto r = ReplayDevice::open(replay_path, model);
+    if (!r) return r.error();
+    replay = std::move(*r);
+    if (replay->truncated())
+      warn << "lapsph: warning: " << replay_path << ": the recording was cut off; it replays up to tick "
+           << replay->last_tick() << "\n";
+  }
+  std::unique_ptr<InstrumentCsvWriter> instruments;
+  if (!model.instruments.empty()) {
+    auto w = InstrumentCsvWriter::open(scene, (fs::path(out) / "instruments.csv").string());
+    if (!w) return w.error();
+    instruments = std::move(w.value());
+    observers.push_back(instruments.get());
+    info.outputs.push_back("instruments.csv");
+  }
+  std::optional<VtkSeriesWriter> vtk, surfaces;
+  if (config.stage_built("particle_output")) {
+    vtk.emplace(out, "particles");
+    observers.push_back(&*vtk);
+  }
+  if (config.stage_built("surface_output")) {
+    surfaces.emplace(out, "surfaces", true);
+    observers.push_back(&*surfaces);
+  }
+  // rendering: when EGL or the shaders cannot start, the simulation still runs, with rendering off
+  std::unique_ptr<Renderer> renderer;
+  std::unique_ptr<FrameWriter> frames;
+  std::vector<std::string> render_warnings;
+  if (config.stage_built("renderer")) {
+    auto r = Renderer::create(scene, config.render, default_shader_dir());
+    if (!r) {
+      render_warnings.push_back("rendering is off: " + r.error().what());
+    } else {
+      renderer = std::move(*r);
+      auto w = FrameWriter::open(scene, out, *renderer, info.render);
+      if (!w) return w.error();
+      frames = std::move(*w);
+      observers.push_back(frames.get());
+      if (!info.render.video_note.empty()) render_warnings.push_back(info.render.video_note);
+      log << "rendering " << config.render.width << "x" << config.render.height << " on " << renderer->gl_renderer()
+          << " (" << renderer->gl_version() << ")\n";
+    }
+  }
+
+  for (const std::string& w : render_warnings) warn << "lapsph: warning: " << w << "\n";
+
+  log << "lapsph " << kVersion << ": running " << config.scene_name << ": " << model.particle_count() << " particles, "
+      << config.ticks_total << " ticks, " << result.threads << " thread(s)" << (options.realtime ? ", real time" : "")
+      << "\n";
+  SteadyClock clock;
+  result.report = run_loop(scene, state, scratch, pool,
+                           {config.ticks_total, options.realtime, replay ? &*replay : nullptr}, clock, observers);
+  const RunReport& report = result.report;
+  probes.reset();  // flush and close probes.csv before the summary says the run is done
+  if (instruments) info.instruments = instruments->stats(), instruments.reset();
+  info.ended_early = report.ended_early;
+
+  if (frames) {
+    frames->finish();
+    for (const std::string& f : frames->files()) info.outputs.push_back(f);
+    if (!info.render.video.empty()) info.outputs.push_back(info.render.video);
+  }
+  for (auto* series : {&vtk, &surfaces}) {
+    if (!*series) continue;
+    if (Status st = (*series)->finish(); !st) return st.error();
+    info.outputs.push_back(series == &vtk ? "particles.pvd" : "surfaces.pvd");
+    for (const std::string& f : (*series)->files()) info.outputs.push_back(f);
+  }
+  info.outputs.push_back("summary.json");
+  if (Status st = write_summary((fs::path(out) / "summary.json").string(), scene, report, info); !st) return st.error();
+  return result;
+}
+
+}  // namespace lapsph

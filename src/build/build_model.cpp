@@ -1,0 +1,385 @@
+// Scene description -> Model: estimate memory, sample bodies, select regions, find probes, plan stages.
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <optional>
+#include <sstream>
+
+#include "lapsph/build/build_model.h"
+
+#include "build_contact.h"
+#include "lapsph/build/sampling.h"
+#include "lapsph/engine/elastic.h"
+#include "lapsph/organ/prepare.h"
+
+namespace lapsph {
+namespace {
+
+std::string bytes_text(double b) {
+  const char* units[] = {"B", "KiB", "MiB", "GiB", "TiB", "PiB", "EiB"};
+  int u = 0;
+  while (b >= 1024.0 && u < 6) b /= 1024.0, ++u;
+  std::ostringstream s;
+  s.precision(3);
+  s << b << " " << units[u];
+  return s.str();
+}
+
+std::string num(double v) { return format_number(v, 4); }
+
+std::uint64_t memory_budget(const BuildLimits& limits) {
+  if (limits.memory_budget_bytes) return limits.memory_budget_bytes;
+  const std::uint64_t available = available_memory_bytes();
+  return available ? available / 5 * 4 : (std::uint64_t{4} << 30);
+}
+
+// What each body will be sampled from, resolved before any particle exists.
+struct BodySource {
+  double spacing = 0.0;            // m
+  double volume = 0.0;             // m^3, of the shape or the selected voxels
+  double lattice_points = 0.0;     // points the sampler visits
+  std::optional<PreparedOrgan> organ;  // organ bodies (prepared, or read from a model file)
+};
+
+// Refuses a scene whose particles would not fit, before any are allocated.
+Status check_memory(const SceneDesc& scene, const std::vector<BodySource>& sources, const BuildLimits& limits) {
+  double total = 0.0, worst = -1.0;
+  std::size_t worst_body = 0;
+  for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
+    const BodyDesc& d = scene.bodies[b];
+    const double dx = sources[b].spacing;
+    const double expected = sources[b].volume / (dx * dx * dx);
+    total += expected;
+    if (expected > worst) worst = expected, worst_body = b;
+    // the sampler visits every lattice point of the bounding box: bound that work too
+    if (sources[b].lattice_points > 4e9)
+      return bad_input(scene.file, d.json_path + ".spacing",
+                       "spacing " + num(dx) + " m is too fine for this body: its lattice has " + num(sources[b].lattice_points) +
+                           " points (limit 4e9)");
+  }
+  const double need = total * static_cast<double>(bytes_per_particle(scene.elasticity));
+  const double budget = static_cast<double>(memory_budget(limits));
+  const BodyDesc& d = scene.bodies[worst_body];
+  if (total > static_cast<double>(std::numeric_limits<std::int32_t>::max()) || need > budget)
+    return bad_input(scene.file, d.json_path + (d.particles ? ".particles" : ".spacing"),
+                     "spacing " + num(sources[worst_body].spacing) + " m would make about " + num(total) +
+                         " particles in all, needing about " + bytes_text(need) + ", but only " + bytes_text(budget) +
+                         " may be used (80 % of available memory); choose a larger spacing");
+  return Ok{};
+}
+
+// Prepares each organ body (through the cache) or reads its model file, and fixes every body's
+// spacing. Organs are prepared under a particle limit from the memory budget, so an absurd spacing
+// is refused before it is sampled.
+Status resolve_sources(const SceneDesc& scene, const BuildLimits& limits, std::vector<BodySource>& out) {
+  const auto max_particles = static_cast<std::uint64_t>(static_cast<double>(memory_budget(limits)) /
+                                                        static_cast<double>(bytes_per_particle(scene.elasticity)));
+  for (const BodyDesc& d : scene.bodies) {
+    BodySource src;
+    if (d.organ || !d.model_file.empty()) {
+      Expected<PreparedOrgan> organ = d.organ ? prepare_cached(*d.organ, limits.cache_dir, scene.file, d.json_path,
+                                                               limits.progress ? [&](const std::string& stage, double f) { limits.progress(d.name, stage, f); }
+                                                                               : ProgressFn{},
+                                                               nullptr, max_particles)
+                                              : read_prepared(d.model_file);
+      if (!organ) return d.organ ? organ.error() : bad_input(scene.file, d.json_path + ".model", organ.error().what());
+      src.volume = organ->organ_volume;
+      src.spacing = organ->spacing;
+      src.lattice_points = static_cast<double>(organ->points.size());
+      src.organ = std::move(organ.value());
+    } else {
+      src.spacing = d.spacing;
+      src.volume = d.shape.volume();
+      src.lattice_points = lattice_count_bound(d.shape, d.spacing);
+    }
+    out.push_back(std::move(src));
+  }
+  return Ok{};
+}
+
+std::vector<std::int32_t> select_region(const Model& m, const RegionSelection& r, int body) {
+  std::vector<std::int32_t> out;
+  for (std::int32_t i = 0; i < m.particle_count(); ++i)
+    if ((body < 0 || m.body_of[i] == body) && r.region.contains(m.rest_position[i])) out.push_back(i);
+  return out;
+}
+
+int body_index(const Model& m, const std::string& name) {
+  for (std::size_t b = 0; b < m.bodies.size(); ++b)
+    if (m.bodies[b].name == name) return static_cast<int>(b);
+  return -1;
+}
+
+Status select_or_fail(const SceneDesc& scene, const Model& m, const RegionSelection& r,
+                      std::vector<std::int32_t>& out) {
+  out = select_region(m, r, r.body.empty() ? -1 : body_index(m, r.body));
+  if (out.empty())
+    return bad_input(scene.file, r.json_path + ".region",
+                     "the " + r.region.describe() + " at (" + num(r.region.center.x()) + ", " + num(r.region.center.y()) +
+                         ", " + num(r.region.center.z()) + ") selects no particles: it lies outside " +
+                         (r.body.empty() ? std::string("every body") : "body \"" + r.body + "\""));
+  return Ok{};
+}
+
+void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
+  auto add = [&](std::string name, bool built, std::string reason) { cfg.stages.push_back({std::move(name), built, std::move(reason)}); };
+  const bool gravity = m.gravity.squaredNorm() > 0.0;
+  add("external_forces", gravity || !m.loads.empty(),
+      gravity || !m.loads.empty() ? std::string(gravity ? "gravity" : "") + (gravity && !m.loads.empty() ? " + " : "") +
+                                        (m.loads.empty() ? "" : std::to_string(m.loads.size()) + " distributed load(s)")
+                                  : "no gravity and no loads");
+  const ElasticityDesc& el = scene.elasticity;
+  if (!el.enabled) {
+    add("elasticity", false, "elasticity.enabled is false: particles move freely under gravity and loads");
+  } else {
+    std::ostringstream r;
+    r << "total-Lagrangian SPH, " << kernel_name(el.kernel) << " kernel, h = " << el.support << " spacings, "
+      << m.elastic.neighbor.size() << " neighbour pairs, " << (el.correction ? "Bonet-Lok corrected" : "uncorrected")
+      << ", " << (el.strain == StrainMeasure::kGreen ? "Green strain" : "the paper's strain as printed")
+      << (el.xsph > 0 ? ", XSPH" : "") << (el.damping > 0 ? ", damped" : "") << "; stable step at rest "
+      << cfg.rest_stable_dt << " s";
+    add("elasticity", true, r.str());
+  }
+  add("hourglass", el.enabled && el.hourglass > 0.0,
+      el.enabled && el.hourglass > 0.0 ? "Ganzenmueller penalty" : "elasticity.hourglass is 0");
+  add("integrate", true, scene.simulation.integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet"
+                         : scene.simulation.integrator == IntegratorKind::kRK2          ? "RK2 (midpoint)"
+                                                                                        : "symplectic Euler");
+  add("constraints", !scene.fixed.empty(),
+      scene.fixed.empty() ? "no fixed regions" : std::to_string(scene.fixed.size()) + " fixed region(s)");
+  // bodies or instruments that can touch need the contact grid
+  if (!m.contact.enabled) {
+    add("contact", false, !scene.contact.enabled ? "contact.enabled is false"
+                               : m.bodies.size() < 2 && m.instruments.empty() ? "one body and no instrument"
+                                                                                : "no body can move");
+  } else {
+    std::ostringstream r;
+    r << "uniform grid, cell " << m.contact.cell << " m; " << m.instruments.size() << " instrument(s)"
+      << (m.contact.organ_organ ? ", organ-organ pairs" : "") << ", impulses with Coulomb friction"
+      << (m.contact.pressure_mask && m.elastic.enabled ? ", pressure mask (eq. 11)" : "");
+    add("contact", true, r.str());
+  }
+  if (!m.instruments.empty())
+    add("haptics", true, "force per instrument every tick, clamped to " + num(cfg.haptics.max_force) + " N, " +
+                             (cfg.haptics.replay.empty() ? std::string("scripted") : "replayed from " + cfg.haptics.replay) +
+                             (m.environment.empty() ? "" : ", Bullet walls"));
+  add("renderer", scene.render.enabled,
+      scene.render.enabled ? std::to_string(scene.render.width) + "x" + std::to_string(scene.render.height) + ", " +
+                                 (scene.render.camera.kind == CameraDesc::kLaparoscope
+                                      ? std::to_string(static_cast<int>(scene.render.camera.optic_deg)) + "-degree laparoscope"
+                                      : std::string("free camera")) +
+                                 (scene.render.png ? ", PNG frames" : "") + (scene.render.video.empty() ? "" : ", video " + scene.render.video)
+                           : "no \"render\" section");
+  add("probe_output", !cfg.probes.empty() && cfg.outputs.probes_csv,
+      cfg.probes.empty() ? "no probes" : (cfg.outputs.probes_csv ? "probes.csv every tick" : "outputs.probes_csv is false"));
+  add("particle_output", cfg.outputs.particles_vtk, cfg.outputs.particles_vtk ? "VTK series every frame" : "outputs.particles_vtk is false");
+  bool any_surface = false;
+  for (const BodyInfo& b : cfg.bodies) any_surface |= !b.surface.triangles.empty();
+  add("surface_output", cfg.outputs.surfaces_vtk && any_surface,
+      !any_surface ? "no body has a display surface (organs have; primitives do not)"
+                     : cfg.outputs.surfaces_vtk ? "skinned organ surfaces (eq. 12), VTK series every frame" : "outputs.surfaces_vtk is false");
+}
+
+}  // namespace
+
+std::uint64_t available_memory_bytes() {
+  std::ifstream in("/proc/meminfo");
+  std::string key;
+  std::uint64_t kb = 0;
+  std::string unit;
+  while (in >> key >> kb >> unit)
+    if (key == "MemAvailable:") return kb * 1024;
+  return 0;
+}
+
+Vec3 body_color(const BodyDesc* desc, const std::string& name, std::size_t index) {
+  if (desc && desc->color) return *desc->color;
+  std::string n = name;
+  for (char& c : n) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  // linear RGB, after the look of tissue under a scope light
+  if (n.find("liver") != std::string::npos) return Vec3(0.42, 0.09, 0.06);
+  if (n.find("kidney") != std::string::npos) return Vec3(0.45, 0.14, 0.12);
+  if (n.find("spleen") != std::string::npos) return Vec3(0.30, 0.05, 0.10);
+  if (n.find("gall") != std::string::npos) return Vec3(0.20, 0.35, 0.08);
+  if (n.find("stomach") != std::string::npos || n.find("bowel") != std::string::npos) return Vec3(0.60, 0.35, 0.30);
+  static const Vec3 palette[] = {Vec3(0.55, 0.25, 0.20), Vec3(0.50, 0.40, 0.30), Vec3(0.35, 0.20, 0.30), Vec3(0.60, 0.45, 0.35)};
+  return palette[index % 4];
+}
+
+bool RunConfig::stage_built(const std::string& name) const {
+  for (const Stage& s : stages)
+    if (s.name == name) return s.built;
+  return false;
+}
+
+std::uint64_t bytes_per_particle(const ElasticityDesc& elasticity) {
+  // model: X, V, m, 1/m, body, clamped; state: x, v; scratch: f; sampling buffer: X;
+  // doubled for vector growth and output buffers
+  const std::uint64_t model = 3 * 8 + 8 + 8 + 8 + 4 + 1, state = 2 * 3 * 8, scratch = 3 * 8, sampling = 3 * 8;
+  std::uint64_t bytes = 2 * (model + state + scratch + sampling);
+  if (elasticity.enabled) {
+    // neighbours within the support (4/3 pi s^3 of them), each an index, V grad W and V W, kept twice
+    // while building; per particle B, N, F, P B (3x3 doubles), rank, density, modulus, flag
+    const double s = elasticity.support;
+    const auto neighbours = static_cast<std::uint64_t>(4.0 / 3.0 * 3.14159265 * s * s * s + 1.0);
+    bytes += neighbours * (2 * 4 + 3 * 8 + 8) + 4 * 72 + 1 + 8 + 8 + 1 + 2 * 48;
+  }
+  return bytes;
+}
+
+Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limits) {
+  std::vector<BodySource> sources;
+  if (Status s = resolve_sources(scene, limits, sources); !s) return s.error();
+  if (Status s = check_memory(scene, sources, limits); !s) return s.error();
+
+  BuiltScene built;
+  Model& m = built.model;
+  RunConfig& cfg = built.config;
+  cfg.scene_file = scene.file;
+  cfg.scene_name = scene.name;
+  for (const MaterialDesc& d : scene.materials) cfg.materials.push_back(d.name);
+  cfg.outputs = scene.outputs;
+  cfg.render = scene.render;
+  cfg.haptics = scene.haptics;
+  m.gravity = scene.simulation.gravity;
+  m.integrator = scene.simulation.integrator;
+
+  // time: a tick is 1/haptic_rate; substeps keep the physics dt at or below max_substep
+  m.tick_dt = 1.0 / scene.simulation.haptic_rate;
+  m.min_substeps_per_tick = scene.simulation.max_substep
+                                ? static_cast<int>(std::ceil(m.tick_dt / *scene.simulation.max_substep - 1e-9))
+                                : 1;
+  m.min_substeps_per_tick = std::max(1, m.min_substeps_per_tick);
+  m.max_substep_dt = m.tick_dt / m.min_substeps_per_tick;
+  cfg.ticks_total = std::max<std::int64_t>(1, std::llround(scene.simulation.duration * scene.simulation.haptic_rate));
+  cfg.ticks_per_frame = std::max<std::int64_t>(1, std::llround(scene.simulation.haptic_rate / scene.outputs.frame_rate));
+
+  // bodies: lattice particles with the cell volume dx^3
+  for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
+    const BodyDesc& d = scene.bodies[b];
+    const MaterialDesc& mat = scene.materials[static_cast<std::size_t>(d.material_index)];
+    const BodySource& src = sources[b];
+    const double dx = src.spacing;
+    std::vector<Vec3> points;
+    std::vector<double> volumes_of;
+    if (src.organ) {
+      points = src.organ->points;
+      volumes_of = src.organ->volumes;
+    } else {
+      points = sample_lattice(d.shape, dx);
+      volumes_of.assign(points.size(), dx * dx * dx);
+    }
+    BodyModel body;
+    body.name = d.name;
+    body.material = d.material_index;
+    body.first = m.particle_count();
+    body.count = static_cast<std::int32_t>(points.size());
+    body.spacing = dx;
+    body.initial_velocity = d.velocity;
+    BodyInfo info;
+    info.shape_volume = src.volume;
+    info.sampled_volume = 0.0;
+    for (double v : volumes_of) info.sampled_volume += v;
+    info.mass = mat.density * info.sampled_volume;
+    info.shape = src.organ ? src.organ->recipe + " (" + std::to_string(src.organ->organ_voxels) + " voxels, " +
+                                 num(src.organ->organ_volume * 1e6) + " mL)"
+                           : d.shape.describe();
+    if (src.organ) {
+      info.surface = src.organ->surface;
+      info.skin = src.organ->skin;
+    }
+    info.color = body_color(&d, d.name, b);
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      m.rest_position.push_back(points[k]);
+      m.volume.push_back(volumes_of[k]);
+      m.mass.push_back(mat.density * volumes_of[k]);
+      m.inverse_mass.push_back(1.0 / (mat.density * volumes_of[k]));
+      m.body_of.push_back(static_cast<std::int32_t>(b));
+      m.clamped.push_back(0);
+      m.fixed_axes.push_back(0);
+    }
+    if (body.count == 0)
+      return bad_input(scene.file, d.json_path + (d.particles ? ".particles" : ".spacing"),
+                       "sampled no particles: the spacing " + num(dx) + " m is coarser than the organ");
+    const double rel = (info.sampled_volume - info.shape_volume) / info.shape_volume;
+    if (std::abs(rel) > 0.01)
+      cfg.warnings.push_back(d.json_path + ": sampled volume " + num(info.sampled_volume) + " m^3 differs from the shape's " +
+                             num(info.shape_volume) + " m^3 by " + num(100.0 * rel) +
+                           " %; a spacing that divides the shape's dimensions samples it more closely");
+    m.bodies.push_back(body);
+    cfg.bodies.push_back(std::move(info));
+  }
+
+  // fixed regions hold their particles along their axes; held along all three, a particle is
+  // clamped: inverse mass 0, at rest
+  for (const FixedDesc& f : scene.fixed) {
+    std::vector<std::int32_t> sel;
+    if (Status s = select_or_fail(scene, m, f, sel); !s) return s.error();
+    for (std::int32_t i : sel) m.fixed_axes[i] |= f.axes;
+  }
+  for (std::int32_t i = 0; i < m.particle_count(); ++i)
+    if (m.fixed_axes[i] == 7) m.clamped[i] = 1, m.inverse_mass[i] = 0.0;
+
+  // loads: the total force spread over the selected particles in proportion to volume
+  for (const LoadDesc& l : scene.loads) {
+    LoadModel load;
+    if (Status s = select_or_fail(scene, m, l, load.particles); !s) return s.error();
+    double total_volume = 0.0;
+    bool any_free = false;
+    for (std::int32_t i : load.particles) total_volume += m.volume[i], any_free |= !m.clamped[i];
+    for (std::int32_t i : load.particles) load.weight.push_back(m.volume[i] / total_volume);
+    load.total_force = l.force;
+    load.start = l.start;
+    load.ramp = l.ramp;
+    if (!any_free) cfg.warnings.push_back(l.json_path + ": every particle it selects is clamped, so the load does nothing");
+    m.loads.push_back(std::move(load));
+  }
+
+  // probes: the rest particle nearest to the point, which must lie inside the body
+  for (const ProbeDesc& p : scene.probes) {
+    const int b = body_index(m, p.body);
+    const BodyModel& body = m.bodies[static_cast<std::size_t>(b)];
+    ProbeModel probe;
+    probe.name = p.name;
+    double best = std::numeric_limits<double>::infinity();
+    for (std::int32_t i = body.first; i < body.first + body.count; ++i) {
+      const double d2 = (m.rest_position[i] - p.point).squaredNorm();
+      if (d2 < best) best = d2, probe.particle = i;
+    }
+    probe.distance = std::sqrt(best);
+    if (probe.distance > body.spacing)
+      return bad_input(scene.file, p.json_path + ".point",
+                       "expected a point inside body \"" + p.body + "\", found (" + num(p.point.x()) + ", " + num(p.point.y()) +
+                           ", " + num(p.point.z()) + "), " + num(probe.distance) + " m from its nearest particle");
+    cfg.probes.push_back(probe);
+  }
+
+  // elasticity: rest precompute, then the stability limit at rest
+  m.cfl = scene.simulation.cfl;
+  m.step_policy = scene.simulation.step_policy;
+  precompute_elastic(m, scene.elasticity, scene.materials);
+  cfg.rest_stable_dt = rest_stable_substep(m);
+  if (m.step_policy == StepPolicy::kRefuse && m.max_substep_dt > cfg.rest_stable_dt)
+    return bad_input(scene.file, "simulation.max_substep",
+                     "the step " + num(m.max_substep_dt) + " s exceeds the stable limit " + num(cfg.rest_stable_dt) +
+                         " s at rest (CFL " + num(m.cfl) + ", p-wave speed of the stiffest body); use at most " +
+                         num(cfg.rest_stable_dt) + " s, or \"step_policy\": \"adapt\" to substep automatically");
+  if (std::isfinite(cfg.rest_stable_dt) && m.tick_dt / cfg.rest_stable_dt > 20000)
+    return bad_input(scene.file, "simulation.haptic_rate",
+                     "the stable step at rest, " + num(cfg.rest_stable_dt) + " s, would need more than 20000 substeps per tick; "
+                     "use a softer material, a coarser spacing or a lower haptic_rate");
+
+  if (Status st = build_contact(scene, m, cfg); !st) return st.error();
+  plan_stages(scene, m, cfg);
+  return built;
+}
+
+Expected<Model> build_model(const SceneDesc& scene, const BuildLimits& limits) {
+  Expected<BuiltScene> built = build_scene(scene, limits);
+  if (!built) return built.error();
+  return std::move(built->model);
+}
+
+}  // namespace lapsph

@@ -1,0 +1,110 @@
+// Rest-state precompute for total-Lagrangian SPH (paper Sec. 3.1): neighbours within the kernel
+// support, kernel values and gradients, rest densities, and the Bonet-Lok gradient correction.
+//
+// Correction: M_i = sum_j V_j (X_j - X_i) grad W_ij^T is symmetric positive semi-definite for a
+// radial kernel and ~I in a full neighbourhood. B_i = M_i^+ in F_i = I + sum_j V_j (u_j - u_i)
+// grad W_ij^T B_i reproduces any affine field exactly (README.md, "Physics notes"). Thin parts make M_i
+// rank-deficient: eigenvalues below kRankTolerance * the largest are dropped by the pseudo-inverse,
+// so the directions a neighbourhood cannot see keep F = I instead of inventing a strain.
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+
+#include "lapsph/build/build_model.h"
+#include "lapsph/engine/spatial_grid.h"
+
+namespace lapsph {
+namespace {
+
+constexpr double kRankTolerance = 1e-2;
+
+// Neighbours of every particle of one body within h, by the uniform grid of its rest positions
+// (cells of edge h, so the 27 cells around a particle hold all of them).
+void find_neighbors(const Model& m, const BodyModel& body, double h, std::vector<std::vector<std::int32_t>>& out) {
+  SpatialGrid grid;
+  const std::span<const Vec3> rest(m.rest_position.data() + body.first, static_cast<std::size_t>(body.count));
+  grid.build(rest, h);
+  const double h2 = h * h;
+  for (std::int32_t i = body.first; i < body.first + body.count; ++i) {
+    std::vector<std::int32_t>& list = out[static_cast<std::size_t>(i)];
+    grid.for_each_near(m.rest_position[i], [&](std::int32_t local) {
+      const std::int32_t j = body.first + local;
+      if (j != i && (m.rest_position[j] - m.rest_position[i]).squaredNorm() < h2) list.push_back(j);
+    });
+    std::sort(list.begin(), list.end());  // a fixed order: sums over neighbours are reproducible
+  }
+}
+
+}  // namespace
+
+void precompute_elastic(Model& m, const ElasticityDesc& settings, const std::vector<MaterialDesc>& materials) {
+  ElasticModel& e = m.elastic;
+  e.settings = settings;
+  e.enabled = settings.enabled;
+  for (const MaterialDesc& d : materials) e.laws.push_back(material_law(d));
+  if (!e.enabled) return;
+
+  const std::int32_t n = m.particle_count();
+  std::vector<std::vector<std::int32_t>> lists(static_cast<std::size_t>(n));
+  for (const BodyModel& body : m.bodies) {
+    Kernel k{e.settings.kernel, e.settings.support * body.spacing};
+    e.kernel.push_back(k);
+    const MaterialLaw& law = e.laws[static_cast<std::size_t>(body.material)];
+    const double G = law.rest_shear_modulus(), K = law.rest_bulk_modulus();
+    e.youngs_modulus.push_back(9.0 * K * G / (3.0 * K + G));
+    find_neighbors(m, body, k.h, lists);
+  }
+
+  e.neighbor_begin.assign(static_cast<std::size_t>(n) + 1, 0);
+  for (std::int32_t i = 0; i < n; ++i) e.neighbor_begin[i + 1] = e.neighbor_begin[i] + static_cast<std::int32_t>(lists[i].size());
+  e.neighbor.resize(static_cast<std::size_t>(e.neighbor_begin[n]));
+  e.vgrad.resize(e.neighbor.size());
+  e.vw.resize(e.neighbor.size());
+  e.correction.assign(static_cast<std::size_t>(n), Mat3::Identity());
+  e.rank.assign(static_cast<std::size_t>(n), 3);
+  e.density.assign(static_cast<std::size_t>(n), 0.0);
+  e.vgrad_sum.assign(static_cast<std::size_t>(n), Vec3::Zero());
+  for (const BodyModel& body : m.bodies) e.material_of_body.push_back(body.material);
+
+  // rest densities by kernel summation (paper Sec. 3.1), and the volumes the SPH sums use
+  for (std::int32_t i = 0; i < n; ++i) {
+    const Kernel& k = e.kernel[static_cast<std::size_t>(m.body_of[i])];
+    double rho = m.mass[i] * k.value(0.0);
+    for (const std::int32_t j : lists[i]) rho += m.mass[j] * k.value((m.rest_position[i] - m.rest_position[j]).norm());
+    e.density[i] = rho;
+  }
+  e.volume = m.volume;
+  if (e.settings.kernel_sum_volumes)
+    for (std::int32_t i = 0; i < n; ++i) e.volume[i] = m.mass[i] / e.density[i];
+
+  for (std::int32_t i = 0; i < n; ++i) {
+    const Kernel& k = e.kernel[static_cast<std::size_t>(m.body_of[i])];
+    Mat3 M = Mat3::Zero();
+    for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+      const std::int32_t j = lists[i][static_cast<std::size_t>(a - e.neighbor_begin[i])];
+      const Vec3 d = m.rest_position[i] - m.rest_position[j];
+      const double r = d.norm();
+      e.neighbor[a] = j;
+      e.vgrad[a] = e.volume[j] * k.derivative(r) / r * d;  // V_j grad_i W(X_i - X_j)
+      e.vw[a] = e.volume[j] * k.value(r);
+      M += (-d) * e.vgrad[a].transpose();
+      e.vgrad_sum[i] += e.vgrad[a];
+    }
+    Eigen::SelfAdjointEigenSolver<Mat3> eig(0.5 * (M + M.transpose()));
+    const Vec3 lambda = eig.eigenvalues();
+    const double largest = lambda.cwiseAbs().maxCoeff();
+    Mat3 pinv = Mat3::Zero();
+    int rank = 0;
+    for (int c = 0; c < 3; ++c) {
+      if (largest > 0.0 && lambda[c] > kRankTolerance * largest) {
+        const Vec3 v = eig.eigenvectors().col(c);
+        pinv += v * v.transpose() / lambda[c];
+        ++rank;
+      }
+    }
+    e.rank[i] = static_cast<std::int8_t>(rank);
+    if (e.settings.correction) e.correction[i] = pinv;
+  }
+}
+
+}  // namespace lapsph

@@ -1,0 +1,20 @@
+// Stage: constraints. (model.clamped, model.rest_position) => (state.position, state.velocity)
+// Clamped particles are held exactly at their rest positions with zero velocity; particles fixed
+// along some axes only (a roller) have those components held.
+#include "lapsph/engine/step.h"
+
+namespace lapsph {
+
+void apply_constraints(const Model& model, State& state, ThreadPool& pool) {
+  pool.parallel_for(model.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t i = begin; i < end; ++i)
+      if (model.clamped[i]) {
+        state.position[i] = model.rest_position[i], state.velocity[i] = Vec3::Zero();
+      } else if (const std::uint8_t axes = model.fixed_axes[i]) {
+        for (int a = 0; a < 3; ++a)
+          if (axes & (1u << a)) state.position[i][a] = model.rest_position[i][a], state.velocity[i][a] = 0.0;
+      }
+  });
+}
+
+}  // namespace lapsph

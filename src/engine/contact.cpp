@@ -1,0 +1,273 @@
+// Stage: contact (paper Sec. 4). (model, controls, state) => (state.position, state.velocity,
+// scratch.contact)
+//
+// Per substep, after the constraints:
+//   1. instruments: every surface particle at the substep's start and end pose (velocity = the
+//      difference over dt); grasped organ particles follow their instrument's frame
+//   2. grid: counting sort of the organ particles (src/engine/contact_grid.cpp)
+//   3. instrument-organ: each organ particle within the search radius of an instrument particle k
+//      takes the nearest such k; the tool surface there is the plane through x_k with normal n_k,
+//      and an organ particle of radius r = spacing/2 closer than r is pushed out onto it. With the
+//      pressure mask (eq. 11) the contact is shared by the instrument particles around j with
+//      normalised kernel weights W(x_j - x_q) / sum W: the plane is their weighted plane, which
+//      moves continuously as the instrument slides (the nearest particle's plane jumps facet to facet)
+//   4. organ-organ: surface particles of different bodies closer than r_i + r_j (or than they were
+//      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass
+// The velocity answer is an inelastic impulse with Coulomb friction (the paper's ref. [9]):
+// J_n = -m v_rel.n (when approaching), |J_t| <= mu J_n. Organ-organ impulses are equal and opposite, so they conserve momentum. Everything runs serially
+// in particle order: the result is the same for any thread count.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "lapsph/engine/step.h"
+
+namespace lapsph {
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Inelastic impulse with Coulomb friction for relative velocity v_rel, normal n and effective mass m.
+Vec3 impulse(const Vec3& v_rel, const Vec3& n, double m, double mu) {
+  const double vn = v_rel.dot(n);
+  if (vn >= 0.0) return Vec3::Zero();  // separating
+  const double jn = -vn * m;
+  const Vec3 vt = v_rel - vn * n;
+  const double vt_norm = vt.norm();
+  Vec3 j = jn * n;
+  if (vt_norm > 0.0) j -= std::min(vt_norm * m, mu * jn) * (vt / vt_norm);
+  return j;
+}
+
+// The stretch [lo, hi) of a part's particles (sorted by part-local z) that can reach the grid: its
+// local z window is the grid box, grown by `reach`, projected on the part's z axis.
+std::pair<std::int32_t, std::int32_t> part_window(const InstrumentModel& tool, const InstrumentPartModel& part, const Mat3& r,
+                                                  const Vec3& origin, const SpatialGrid& grid, double reach) {
+  const Vec3 axis = r.col(2);
+  double z_lo = std::numeric_limits<double>::infinity(), z_hi = -z_lo;
+  for (int c = 0; c < 8; ++c) {
+    Vec3 corner = grid.lo;
+    for (int a = 0; a < 3; ++a) corner[a] += (c >> a & 1) ? grid.dims[a] * grid.cell : 0.0;
+    const double z = (corner - origin).dot(axis);
+    z_lo = std::min(z_lo, z), z_hi = std::max(z_hi, z);
+  }
+  z_lo -= reach, z_hi += reach;
+  const auto begin = tool.points.begin() + part.first, end = begin + part.count;
+  const auto lo = std::lower_bound(begin, end, z_lo, [](const Vec3& p, double z) { return p.z() < z; });
+  const auto hi = std::upper_bound(lo, end, z_hi, [](double z, const Vec3& p) { return z < p.z(); });
+  return {static_cast<std::int32_t>(lo - tool.points.begin()), static_cast<std::int32_t>(hi - tool.points.begin())};
+}
+
+// World positions, velocities and normals of the instrument particles that can reach the grid.
+void place_tools(const Model& m, const Controls& c, const State& s, double f0, double f1, double dt, double reach, ContactScratch& w) {
+  w.tool_first.assign(1, 0);
+  std::int32_t total = 0;
+  for (const InstrumentModel& t : m.instruments) total += static_cast<std::int32_t>(t.points.size()), w.tool_first.push_back(total);
+  w.tool_x.resize(static_cast<std::size_t>(total));
+  w.tool_v.resize(static_cast<std::size_t>(total));
+  w.tool_n.resize(static_cast<std::size_t>(total));
+  w.tool_window.clear();
+  for (std::size_t t = 0; t < m.instruments.size(); ++t) {
+    const InstrumentModel& tool = m.instruments[t];
+    const ToolPose p0 = tool_pose(tool, blend(s.tools[t].controls, c.tool_end[t], f0));
+    const ToolPose p1 = tool_pose(tool, blend(s.tools[t].controls, c.tool_end[t], f1));
+    for (std::size_t part = 0; part < tool.parts.size(); ++part) {
+      const Mat3 r0 = p0.rotation * part_rotation(tool, static_cast<int>(part), p0.jaw);
+      const Mat3 r1 = p1.rotation * part_rotation(tool, static_cast<int>(part), p1.jaw);
+      const auto [lo, hi] = part_window(tool, tool.parts[part], r1, p1.origin, w.grid, reach);
+      w.tool_window.emplace_back(w.tool_first[t] + lo, w.tool_first[t] + hi);
+      for (std::int32_t k = lo; k < hi; ++k) {
+        const std::int32_t g = w.tool_first[t] + k;
+        w.tool_x[g] = p1.origin + r1 * tool.points[k];
+        w.tool_n[g] = r1 * tool.normals[k];
+        w.tool_v[g] = (w.tool_x[g] - (p0.origin + r0 * tool.points[k])) / dt;
+      }
+    }
+  }
+}
+
+void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) {
+  const SpatialGrid& grid = w.grid;
+  const bool mask = m.contact.pressure_mask;
+  double r_max = 0.0;
+  for (double r : m.contact.radius) r_max = std::max(r_max, r);
+  std::size_t window_base = 0;
+  for (std::size_t t = 0; t < m.instruments.size(); window_base += m.instruments[t].parts.size(), ++t) {
+    const InstrumentModel& tool = m.instruments[t];
+    // the search radius: an organ particle touching the surface is within r + spacing of the
+    // nearest instrument particle; the mask reaches one spacing further, over the particles around it
+    const double search = r_max + (mask ? 2.0 : 1.0) * tool.spacing;
+    const double search2 = search * search;
+    const Kernel kernel{KernelKind::kWendlandC2, search};
+    w.touched.clear();
+    // part by part (the mask averages within one rigid part: a jaw's plane must not blend with
+    // the other jaw's), then each organ particle keeps the part holding its nearest particle
+    for (std::size_t part = 0; part < tool.parts.size(); ++part) {
+      w.part_touched.clear();
+      const auto [lo, hi] = w.tool_window[window_base + part];
+      for (std::int32_t k = lo; k < hi; ++k) {
+        const Vec3& p = w.tool_x[k];
+        if (!grid.inside(p, search)) continue;
+        grid.for_each_near(p, [&](std::int32_t j) {
+          ++w.pairs_tested;
+          const Vec3 rel = s.position[j] - p;
+          const double d2 = rel.squaredNorm();
+          if (d2 >= search2) return;
+          ContactScratch::MaskSum& a = w.part_mask[j];
+          if (a.best_d2 == kInf) w.part_touched.push_back(j);
+          if (d2 < a.best_d2) a.best_d2 = d2, a.nearest = k;
+          // the mask averages the facets that face particle j: not the far side of a thin jaw
+          const double dq = rel.dot(w.tool_n[k]);
+          if (mask && dq > -m.contact.radius[static_cast<std::size_t>(m.body_of[j])]) {
+            const double wk = kernel.value(std::sqrt(d2));
+            a.w += wk, a.d += wk * dq;
+            a.p += wk * p, a.n += wk * w.tool_n[k], a.v += wk * w.tool_v[k];
+          }
+        });
+      }
+      for (std::int32_t j : w.part_touched) {
+        ContactScratch::MaskSum& a = w.part_mask[j];
+        if (w.mask[j].best_d2 == kInf) w.touched.push_back(j);
+        if (a.best_d2 < w.mask[j].best_d2) w.mask[j] = a;
+        a = {};
+      }
+    }
+    std::sort(w.touched.begin(), w.touched.end());
+    // while the jaws hold tissue they act through the grasp alone: their faces would pinch the
+    // tissue around the held particles against them
+    const bool holding = std::any_of(s.grasped.begin(), s.grasped.end(), [&](const GraspedParticle& g) { return g.tool == static_cast<std::int32_t>(t); });
+    std::int32_t touching = 0;
+    for (std::int32_t j : w.touched) {
+      const ContactScratch::MaskSum a = w.mask[j];
+      const std::int32_t k = a.nearest;
+      w.mask[j] = {};
+      if (w.held[j] || m.inverse_mass[j] == 0.0) continue;
+      const bool jaw = tool.parts[static_cast<std::size_t>(tool.part_of[k - w.tool_first[t]])].jaw != JawSide::kFixed;
+      if (jaw && holding) continue;
+      // the instrument's surface near particle j: the plane of its nearest particle, or with the
+      // pressure mask (eq. 11) the kernel-weighted plane of the particles around it: normal
+      // n = sum W n_q / |.|, distance the mean of (x - p_bar).n and sum W (x - x_q).n_q / sum W,
+      // whose curvature errors cancel to second order
+      Vec3 n = w.tool_n[k], v_tool = w.tool_v[k];
+      double phi = (s.position[j] - w.tool_x[k]).dot(n);
+      if (mask && a.w > 0.0 && a.n.norm() > 0.5 * a.w) {  // (normals that disagree: an edge; keep the nearest plane)
+        n = a.n.normalized();
+        v_tool = a.v / a.w;
+        phi = 0.5 * ((s.position[j] - a.p / a.w).dot(n) + a.d / a.w);
+      }
+      const double r = m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
+      if (phi >= r) continue;
+      ++touching;
+      s.position[j] += (r - phi) * n;
+      const Vec3 J = impulse(s.velocity[j] - v_tool, n, m.mass[j], tool.friction);
+      s.velocity[j] += J * m.inverse_mass[j];
+      w.tool_impulse[t] += J;
+      if (last_substep) {
+        w.contact_points.push_back(s.position[j]);
+        if (jaw) w.jaw_contacts.emplace_back(static_cast<std::int32_t>(t), j);
+      }
+    }
+    w.tool_contacts[t] = std::max(w.tool_contacts[t], touching);
+  }
+}
+
+void organ_organ(const Model& m, State& s, ContactScratch& w) {
+  const SpatialGrid& grid = w.grid;
+  const double mu = m.contact.organ_friction;
+  // each body's box around its surface particles: a particle farther than twice the largest contact
+  // reach from every other body's box (a margin for the corrections made during this pass) can
+  // touch none of them, and skips the 27-cell search; in the default scene that is most of them
+  const std::size_t bodies = m.bodies.size();
+  w.body_lo.assign(bodies, Vec3::Constant(std::numeric_limits<double>::infinity()));
+  w.body_hi.assign(bodies, Vec3::Constant(-std::numeric_limits<double>::infinity()));
+  double reach_max = 0.0;
+  for (double r : m.contact.radius) reach_max = std::max(reach_max, 2.0 * r);
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    if (!m.contact.surface[i]) continue;
+    const auto b = static_cast<std::size_t>(m.body_of[i]);
+    w.body_lo[b] = w.body_lo[b].cwiseMin(s.position[i]), w.body_hi[b] = w.body_hi[b].cwiseMax(s.position[i]);
+  }
+  const double margin = 2.0 * reach_max;
+  auto near_another_body = [&](std::int32_t i) {
+    const Vec3& x = s.position[i];
+    for (std::size_t b = 0; b < bodies; ++b) {
+      if (static_cast<std::int32_t>(b) == m.body_of[i]) continue;
+      if (((x - w.body_hi[b]).cwiseMax(w.body_lo[b] - x).array() < margin).all()) return true;  // inside the grown box
+    }
+    return false;
+  };
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    if (!m.contact.surface[i]) continue;
+    if (!near_another_body(i)) continue;
+    const std::int32_t bi = m.body_of[i];
+    const double ri = m.contact.radius[static_cast<std::size_t>(bi)];
+    grid.for_each_near(s.position[i], [&](std::int32_t j) {
+      if (j <= i || m.body_of[j] == bi || !m.contact.surface[j]) return;
+      const double wi = w.held[i] ? 0.0 : m.inverse_mass[i], wj = w.held[j] ? 0.0 : m.inverse_mass[j];
+      if (wi + wj == 0.0) return;
+      const double reach = ri + m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
+      const Vec3 d = s.position[i] - s.position[j];
+      const double dist2 = d.squaredNorm();
+      if (dist2 >= reach * reach) return;
+      // organs that overlap at rest keep their rest distance: only closer than that is contact
+      const double limit = std::min(reach, (m.rest_position[i] - m.rest_position[j]).norm());
+      const double dist = std::sqrt(dist2);
+      if (dist >= limit || dist == 0.0) return;
+      ++w.organ_pairs;
+      const Vec3 n = d / dist;
+      const Vec3 corr = (limit - dist) / (wi + wj) * n;
+      s.position[i] += wi * corr;
+      s.position[j] -= wj * corr;
+      const Vec3 J = impulse(s.velocity[i] - s.velocity[j], n, 1.0 / (wi + wj), mu);
+      s.velocity[i] += wi * J;
+      s.velocity[j] -= wj * J;
+    });
+  }
+}
+
+}  // namespace
+
+void begin_contact_tick(const Model& m, Scratch& scratch) {
+  ContactScratch& w = scratch.contact;
+  const std::size_t n = m.rest_position.size();
+  if (w.mask.size() != n) w.held.assign(n, 0), w.mask.assign(n, {}), w.part_mask.assign(n, {});
+  w.tool_impulse.assign(m.instruments.size(), Vec3::Zero());
+  w.tool_contacts.assign(m.instruments.size(), 0);
+  w.pairs_tested = w.organ_pairs = 0;
+}
+
+void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& scratch) {
+  ContactScratch& w = scratch.contact;
+  const bool last = f1 >= 1.0;
+  if (last) w.contact_points.clear(), w.jaw_contacts.clear();
+  for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 1;
+  if (!m.instruments.empty()) follow_grasps(m, c, s, f0, f1, dt, w);
+  build_grid(m, s, w.grid);
+  if (!m.instruments.empty()) {
+    double reach = 0.0;  // the farthest an organ particle can interact with an instrument particle
+    for (double r : m.contact.radius) reach = std::max(reach, r);
+    for (const InstrumentModel& t : m.instruments) reach = std::max(reach, reach + 2.0 * t.spacing);
+    place_tools(m, c, s, f0, f1, dt, reach, w);
+    tool_organ(m, s, w, last);
+  }
+  if (m.contact.organ_organ) organ_organ(m, s, w);
+  for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 0;
+}
+
+double tool_travel(const Model& m, const Controls& c, const State& s) {
+  double travel = 0.0;
+  for (std::size_t t = 0; t < m.instruments.size(); ++t) {
+    const InstrumentModel& tool = m.instruments[t];
+    const ToolPose p0 = tool_pose(tool, s.tools[t].controls), p1 = tool_pose(tool, c.tool_end[t]);
+    for (std::size_t part = 0; part < tool.parts.size(); ++part) {
+      const Mat3 r0 = p0.rotation * part_rotation(tool, static_cast<int>(part), p0.jaw);
+      const Mat3 r1 = p1.rotation * part_rotation(tool, static_cast<int>(part), p1.jaw);
+      const InstrumentPartModel& pm = tool.parts[part];
+      for (std::int32_t k = pm.first; k < pm.first + pm.count; ++k)
+        travel = std::max(travel, (p1.origin + r1 * tool.points[k] - p0.origin - r0 * tool.points[k]).squaredNorm());
+    }
+  }
+  return std::sqrt(travel);
+}
+
+}  // namespace lapsph

@@ -1,0 +1,147 @@
+// Constitutive laws (see include/lapsph/engine/materials.h).
+#include "lapsph/engine/materials.h"
+
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace lapsph {
+namespace {
+
+std::string pa(double v) {
+  std::ostringstream s;
+  s.precision(5);
+  s << v << " Pa";
+  return s.str();
+}
+
+// eta of eq. 10 and its derivative with respect to tr(eps)
+double organ_eta(const MaterialLaw& law, double tr) { return 4.0 * law.l1 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr) + 4.0 * law.l2; }
+double organ_eta_slope(const MaterialLaw& law, double tr) { return 8.0 * law.l1 * law.l3 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr); }
+
+constexpr double kMinJ = 0.05;
+
+// The stable step of a total-Lagrangian scheme is set by the reference tangent dP/dF, which for
+// S = C(eps) eps grows like the square of the largest stretch, plus the initial-stress term |S|:
+// a cheap, slightly conservative estimate from the diagonal of C = F^T F.
+double reference_wave_modulus(double material_tangent, const Mat3& F, const Mat3& S) {
+  const double stretch2 = (F.transpose() * F).diagonal().maxCoeff();
+  return material_tangent * std::max(1.0, stretch2) + S.norm();
+}  // the hyperelastic law is evaluated at J >= kMinJ (inversion guard)
+
+}  // namespace
+
+MaterialLaw material_law(const MaterialDesc& d) {
+  MaterialLaw law;
+  law.model = d.model;
+  law.density = d.density;
+  law.lambda = d.youngs_modulus * d.poisson_ratio / ((1.0 + d.poisson_ratio) * (1.0 - 2.0 * d.poisson_ratio));
+  law.mu = d.youngs_modulus / (2.0 * (1.0 + d.poisson_ratio));
+  law.l1 = d.lambda1, law.l2 = d.lambda2, law.l3 = d.lambda3;
+  law.bulk = d.bulk_modulus;
+  if (law.model == MaterialModel::kOrganPaper) {
+    law.mu = -2.0 * law.l2;  // eq. 9
+    law.lambda = organ_eta(law, 0.0);  // eq. 10 at rest
+  }
+  return law;
+}
+
+double MaterialLaw::rest_shear_modulus() const {
+  return model == MaterialModel::kOrganHyperelastic ? 2.0 * (l1 * l3 + l2) : mu;
+}
+double MaterialLaw::rest_bulk_modulus() const {
+  return model == MaterialModel::kOrganHyperelastic ? bulk : lambda + 2.0 / 3.0 * mu;
+}
+double MaterialLaw::rest_wave_modulus() const { return rest_bulk_modulus() + 4.0 / 3.0 * rest_shear_modulus(); }
+
+std::optional<MaterialProblem> check_material(const MaterialLaw& law) {
+  const double G = law.rest_shear_modulus(), K = law.rest_bulk_modulus();
+  switch (law.model) {
+    case MaterialModel::kHookean:
+      return std::nullopt;  // E > 0 and -1 < nu < 0.5 are checked by the parser
+    case MaterialModel::kOrganPaper:
+      if (!(G > 0.0))
+        return MaterialProblem{"lambda2", "gives the shear modulus mu = -2 lambda2 = " + pa(G) +
+                                              ", which is not positive: the tangent of eqs. 8-10 is not positive definite at rest, "
+                                              "so the material is unstable in shear (the kidney of the paper's Table 1 as printed "
+                                              "is such a case); use \"organ_hyperelastic\", whose small-strain shear modulus is "
+                                              "2 (lambda1 lambda3 + lambda2) = " + pa(2.0 * (law.l1 * law.l3 + law.l2)) + ", or a negative lambda2"};
+      if (!(K > 0.0)) return MaterialProblem{"lambda1", "gives the bulk modulus eta + 2/3 mu = " + pa(K) + " at rest, which is not positive"};
+      return std::nullopt;
+    case MaterialModel::kOrganHyperelastic:
+      if (!(G > 0.0))
+        return MaterialProblem{"lambda2", "gives the small-strain shear modulus 2 (lambda1 lambda3 + lambda2) = " + pa(G) +
+                                              ", which is not positive: the material is unstable in shear"};
+      if (!(K > 0.0)) return MaterialProblem{"bulk_modulus", "gives the bulk modulus " + pa(K) + ", which is not positive"};
+      return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+Mat3 strain(const Mat3& F, StrainMeasure measure) {
+  const Mat3 I = Mat3::Identity();
+  if (measure == StrainMeasure::kGreen) return 0.5 * (F.transpose() * F - I);
+  // eq. 5 as printed: eps = grad u + grad u^T + grad u grad u^T
+  const Mat3 G = F - I;
+  return G + G.transpose() + G * G.transpose();
+}
+
+Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double* wave_modulus) {
+  const Mat3 I = Mat3::Identity();
+  switch (law.model) {
+    case MaterialModel::kHookean: {  // eq. 3 with the isotropic C of E and nu
+      const Mat3 e = strain(F, measure);
+      const Mat3 S = law.lambda * e.trace() * I + 2.0 * law.mu * e;
+      if (wave_modulus) *wave_modulus = reference_wave_modulus(law.lambda + 2.0 * law.mu, F, S);
+      return S;
+    }
+    case MaterialModel::kOrganPaper: {  // eqs. 3, 8-10
+      const Mat3 e = strain(F, measure);
+      const double tr = e.trace();
+      const double eta = organ_eta(law, tr);
+      const Mat3 S = eta * tr * I + 2.0 * law.mu * e;
+      if (wave_modulus) *wave_modulus = reference_wave_modulus(std::max(eta, eta + tr * organ_eta_slope(law, tr)) + 2.0 * law.mu, F, S);
+      return S;
+    }
+    case MaterialModel::kOrganHyperelastic: {
+      const Mat3 C = F.transpose() * F;
+      const double J = std::max(F.determinant(), kMinJ);
+      const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
+      const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
+      const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
+      const double W1 = law.l1 * law.l3 * std::exp(law.l3 * (j23 * I1 - 3.0)), W2 = law.l2;
+      if (wave_modulus) {
+        const double tangent = law.bulk * std::max(1.0, 2.0 * J - 1.0) + 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
+        *wave_modulus = tangent * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()});
+      }
+      return 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
+             law.bulk * J * (J - 1.0) * Cinv;
+    }
+  }
+  return Mat3::Zero();
+}
+
+double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasure measure) {
+  switch (law.model) {
+    case MaterialModel::kHookean: {
+      if (measure != StrainMeasure::kGreen) return std::numeric_limits<double>::quiet_NaN();
+      const Mat3 e = strain(F, measure);
+      return 0.5 * law.lambda * e.trace() * e.trace() + law.mu * (e.array() * e.array()).sum();
+    }
+    case MaterialModel::kOrganPaper:
+      return std::numeric_limits<double>::quiet_NaN();
+    case MaterialModel::kOrganHyperelastic: {
+      const Mat3 C = F.transpose() * F;
+      const double J = std::max(F.determinant(), kMinJ);
+      const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
+      const double j23 = std::pow(J, -2.0 / 3.0);
+      return law.l1 * (std::exp(law.l3 * (j23 * I1 - 3.0)) - 1.0) + law.l2 * (j23 * j23 * I2 - 3.0) +
+             0.5 * law.bulk * (J - 1.0) * (J - 1.0);
+    }
+  }
+  return 0.0;
+}
+
+}  // namespace lapsph

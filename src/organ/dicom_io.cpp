@@ -1,0 +1,203 @@
+// DICOM series (paper Sec. 2: organs "segmented from CT"). GDCM is used here and nowhere else; it
+// decodes every transfer syntax the Debian build supports, JPEG 2000 (OpenJPEG) and JPEG-LS (CharLS)
+// included.
+#include <gdcmDirectory.h>
+#include <gdcmImage.h>
+#include <gdcmAnonymizer.h>
+#include <gdcmImageChangeTransferSyntax.h>
+#include <gdcmImageReader.h>
+#include <gdcmImageWriter.h>
+#include <gdcmScanner.h>
+#include <gdcmTag.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include "lapsph/organ/volume.h"
+
+namespace lapsph {
+namespace {
+
+const gdcm::Tag kSeriesUid(0x0020, 0x000e), kSeriesDescription(0x0008, 0x103e), kModality(0x0008, 0x0060);
+
+std::string clean(const char* s) {
+  std::string t = s ? s : "";
+  while (!t.empty() && (t.back() == ' ' || t.back() == '\0')) t.pop_back();
+  return t;
+}
+
+struct Slice {
+  std::string file;
+  double along_normal = 0.0;  // mm
+  Vec3 position;              // LPS, mm
+};
+
+}  // namespace
+
+Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(folder, ec)) return bad_input(folder, "", "no such folder");
+  gdcm::Directory dir;
+  dir.Load(folder, false);
+  std::vector<std::string> files = dir.GetFilenames();
+  std::sort(files.begin(), files.end());
+  if (files.empty()) return bad_input(folder, "", "the folder holds no files");
+  gdcm::Scanner scanner;
+  scanner.AddTag(kSeriesUid);
+  scanner.AddTag(kSeriesDescription);
+  scanner.AddTag(kModality);
+  if (!scanner.Scan(files)) return bad_input(folder, "", "the folder could not be scanned for DICOM files");
+  std::map<std::string, std::vector<std::string>> series;  // UID -> files
+  std::map<std::string, std::string> described;
+  for (const std::string& f : files) {
+    if (!scanner.IsKey(f.c_str())) continue;  // not DICOM
+    const std::string uid = clean(scanner.GetValue(f.c_str(), kSeriesUid));
+    series[uid].push_back(f);
+    described[uid] = clean(scanner.GetValue(f.c_str(), kModality)) + " \"" + clean(scanner.GetValue(f.c_str(), kSeriesDescription)) + "\"";
+  }
+  if (series.empty()) return bad_input(folder, "", "no DICOM files in the folder (" + std::to_string(files.size()) + " other files)");
+  std::string chosen = series_uid;
+  if (chosen.empty()) {
+    if (series.size() > 1) {
+      std::ostringstream s;
+      s << "the folder holds " << series.size() << " series; choose one by SeriesInstanceUID (\"series\"):";
+      for (const auto& [uid, list] : series) s << " " << (uid.empty() ? "(empty UID)" : uid) << " (" << described[uid] << ", " << list.size() << " files);";
+      std::string m = s.str();
+      m.pop_back();
+      return bad_input(folder, "SeriesInstanceUID", m);
+    }
+    chosen = series.begin()->first;
+  } else if (!series.count(chosen)) {
+    std::ostringstream s;
+    s << "series " << chosen << " is not in the folder; present:";
+    for (const auto& [uid, list] : series) s << " " << (uid.empty() ? "(empty UID)" : uid) << " (" << list.size() << " files)";
+    return bad_input(folder, "SeriesInstanceUID", s.str());
+  }
+  const std::vector<std::string>& list = series[chosen];
+
+  // geometry from the first slice; every slice must share it
+  Volume v;
+  v.file = folder;
+  Vec3 row_dir = Vec3::UnitX(), col_dir = Vec3::UnitY(), normal = Vec3::UnitZ();
+  double spacing_i = 0, spacing_j = 0;
+  std::vector<Slice> slices;
+  std::vector<std::vector<float>> pixels;
+  for (const std::string& f : list) {
+    gdcm::ImageReader reader;
+    reader.SetFileName(f.c_str());
+    if (!reader.Read()) return bad_input(f, "", "not a readable DICOM image");
+    const gdcm::Image& image = reader.GetImage();
+    if (image.GetNumberOfDimensions() != 2 && !(image.GetNumberOfDimensions() == 3 && image.GetDimension(2) == 1))
+      return bad_input(f, "NumberOfFrames", "expected single-frame slices");
+    const gdcm::PixelFormat format = image.GetPixelFormat();
+    if (format.GetSamplesPerPixel() != 1) return bad_input(f, "SamplesPerPixel", "expected 1 (a greyscale CT)");
+    const std::int64_t cols = image.GetDimension(0), rows = image.GetDimension(1);
+    const double* dc = image.GetDirectionCosines();
+    const double* origin = image.GetOrigin();
+    const double* spacing = image.GetSpacing();
+    const Vec3 r(dc[0], dc[1], dc[2]), c(dc[3], dc[4], dc[5]);
+    if (!(spacing[0] > 0 && spacing[1] > 0) || !std::isfinite(spacing[0] + spacing[1]))
+      return bad_input(f, "PixelSpacing", "expected positive spacings, found " + std::to_string(spacing[1]) + "\\" + std::to_string(spacing[0]));
+    if (std::abs(r.norm() - 1) > 1e-3 || std::abs(c.norm() - 1) > 1e-3 || std::abs(r.dot(c)) > 1e-3)
+      return bad_input(f, "ImageOrientationPatient", "expected two orthogonal unit vectors");
+    if (slices.empty()) {
+      v.dims = {cols, rows, 0};
+      row_dir = r, col_dir = c, normal = r.cross(c);
+      spacing_i = spacing[0], spacing_j = spacing[1];
+    } else if (cols != v.dims[0] || rows != v.dims[1]) {
+      return bad_input(f, "Rows/Columns", "slices differ in size within the series (" + std::to_string(cols) + "x" + std::to_string(rows) + " vs " +
+                                              std::to_string(v.dims[0]) + "x" + std::to_string(v.dims[1]) + ")");
+    } else if ((r - row_dir).norm() > 1e-4 || (c - col_dir).norm() > 1e-4) {
+      return bad_input(f, "ImageOrientationPatient", "slices differ in orientation within the series");
+    } else if (std::abs(spacing[0] - spacing_i) > 1e-6 || std::abs(spacing[1] - spacing_j) > 1e-6) {
+      return bad_input(f, "PixelSpacing", "slices differ in pixel spacing within the series");
+    }
+    const Vec3 p(origin[0], origin[1], origin[2]);
+    slices.push_back({f, p.dot(normal), p});
+    std::vector<char> buffer(image.GetBufferLength());
+    if (!image.GetBuffer(buffer.data())) return bad_input(f, "PixelData", "could not be decoded (transfer syntax " + std::string(gdcm::TransferSyntax::GetTSString(image.GetTransferSyntax())) + ")");
+    const double slope = image.GetSlope(), intercept = image.GetIntercept();
+    std::vector<float> out(static_cast<std::size_t>(cols * rows));
+    const std::size_t n = out.size();
+    auto convert = [&](auto tag) {
+      using T = decltype(tag);
+      if (buffer.size() < n * sizeof(T)) return false;
+      for (std::size_t i = 0; i < n; ++i) {
+        T x;
+        std::memcpy(&x, buffer.data() + i * sizeof(T), sizeof(T));
+        out[i] = static_cast<float>(slope * static_cast<double>(x) + intercept);
+      }
+      return true;
+    };
+    bool ok = false;
+    switch (format.GetScalarType()) {
+      case gdcm::PixelFormat::UINT8: ok = convert(std::uint8_t{}); break;
+      case gdcm::PixelFormat::INT8: ok = convert(std::int8_t{}); break;
+      case gdcm::PixelFormat::UINT16: ok = convert(std::uint16_t{}); break;
+      case gdcm::PixelFormat::INT16: ok = convert(std::int16_t{}); break;
+      case gdcm::PixelFormat::UINT32: ok = convert(std::uint32_t{}); break;
+      case gdcm::PixelFormat::INT32: ok = convert(std::int32_t{}); break;
+      default: return bad_input(f, "BitsAllocated", std::string("unsupported pixel format ") + format.GetScalarTypeAsString());
+    }
+    if (!ok) return bad_input(f, "PixelData", "shorter than Rows x Columns");
+    pixels.push_back(std::move(out));
+  }
+  // order along the normal; the step between slices is the slice axis
+  std::vector<std::size_t> order(slices.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return slices[a].along_normal < slices[b].along_normal; });
+  Vec3 step = normal;  // a single slice: unit thickness along the normal (mm)
+  if (order.size() > 1) {
+    step = (slices[order.back()].position - slices[order.front()].position) / static_cast<double>(order.size() - 1);
+    for (std::size_t k = 1; k < order.size(); ++k) {
+      const double gap = slices[order[k]].along_normal - slices[order[k - 1]].along_normal;
+      if (!(gap > 1e-6)) return bad_input(slices[order[k]].file, "ImagePositionPatient", "two slices of the series share a position");
+      if (std::abs(gap - step.dot(normal)) > 0.01 * std::abs(step.dot(normal)) + 1e-3)
+        return bad_input(slices[order[k]].file, "ImagePositionPatient",
+                         "slices are unevenly spaced (a gap of " + std::to_string(gap) + " mm, expected " + std::to_string(step.dot(normal)) + " mm): a slice is missing");
+    }
+  }
+  v.dims[2] = static_cast<std::int64_t>(order.size());
+  Mat3 lps;
+  lps.col(0) = row_dir * spacing_i, lps.col(1) = col_dir * spacing_j, lps.col(2) = step;
+  const Mat3 to_ras = Vec3(-1, -1, 1).asDiagonal();
+  v.linear = to_ras * lps * 1e-3;
+  v.origin = to_ras * slices[order.front()].position * 1e-3;
+  v.values.reserve(static_cast<std::size_t>(v.count()));
+  for (std::size_t k : order) v.values.insert(v.values.end(), pixels[k].begin(), pixels[k].end());
+  return v;
+}
+
+Status copy_dicom_slice(const std::string& in, const std::string& out, const DicomCopy& how) {
+  gdcm::ImageReader reader;
+  reader.SetFileName(in.c_str());
+  if (!reader.Read()) return bad_input(in, "", "not a readable DICOM image");
+  gdcm::ImageChangeTransferSyntax change;
+  if (how.jpeg_ls) {
+    change.SetTransferSyntax(gdcm::TransferSyntax::JPEGLSLossless);
+  } else {
+    change.SetTransferSyntax(gdcm::TransferSyntax::ExplicitVRLittleEndian);
+  }
+  change.SetInput(reader.GetImage());
+  if (!change.Change()) return internal_error(in, "GDCM could not change the transfer syntax");
+  gdcm::Anonymizer edit;
+  edit.SetFile(reader.GetFile());
+  // anonymised series (as TotalSegmentator's) carry empty UIDs, which GDCM will not write
+  const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+  if (!ds.FindDataElement(gdcm::Tag(0x0008, 0x0016)) || !ds.GetDataElement(gdcm::Tag(0x0008, 0x0016)).GetByteValue())
+    edit.Replace(gdcm::Tag(0x0008, 0x0016), "1.2.840.10008.5.1.4.1.1.2");  // CT Image Storage
+  if (!how.series_uid.empty() && !edit.Replace(kSeriesUid, how.series_uid.c_str()))
+    return internal_error(in, "could not set SeriesInstanceUID");
+  gdcm::ImageWriter writer;
+  writer.SetFileName(out.c_str());
+  writer.SetFile(reader.GetFile());
+  writer.SetImage(change.GetOutput());
+  if (!writer.Write()) return internal_error(out, "could not be written");
+  return Ok{};
+}
+
+}  // namespace lapsph

@@ -1,0 +1,114 @@
+// Surface meshes from files (STL, OBJ, PLY, glTF, ... via assimp). assimp is used here and nowhere
+// else. Organs and instruments may come from closed meshes: the vertices are welded by position,
+// and a mesh with holes is refused with its count of boundary edges.
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+
+#include <assimp/Importer.hpp>
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include "lapsph/organ/mesh.h"
+
+namespace lapsph {
+
+MeshEdges count_edges(const TriangleMesh& mesh) {
+  std::map<std::pair<std::int32_t, std::int32_t>, int> uses;
+  for (const auto& t : mesh.triangles)
+    for (int e = 0; e < 3; ++e) ++uses[{std::min(t[e], t[(e + 1) % 3]), std::max(t[e], t[(e + 1) % 3])}];
+  MeshEdges c;
+  for (const auto& [edge, n] : uses) {
+    if (n == 1) ++c.boundary;
+    else if (n > 2) ++c.non_manifold;
+  }
+  return c;
+}
+
+Expected<TriangleMesh> read_mesh(const std::string& path, double scale) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
+  Assimp::Importer importer;
+  // vertices are welded below by position alone: per-face normals (STL) would keep assimp's apart
+  importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS, aiComponent_NORMALS | aiComponent_TEXCOORDS | aiComponent_COLORS |
+                                                          aiComponent_TANGENTS_AND_BITANGENTS);
+  const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_RemoveComponent | aiProcess_PreTransformVertices);
+  if (!scene || !scene->mRootNode) return bad_input(path, "", std::string("not a readable mesh: ") + importer.GetErrorString());
+  TriangleMesh out;
+  std::map<std::array<float, 3>, std::int32_t> welded;
+  std::size_t skipped = 0;
+  for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
+    const aiMesh* mesh = scene->mMeshes[m];
+    std::vector<std::int32_t> index(mesh->mNumVertices);
+    for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
+      const aiVector3D& p = mesh->mVertices[v];
+      auto [it, fresh] = welded.try_emplace({p.x, p.y, p.z}, static_cast<std::int32_t>(out.vertices.size()));
+      if (fresh) out.vertices.push_back(scale * Vec3(p.x, p.y, p.z));
+      index[v] = it->second;
+    }
+    for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
+      const aiFace& face = mesh->mFaces[f];
+      if (face.mNumIndices != 3) { ++skipped; continue; }  // points and lines
+      const std::array<std::int32_t, 3> t{index[face.mIndices[0]], index[face.mIndices[1]], index[face.mIndices[2]]};
+      if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) { ++skipped; continue; }  // collapsed by welding
+      out.triangles.push_back(t);
+    }
+  }
+  if (out.triangles.empty()) return bad_input(path, "", "the mesh has no triangles");
+  if (!out.vertices.front().allFinite()) return bad_input(path, "", "the mesh has non-finite vertices");
+  (void)skipped;
+  return out;
+}
+
+Expected<TriangleMesh> read_closed_mesh(const std::string& path, double scale) {
+  auto mesh = read_mesh(path, scale);
+  if (!mesh) return mesh.error();
+  const MeshEdges edges = count_edges(*mesh);
+  if (edges.boundary || edges.non_manifold) {
+    std::ostringstream s;
+    s << "the mesh is not closed: " << edges.boundary << " boundary edges";
+    if (edges.non_manifold) s << " and " << edges.non_manifold << " edges shared by more than two triangles";
+    s << " (of " << mesh->triangles.size() << " triangles); close its holes, or use a label map";
+    return bad_input(path, "", s.str());
+  }
+  // consistent orientation: flip faces across edges used twice in one direction, face by face
+  if (mesh->open_or_inconsistent_edges() != 0) {
+    std::map<std::pair<std::int32_t, std::int32_t>, std::vector<std::int32_t>> faces_on;
+    for (std::size_t t = 0; t < mesh->triangles.size(); ++t)
+      for (int e = 0; e < 3; ++e) {
+        const auto a = mesh->triangles[t][e], b = mesh->triangles[t][(e + 1) % 3];
+        faces_on[{std::min(a, b), std::max(a, b)}].push_back(static_cast<std::int32_t>(t));
+      }
+    std::vector<std::int8_t> seen(mesh->triangles.size(), 0);
+    auto has_directed = [&](std::size_t t, std::int32_t a, std::int32_t b) {
+      const auto& f = mesh->triangles[t];
+      for (int e = 0; e < 3; ++e)
+        if (f[e] == a && f[(e + 1) % 3] == b) return true;
+      return false;
+    };
+    for (std::size_t start = 0; start < seen.size(); ++start) {
+      if (seen[start]) continue;
+      seen[start] = 1;
+      std::vector<std::size_t> stack{start};
+      while (!stack.empty()) {
+        const std::size_t t = stack.back();
+        stack.pop_back();
+        for (int e = 0; e < 3; ++e) {
+          const auto a = mesh->triangles[t][e], b = mesh->triangles[t][(e + 1) % 3];
+          for (std::int32_t o : faces_on[{std::min(a, b), std::max(a, b)}]) {
+            const auto u = static_cast<std::size_t>(o);
+            if (u == t || seen[u]) continue;
+            if (has_directed(u, a, b)) std::swap(mesh->triangles[u][1], mesh->triangles[u][2]);  // same direction: flip
+            seen[u] = 1;
+            stack.push_back(u);
+          }
+        }
+      }
+    }
+  }
+  if (mesh->enclosed_volume() < 0)
+    for (auto& t : mesh->triangles) std::swap(t[1], t[2]);  // inward normals: turn them out
+  return mesh;
+}
+
+}  // namespace lapsph

@@ -1,0 +1,94 @@
+// The Session (src/app/session.cpp) in-process: what `lapsph run` wires, without launching the
+// executable. Scene file in; outputs, summary and report out.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "lapsph/app/session.h"
+#include "test_scenes.h"
+
+namespace fs = std::filesystem;
+using namespace lapsph;
+
+namespace {
+
+fs::path scene_file(const std::string& name, const std::string& text) {
+  const fs::path dir = fs::temp_directory_path() / ("lapsph-session-" + name + "-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "scene.json") << text;
+  return dir;
+}
+
+std::int64_t lines(const fs::path& p) {
+  std::ifstream in(p);
+  std::int64_t n = 0;
+  for (std::string line; std::getline(in, line);) ++n;
+  return n;
+}
+
+TEST(Session, RunsASceneInProcessAndWritesItsOutputs) {
+  const fs::path dir = scene_file("beam", test::kBeamScene);
+  SessionOptions o;
+  o.scene = (dir / "scene.json").string();
+  o.out = (dir / "out").string();
+  o.threads = 2;
+  std::ostringstream log, warn;
+  auto session = run_session(o, log, warn);
+  ASSERT_TRUE(session) << session.error().what();
+  const RunReport& r = session->report;
+  EXPECT_TRUE(r.completed) << r.failure;
+  EXPECT_EQ(r.ticks, 10) << "duration 0.01 s at 1 kHz";
+  EXPECT_EQ(r.frames, 3) << "tick 0, 5 and 10 at 200 Hz";
+  EXPECT_EQ(session->out, o.out);
+  EXPECT_NE(log.str().find("running beam"), std::string::npos) << log.str();
+  EXPECT_EQ(lines(dir / "out" / "probes.csv"), 1 + 11) << "a header and ticks 0..10";
+  EXPECT_TRUE(fs::exists(dir / "out" / "particles.pvd"));
+  std::ifstream in(dir / "out" / "summary.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  char hash[32];
+  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(r.final_hash));
+  EXPECT_EQ(j["final_state_hash"], hash);
+
+  // the same scene wired by hand (build, state, loop) ends on the same bits
+  auto scene = parse_scene(test::kBeamScene, o.scene);
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built);
+  State s = initial_state(built->model);
+  Scratch w = make_scratch(built->model);
+  ThreadPool pool(2);
+  SteadyClock clock;
+  EXPECT_EQ(run_loop(*built, s, w, pool, {built->config.ticks_total, false}, clock, {}).final_hash, r.final_hash);
+}
+
+TEST(Session, OptionsOverrideTheScene) {
+  const fs::path dir = scene_file("override", test::kBeamScene);
+  SessionOptions o;
+  o.scene = (dir / "scene.json").string();
+  o.out = (dir / "out").string();
+  o.duration = 0.004;
+  o.threads = 1;
+  std::ostringstream log, warn;
+  auto session = run_session(o, log, warn);
+  ASSERT_TRUE(session) << session.error().what();
+  EXPECT_EQ(session->report.ticks, 4);
+}
+
+TEST(Session, ABadSceneIsAnErrorNamingTheFieldAndWritesNothing) {
+  const fs::path dir = scene_file("bad", test::edit(test::kBeamScene, "\"spacing\": 0.01", "\"spacing\": -0.01"));
+  SessionOptions o;
+  o.scene = (dir / "scene.json").string();
+  o.out = (dir / "out").string();
+  std::ostringstream log, warn;
+  auto session = run_session(o, log, warn);
+  ASSERT_FALSE(session);
+  EXPECT_EQ(session.error().path, "bodies[0].spacing") << session.error().what();
+  EXPECT_NE(session.error().what().find("scene.json"), std::string::npos);
+  EXPECT_FALSE(fs::exists(dir / "out")) << "nothing is written for an invalid scene";
+}
+
+}  // namespace
