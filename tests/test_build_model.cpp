@@ -1,6 +1,7 @@
 // Building the Model: region selection, probes, the memory estimate, time stepping and the stage plan.
 #include <gtest/gtest.h>
 
+#include "lapsph/engine/scratch.h"
 #include "test_scenes.h"
 
 using namespace lapsph;
@@ -146,4 +147,13 @@ TEST(StagePlan, OneBodyWithoutInstrumentsBuildsNoGrid) {
   ASSERT_TRUE(m.ok()) << m.error().what();
   EXPECT_FALSE(stage(*m, "contact").built);
   EXPECT_FALSE(m->model.contact.enabled);
+}
+
+// One vocabulary: the plan names the engine's stages as the step's timers do (stage_name).
+TEST(BuildModel, ThePlanNamesTheEnginesStagesAsTheStepDoes) {
+  auto m = build(kBeamScene);
+  ASSERT_TRUE(m.ok()) << m.error().what();
+  for (StageId id : {StageId::kExternalForces, StageId::kElasticity, StageId::kHourglass, StageId::kIntegrate,
+                     StageId::kConstraints, StageId::kContact})
+    EXPECT_EQ(stage(*m, stage_name(id)).name, stage_name(id));
 }

@@ -8,3 +8,5 @@ target_link_libraries(lapsph_app PUBLIC lapsph_render lapsph_build PRIVATE nlohm
 
 add_executable(lapsph main.cpp)
 target_link_libraries(lapsph PRIVATE lapsph_app)
+# at the top of the build folder (build/lapsph), where the README and tools/ run it
+set_target_properties(lapsph PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -12,6 +12,7 @@
 #include "build_contact.h"
 #include "lapsph/build/sampling.h"
 #include "lapsph/engine/elastic.h"
+#include "lapsph/engine/scratch.h"
 #include "lapsph/organ/prepare.h"
 
 namespace lapsph {
@@ -123,16 +124,17 @@ Status select_or_fail(const SceneDesc& scene, const Model& m, const RegionSelect
   return Ok{};
 }
 
+// The engine's stages under the names the step times them by (stage_name), then the outputs.
 void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   auto add = [&](std::string name, bool built, std::string reason) { cfg.stages.push_back({std::move(name), built, std::move(reason)}); };
   const bool gravity = m.gravity.squaredNorm() > 0.0;
-  add("external_forces", gravity || !m.loads.empty(),
+  add(stage_name(StageId::kExternalForces), gravity || !m.loads.empty(),
       gravity || !m.loads.empty() ? std::string(gravity ? "gravity" : "") + (gravity && !m.loads.empty() ? " + " : "") +
                                         (m.loads.empty() ? "" : std::to_string(m.loads.size()) + " distributed load(s)")
                                   : "no gravity and no loads");
   const ElasticityDesc& el = scene.elasticity;
   if (!el.enabled) {
-    add("elasticity", false, "elasticity.enabled is false: particles move freely under gravity and loads");
+    add(stage_name(StageId::kElasticity), false, "elasticity.enabled is false: particles move freely under gravity and loads");
   } else {
     std::ostringstream r;
     r << "total-Lagrangian SPH, " << kernel_name(el.kernel) << " kernel, h = " << el.support << " spacings, "
@@ -140,18 +142,18 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
       << ", " << (el.strain == StrainMeasure::kGreen ? "Green strain" : "the paper's strain as printed")
       << (el.xsph > 0 ? ", XSPH" : "") << (el.damping > 0 ? ", damped" : "") << "; stable step at rest "
       << cfg.rest_stable_dt << " s";
-    add("elasticity", true, r.str());
+    add(stage_name(StageId::kElasticity), true, r.str());
   }
-  add("hourglass", el.enabled && el.hourglass > 0.0,
+  add(stage_name(StageId::kHourglass), el.enabled && el.hourglass > 0.0,
       el.enabled && el.hourglass > 0.0 ? "Ganzenmueller penalty" : "elasticity.hourglass is 0");
-  add("integrate", true, scene.simulation.integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet"
+  add(stage_name(StageId::kIntegrate), true, scene.simulation.integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet"
                          : scene.simulation.integrator == IntegratorKind::kRK2          ? "RK2 (midpoint)"
                                                                                         : "symplectic Euler");
-  add("constraints", !scene.fixed.empty(),
+  add(stage_name(StageId::kConstraints), !scene.fixed.empty(),
       scene.fixed.empty() ? "no fixed regions" : std::to_string(scene.fixed.size()) + " fixed region(s)");
   // bodies or instruments that can touch need the contact grid
   if (!m.contact.enabled) {
-    add("contact", false, !scene.contact.enabled ? "contact.enabled is false"
+    add(stage_name(StageId::kContact), false, !scene.contact.enabled ? "contact.enabled is false"
                                : m.bodies.size() < 2 && m.instruments.empty() ? "one body and no instrument"
                                                                                 : "no body can move");
   } else {
@@ -159,10 +161,10 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
     r << "uniform grid, cell " << m.contact.cell << " m; " << m.instruments.size() << " instrument(s)"
       << (m.contact.organ_organ ? ", organ-organ pairs" : "") << ", impulses with Coulomb friction"
       << (m.contact.pressure_mask && m.elastic.enabled ? ", pressure mask (eq. 11)" : "");
-    add("contact", true, r.str());
+    add(stage_name(StageId::kContact), true, r.str());
   }
   if (!m.instruments.empty())
-    add("haptics", true, "force per instrument every tick, clamped to " + num(cfg.haptics.max_force) + " N, " +
+    add(stage_name(StageId::kHaptics), true, "force per instrument every tick, clamped to " + num(cfg.haptics.max_force) + " N, " +
                              (cfg.haptics.replay.empty() ? std::string("scripted") : "replayed from " + cfg.haptics.replay) +
                              (m.environment.empty() ? "" : ", Bullet walls"));
   add("renderer", scene.render.enabled,
