@@ -24,6 +24,15 @@ fs::path scene_file(const std::string& name, const std::string& text) {
   return dir;
 }
 
+// A session of the scene in `dir` writing into dir/out.
+SessionOptions options(const fs::path& dir, int threads = 1) {
+  SessionOptions o;
+  o.scene = (dir / "scene.json").string();
+  o.out = (dir / "out").string();
+  o.threads = threads;
+  return o;
+}
+
 std::int64_t lines(const fs::path& p) {
   std::ifstream in(p);
   std::int64_t n = 0;
@@ -33,10 +42,7 @@ std::int64_t lines(const fs::path& p) {
 
 TEST(Session, RunsASceneInProcessAndWritesItsOutputs) {
   const fs::path dir = scene_file("beam", test::kBeamScene);
-  SessionOptions o;
-  o.scene = (dir / "scene.json").string();
-  o.out = (dir / "out").string();
-  o.threads = 2;
+  const SessionOptions o = options(dir, 2);
   std::ostringstream log, warn;
   auto session = run_session(o, log, warn);
   ASSERT_TRUE(session) << session.error().what();
@@ -67,11 +73,8 @@ TEST(Session, RunsASceneInProcessAndWritesItsOutputs) {
 
 TEST(Session, OptionsOverrideTheScene) {
   const fs::path dir = scene_file("override", test::kBeamScene);
-  SessionOptions o;
-  o.scene = (dir / "scene.json").string();
-  o.out = (dir / "out").string();
+  SessionOptions o = options(dir);
   o.duration = 0.004;
-  o.threads = 1;
   std::ostringstream log, warn;
   auto session = run_session(o, log, warn);
   ASSERT_TRUE(session) << session.error().what();
@@ -80,9 +83,7 @@ TEST(Session, OptionsOverrideTheScene) {
 
 TEST(Session, ABadSceneIsAnErrorNamingTheFieldAndWritesNothing) {
   const fs::path dir = scene_file("bad", test::edit(test::kBeamScene, "\"spacing\": 0.01", "\"spacing\": -0.01"));
-  SessionOptions o;
-  o.scene = (dir / "scene.json").string();
-  o.out = (dir / "out").string();
+  const SessionOptions o = options(dir);
   std::ostringstream log, warn;
   auto session = run_session(o, log, warn);
   ASSERT_FALSE(session);
