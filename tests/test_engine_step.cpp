@@ -35,7 +35,7 @@ Model free_particles(IntegratorKind integrator, int substeps) {
   return m;
 }
 
-TEST(EngineStep, FreeFallIsExactForEveryIntegrator) {
+TEST(EngineStep, FreeFallIsExactForVerletAndRK2) {
   ThreadPool pool(2);
   for (IntegratorKind kind : {IntegratorKind::kVelocityVerlet, IntegratorKind::kRK2}) {
     const Model m = free_particles(kind, 4);
@@ -45,7 +45,8 @@ TEST(EngineStep, FreeFallIsExactForEveryIntegrator) {
       step_tick(m, scripted_controls(m, state_time(m, s)), s, w, pool, nullptr);
       ASSERT_FALSE(w.failure.failed) << w.failure.message;
     }
-    // constant acceleration: both integrators are exact up to round-off (1e-12 m over 50 ms)
+    // constant acceleration: Verlet and the midpoint RK2 are exact up to round-off (1e-12 m over 50 ms);
+    // symplectic Euler is not (its error is g dt t / 2), so it is left out
     const double t = state_time(m, s);
     const Vec3 v0 = m.bodies[0].initial_velocity;
     for (int i = 0; i < 2; ++i) {
