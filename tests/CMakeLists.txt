@@ -18,6 +18,7 @@ set(LAPSPH_TESTS
   test_cantilever
   test_energy
   test_extremes
+  test_split
   test_volume
   test_surface
   test_dicom

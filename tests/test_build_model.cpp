@@ -154,6 +154,6 @@ TEST(BuildModel, ThePlanNamesTheEnginesStagesAsTheStepDoes) {
   auto m = build(kBeamScene);
   ASSERT_TRUE(m.ok()) << m.error().what();
   for (StageId id : {StageId::kExternalForces, StageId::kElasticity, StageId::kHourglass, StageId::kIntegrate,
-                     StageId::kConstraints, StageId::kContact})
+                     StageId::kVolumeSolve, StageId::kConstraints, StageId::kContact})
     EXPECT_EQ(stage(*m, stage_name(id)).name, stage_name(id));
 }

@@ -1,7 +1,8 @@
 // Cantilever beams against beam theory (README Physics notes 5): small deflection under a tip load at two
 // resolutions (convergence), large deflection against the elastica table, and the first bending
-// frequency against Euler-Bernoulli. Statics are solved by dynamic relaxation: mass-proportional
-// damping near critical for the first mode, run until the tip has settled (checked).
+// frequency against Euler-Bernoulli; and the split integrator's statics against the explicit one's.
+// Statics are solved by dynamic relaxation: mass-proportional damping near critical for the first
+// mode, run until the tip has settled (checked).
 #include <gtest/gtest.h>
 
 #include <numbers>
@@ -140,4 +141,57 @@ TEST(Cantilever, FirstBendingFrequency) {
               100 * (f / f1 - 1), f1 / std::sqrt(static_ratio));
   EXPECT_NEAR(f, f1, 0.2 * f1);
   EXPECT_NEAR(f, f1 / std::sqrt(static_ratio), 0.03 * f);
+}
+
+namespace {
+
+// A clamped cantilever (L = 0.1 m, 1 cm square, 4 across) of nearly incompressible hookean
+// material, tip-loaded, settled by damping: the mean tip deflection.
+double settled_tip(const std::string& integrator, int* substeps) {
+  const double dx = 0.0025;
+  std::ostringstream s;
+  s.precision(17);
+  s << R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.5, "haptic_rate": 200, "gravity": [0, 0, 0], "integrator": ")" << integrator << R"("},
+    "elasticity": {"damping": 35},  // about critical for the first bending mode (2.8 Hz)
+    "materials": {"m": {"youngs_modulus": 300000, "poisson_ratio": 0.49, "density": 1000}},
+    "bodies": [{"name": "beam", "material": "m", "spacing": )" << dx << R"(,
+      "shape": {"type": "box", "center": [)" << (0.1 - 3 * dx) / 2 << R"(, 0, 0], "size": [)" << 0.1 + 3 * dx << R"(, 0.01, 0.01]}}],
+    "fixed": [{"region": {"type": "box", "center": [)" << -1.5 * dx << ", 0, 0], \"size\": [" << 3.2 * dx << R"(, 1, 1]}}],
+    "loads": [{"region": {"type": "box", "center": [)" << 0.1 - 0.5 * dx << ", 0, 0], \"size\": [" << 0.9 * dx << R"(, 1, 1]},
+               "force": [0, 0, -0.002], "ramp": 0.05}]})";
+  auto scene = parse_scene(s.str(), "beam.json");
+  EXPECT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  EXPECT_TRUE(built.ok()) << built.error().what();
+  const Model& m = built->model;
+  State st = initial_state(m);
+  Scratch w = make_scratch(m);
+  ThreadPool pool(1);
+  SteadyClock clock;
+  RunReport r = run_loop(*built, st, w, pool, {built->config.ticks_total, false}, clock, {});
+  EXPECT_TRUE(r.completed) << r.failure;
+  *substeps = r.max_substeps;
+  double xmax = -1, z = 0;
+  int count = 0;
+  for (const Vec3& X : m.rest_position) xmax = std::max(xmax, X.x());
+  for (int i = 0; i < m.particle_count(); ++i)
+    if (m.rest_position[i].x() > xmax - 1e-9) z += st.position[i].z() - m.rest_position[i].z(), ++count;
+  return -z / count;
+}
+
+}  // namespace
+
+// Same spacing, same law: the split integrator reaches the explicit integrator's static deflection
+// (within 2 %, the issue's bar; both solve the same equilibrium, so the difference is what the
+// damped relaxation and the solve's tolerance leave), with several times fewer substeps.
+TEST(Cantilever, SplitIntegratorMatchesTheExplicitStatics) {
+  int n_explicit = 0, n_split = 0;
+  const double d_explicit = settled_tip("velocity_verlet", &n_explicit);
+  const double d_split = settled_tip("split", &n_split);
+  std::printf("  cantilever, nu = 0.49: tip %.4e m explicit (%d substeps per tick), %.4e m split (%d), difference %+.2f %%\n",
+              d_explicit, n_explicit, d_split, n_split, 100 * (d_split / d_explicit - 1));
+  EXPECT_GT(d_explicit, 1e-4) << "the beam must bend";
+  EXPECT_NEAR(d_split, d_explicit, 0.02 * d_explicit);
+  EXPECT_LT(3 * n_split, n_explicit) << "nu = 0.49: the shear step is about 4x the bulk step";
 }

@@ -69,6 +69,10 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
   s += "  \"rest_stable_dt\": " + number(config.rest_stable_dt) + ",\n";
   s += "  \"min_stable_dt\": " + number(r.min_stable_dt) + ",\n";
   s += "  \"max_substeps_per_tick\": " + std::to_string(r.max_substeps) + ",\n";
+  if (model.integrator == IntegratorKind::kSplit)
+    s += "  \"implicit_solve\": {\"iterations\": " + std::to_string(r.implicit_iterations) +
+         ", \"max_per_substep\": " + std::to_string(r.implicit_max_iterations) +
+         ", \"unconverged_substeps\": " + std::to_string(r.implicit_unconverged) + "},\n";
   s += "  \"simulated_seconds\": " + number(r.pacing.simulated_seconds) + ",\n";
   s += "  \"final_state_hash\": " + quote(hash) + ",\n";
   const PacingReport& p = r.pacing;

@@ -2,9 +2,12 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "lapsph/app/report.h"
+#include "lapsph/engine/elastic.h"
+#include "lapsph/engine/threads.h"
 
 namespace lapsph {
 
@@ -34,6 +37,26 @@ std::string describe_model(const BuiltScene& scene) {
   s << "substeps: " << std::max(m.min_substeps_per_tick, cfl_substeps) << " per tick at rest (" << m.min_substeps_per_tick
     << " from max_substep; stable step at rest " << config.rest_stable_dt << " s at CFL " << m.cfl << "), "
     << (m.step_policy == StepPolicy::kAdapt ? "more when the tissue stiffens" : "refused if the tissue stiffens past it") << "\n";
+  if (m.elastic.enabled && m.integrator != IntegratorKind::kRK2) {
+    // the guard's estimate against the limit measured by power iteration, 2 / omega_max
+    ThreadPool pool(1);
+    const std::vector<double> omega = rest_max_frequency(m, pool);
+    double measured = std::numeric_limits<double>::infinity();
+    for (double w : omega)
+      if (w > 0.0) measured = std::min(measured, 2.0 / w);
+    if (std::isfinite(measured) && std::isfinite(config.rest_stable_dt))
+      s << "stability: measured limit at rest " << measured << " s (2 / omega_max, power iteration on the "
+        << (m.integrator == IntegratorKind::kSplit ? "explicit part's " : "") << "stiffness); the guard's step at CFL " << m.cfl
+        << " is " << config.rest_stable_dt / measured << " of it\n";
+  }
+  if (m.integrator == IntegratorKind::kSplit && m.elastic.enabled) {
+    const double dt = m.tick_dt / std::max(m.min_substeps_per_tick, cfl_substeps);
+    const SolveEstimate est = estimate_volume_solve(m, dt);
+    s << "split integrator: the substep " << dt << " s is bound by the shear wave; the volumetric part, whose bulk wave alone "
+      << "would limit an explicit step to " << est.bulk_dt << " s, is solved implicitly each substep: about "
+      << est.iterations << " CG iterations from a cold start (condition number about " << est.condition
+      << ", tolerance " << m.implicit_tolerance << "), fewer from the current pressure\n";
+  }
   s << "stages:\n";
   for (const Stage& st : config.stages) s << "  " << (st.built ? "[built] " : "[off]   ") << st.name << ": " << st.reason << "\n";
   for (const std::string& w : config.warnings) s << "warning: " << w << "\n";

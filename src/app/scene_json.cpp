@@ -207,7 +207,18 @@ SimulationDesc read_simulation(const std::string& file, const json* j) {
       fail(file, o.at("max_substep"), "expected at most one tick (" + fmt(1.0 / d.haptic_rate) + " s), found " + fmt(dt));
     d.max_substep = dt;
   }
-  d.integrator = static_cast<IntegratorKind>(o.choice("integrator", {"velocity_verlet", "symplectic_euler", "rk2"}, 0));
+  d.integrator = static_cast<IntegratorKind>(o.choice("integrator", {"velocity_verlet", "symplectic_euler", "rk2", "split"}, 0));
+  if (o.get("implicit_tolerance")) {
+    d.implicit_tolerance = o.positive("implicit_tolerance", "relative residual");
+    if (d.implicit_tolerance >= 1.0)
+      fail(file, o.at("implicit_tolerance"), "expected a relative residual below 1, found " + fmt(d.implicit_tolerance));
+  }
+  if (o.get("implicit_max_iterations")) {
+    const double it = o.positive("implicit_max_iterations", "iteration count");
+    if (it != std::floor(it) || it > 10000)
+      fail(file, o.at("implicit_max_iterations"), "expected a whole number of iterations from 1 to 10000, found " + fmt(it));
+    d.implicit_max_iterations = static_cast<int>(it);
+  }
   d.gravity = o.vec3("gravity", d.gravity);
   d.cfl = o.positive("cfl", "Courant number", d.cfl);
   if (d.cfl > 1.0) fail(file, o.at("cfl"), "expected a Courant number in (0, 1], found " + fmt(d.cfl));

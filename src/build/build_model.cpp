@@ -146,9 +146,16 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   }
   add(stage_name(StageId::kHourglass), el.enabled && el.hourglass > 0.0,
       el.enabled && el.hourglass > 0.0 ? "Ganzenmueller penalty" : "elasticity.hourglass is 0");
-  add(stage_name(StageId::kIntegrate), true, scene.simulation.integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet"
-                         : scene.simulation.integrator == IntegratorKind::kRK2          ? "RK2 (midpoint)"
-                                                                                        : "symplectic Euler");
+  const IntegratorKind integrator = scene.simulation.integrator;
+  add(stage_name(StageId::kIntegrate), true, integrator == IntegratorKind::kVelocityVerlet ? "velocity Verlet"
+                         : integrator == IntegratorKind::kRK2                           ? "RK2 (midpoint)"
+                         : integrator == IntegratorKind::kSplit ? "split: symplectic Euler for the elastic force less its volumetric part"
+                                                                : "symplectic Euler");
+  const bool split = integrator == IntegratorKind::kSplit && el.enabled;
+  add(stage_name(StageId::kVolumeSolve), split,
+      split ? "linearly implicit volumetric pressure, Jacobi-preconditioned CG to a relative residual of " +
+                  num(m.implicit_tolerance) + " (at most " + std::to_string(m.implicit_max_iterations) + " iterations)"
+            : "simulation.integrator is not \"split\"");
   add(stage_name(StageId::kConstraints), !scene.fixed.empty(),
       scene.fixed.empty() ? "no fixed regions" : std::to_string(scene.fixed.size()) + " fixed region(s)");
   // bodies or instruments that can touch need the contact grid
@@ -247,6 +254,8 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   cfg.haptics = scene.haptics;
   m.gravity = scene.simulation.gravity;
   m.integrator = scene.simulation.integrator;
+  m.implicit_tolerance = scene.simulation.implicit_tolerance;
+  m.implicit_max_iterations = scene.simulation.implicit_max_iterations;
 
   // time: a tick is 1/haptic_rate; substeps keep the physics dt at or below max_substep
   m.tick_dt = 1.0 / scene.simulation.haptic_rate;

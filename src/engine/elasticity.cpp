@@ -1,6 +1,10 @@
 // Stage: SPH elastic forces, total-Lagrangian (paper Sec. 3.1, eqs. 3-10), in gather form: each
 // particle sums over its own neighbours and writes only its own entries, in a fixed order, so the
 // result is the same bits for any thread count and needs no atomics.
+//
+// The neighbour loops are the cost of a tick. Vectors and columns are padded to four doubles (one
+// AVX register), so a pair's 3x3 work is three multiply-adds, and each loop keeps two independent
+// sums (even and odd pairs) so that consecutive adds do not wait on each other.
 #include <Eigen/LU>
 #include <cmath>
 
@@ -11,6 +15,44 @@ namespace {
 
 constexpr double kAbsurdStrain = 100.0;  // |eps| beyond this is a blow-up, not tissue
 
+// G_i = sum_j (u_j - u_i) d_ij^T, with d_ij = V_j grad W_ij (eq. 4 before the correction)
+Mat3 displacement_gradient(const ElasticModel& e, const std::vector<Vec4>& u, std::int64_t i) {
+  const Vec4 ui = u[i];
+  Mat43 G0 = Mat43::Zero(), G1 = Mat43::Zero();
+  std::int32_t a = e.neighbor_begin[i];
+  const std::int32_t end = e.neighbor_begin[i + 1];
+  for (; a + 1 < end; a += 2) {
+    const Vec4 d0 = u[e.neighbor[a]] - ui, d1 = u[e.neighbor[a + 1]] - ui;
+    const Vec3 &g0 = e.vgrad[a], &g1 = e.vgrad[a + 1];
+    G0.col(0) += d0 * g0.x(), G0.col(1) += d0 * g0.y(), G0.col(2) += d0 * g0.z();
+    G1.col(0) += d1 * g1.x(), G1.col(1) += d1 * g1.y(), G1.col(2) += d1 * g1.z();
+  }
+  if (a < end) {
+    const Vec4 d0 = u[e.neighbor[a]] - ui;
+    const Vec3& g0 = e.vgrad[a];
+    G0.col(0) += d0 * g0.x(), G0.col(1) += d0 * g0.y(), G0.col(2) += d0 * g0.z();
+  }
+  return (G0 + G1).topRows<3>();
+}
+
+Mat43 padded(const Mat3& M) {
+  Mat43 out;
+  out.topRows<3>() = M;
+  out.row(3).setZero();
+  return out;
+}
+
+// sum_j M_j d_ij over i's neighbours, M padded (P B for the force)
+Vec4 gather_products(const ElasticModel& e, const std::vector<Mat43>& M, std::int64_t i) {
+  Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero();
+  for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+    const Mat43& Mj = M[e.neighbor[a]];
+    const Vec3& d = e.vgrad[a];
+    fx += Mj.col(0) * d.x(), fy += Mj.col(1) * d.y(), fz += Mj.col(2) * d.z();
+  }
+  return fx + fy + fz;
+}
+
 }  // namespace
 
 void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, ThreadPool& pool) {
@@ -19,19 +61,32 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
 
   // pass 0: displacements u = x - X (read 27 times each by pass 1)
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
-    for (std::int64_t i = begin; i < end; ++i) w.displacement[i] = s.position[i] - m.rest_position[i];
+    for (std::int64_t i = begin; i < end; ++i) w.displacement[i] << s.position[i] - m.rest_position[i], 0.0;
   });
 
-  // pass 1: deformation gradient (eq. 4), strain (eq. 5), stress (eqs. 3, 8-10) per particle
+  // pass 1: deformation gradient (eq. 4), strain (eq. 5), stress (eqs. 3, 8-10) per particle. The
+  // split integrator takes the volumetric part out of P here (README Physics notes 7) and keeps
+  // what its implicit solve needs: the pressure, its tangent and H = (dt/dF) B.
+  const bool split = m.integrator == IntegratorKind::kSplit;
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
-      const Mat3 F = deformation_gradient(e, w.displacement, i);
+      const Mat3 F = Mat3::Identity() + displacement_gradient(e, w.displacement, i) * e.correction[i];
       const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
       double modulus = 0.0;
-      const Mat3 S = second_piola_stress(law, F, measure, &modulus);
+      Mat3 S;
+      if (split) {
+        const SplitStress sp = split_stress(law, F, measure);
+        S = sp.rest;
+        modulus = sp.rest_wave_modulus;
+        w.volume.pressure[i] = sp.pressure;
+        w.volume.tangent[i] = sp.tangent;
+        w.volume.gradient[i] = padded(volume_measure_gradient(volume_measure(law), F) * e.correction[i]);
+      } else {
+        S = second_piola_stress(law, F, measure, &modulus);
+      }
       const Mat3 P = F * S;
       w.deformation[i] = F;
-      w.piola_b[i] = P * e.correction[i];
+      w.piola_b[i] = padded(P * e.correction[i]);
       w.wave_modulus[i] = modulus;
       w.bad[i] = !(P.allFinite() && F.determinant() > 0.0 && strain(F, StrainMeasure::kGreen).norm() < kAbsurdStrain);
     }
@@ -39,12 +94,38 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
 
   // pass 2: forces, f_i = V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij  (eqs. 6-7, -dE/dx_i)
   //       = V_i (P_i B_i g_i + sum_j P_j B_j V_j grad W_ij),  g_i = sum_j V_j grad W_ij precomputed
+  // The split integrator's operator comes out of the same loop: c_ij = H_i d_ij, e_ij = H_j d_ij,
+  // q_i = H_i g_i and the mass part of the Jacobi diagonal (src/engine/volume_solve.cpp).
+  if (!split) {
+    pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+      for (std::int64_t i = begin; i < end; ++i) {
+        const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + gather_products(e, w.piola_b, i);
+        w.force[i] += e.volume[i] * f.head<3>();
+      }
+    }, ThreadPool::kHeavyGrain);
+    return;
+  }
+  VolumeSolveScratch& v = w.volume;
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
-      Vec3 f = w.piola_b[i] * e.vgrad_sum[i];
-      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a)
-        f.noalias() += w.piola_b[e.neighbor[a]] * e.vgrad[a];
-      w.force[i] += e.volume[i] * f;
+      const Mat43& Hi = v.gradient[i];
+      Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero(), diag = Vec4::Zero();
+      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+        const std::int32_t j = e.neighbor[a];
+        const Vec3& d = e.vgrad[a];
+        const Mat43& PBj = w.piola_b[j];
+        fx += PBj.col(0) * d.x(), fy += PBj.col(1) * d.y(), fz += PBj.col(2) * d.z();
+        const Vec4 c = Hi * d;
+        const Mat43& Hj = v.gradient[j];
+        v.c[a] = c.cast<float>();
+        v.e[a] = (Hj * d).cast<float>();
+        diag += c.cwiseAbs2().cwiseProduct(v.inverse_mass[j]);
+      }
+      const Vec4 q = Hi * e.vgrad_sum[i];
+      v.q[i] = q;
+      v.diagonal_mass[i] = e.volume[i] * e.volume[i] * (diag.sum() + q.cwiseAbs2().dot(v.inverse_mass[i]));
+      const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + fx + fy + fz;
+      w.force[i] += e.volume[i] * f.head<3>();
     }
   }, ThreadPool::kHeavyGrain);
 }

@@ -144,4 +144,66 @@ double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasur
   return 0.0;
 }
 
+VolumeMeasure volume_measure(const MaterialLaw& law) {
+  return law.model == MaterialModel::kOrganHyperelastic ? VolumeMeasure::kJacobian : VolumeMeasure::kGreenTrace;
+}
+
+double volume_measure_value(VolumeMeasure kind, const Mat3& F) {
+  return kind == VolumeMeasure::kJacobian ? F.determinant() : 0.5 * (F.squaredNorm() - 3.0);
+}
+
+Mat3 volume_measure_gradient(VolumeMeasure kind, const Mat3& F) {
+  if (kind == VolumeMeasure::kGreenTrace) return F;
+  Mat3 cof;  // cofactor matrix: d det F / dF, defined for any F
+  cof.col(0) = F.col(1).cross(F.col(2));
+  cof.col(1) = F.col(2).cross(F.col(0));
+  cof.col(2) = F.col(0).cross(F.col(1));
+  return cof;
+}
+
+SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure) {
+  // the paper's strain has tr eps = 2 tr E exactly (tr G G^T = tr G^T G), so its volumetric part is
+  // a function of tr E too, with the chain factor c
+  const double c = measure == StrainMeasure::kPaper ? 2.0 : 1.0;
+  const double floor = 1e-3 * law.rest_bulk_modulus();
+  SplitStress out;
+  switch (law.model) {
+    case MaterialModel::kHookean: {  // S = lambda tr(eps) I + 2 mu eps
+      const double t = c * volume_measure_value(VolumeMeasure::kGreenTrace, F);
+      out.pressure = c * law.lambda * t;
+      out.tangent = std::max(c * c * law.lambda, floor);
+      out.rest = 2.0 * law.mu * strain(F, measure);
+      out.rest_wave_modulus = reference_wave_modulus(2.0 * c * law.mu, F, out.rest + out.pressure * Mat3::Identity());
+      return out;
+    }
+    case MaterialModel::kOrganPaper: {  // S = eta(tr eps) tr(eps) I + 2 mu eps, eqs. 8-10
+      const double t = c * volume_measure_value(VolumeMeasure::kGreenTrace, F);
+      const double eta = organ_eta(law, t);
+      out.pressure = c * eta * t;
+      out.tangent = std::max(c * c * (eta + t * organ_eta_slope(law, t)), floor);
+      out.rest = 2.0 * law.mu * strain(F, measure);
+      out.rest_wave_modulus = reference_wave_modulus(2.0 * c * law.mu, F, out.rest + out.pressure * Mat3::Identity());
+      return out;
+    }
+    case MaterialModel::kOrganHyperelastic: {  // the isochoric terms explicit, K/2 (J - 1)^2 implicit
+      const Mat3 I = Mat3::Identity();
+      const Mat3 C = F.transpose() * F;
+      const double detF = F.determinant();
+      const double J = std::max(detF, kMinJ);
+      const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
+      const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
+      const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
+      const double W1 = law.l1 * law.l3 * std::exp(law.l3 * (j23 * I1 - 3.0)), W2 = law.l2;
+      out.rest = 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv);
+      out.pressure = law.bulk * (J - 1.0);
+      out.tangent = std::max(law.bulk, floor);
+      const double shear = 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
+      out.rest_wave_modulus = shear * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()}) +
+                              std::abs(out.pressure) * std::max(1.0, Cinv.diagonal().maxCoeff());
+      return out;
+    }
+  }
+  return out;
+}
+
 }  // namespace lapsph

@@ -6,6 +6,8 @@
 //   for each of the n substeps (dt = tick / n):
 //     velocity Verlet:   kick(dt/2)  drift(dt)  constraints  contact  forces  kick(dt/2)
 //     symplectic Euler:  kick(dt)    drift(dt)  constraints  contact  forces
+//     split:             kick(dt) with the explicit forces, the implicit volumetric solve,
+//                        drift(dt)  constraints  contact  forces
 //     RK2 (midpoint):    from (x0, v0): kick+drift(dt/2), constraints, forces at the midpoint,
 //                        then kick+drift(dt) from (x0, v0), constraints, contact, forces
 //   grasps (jaws closing or opening), instruments to the tick's end controls, their reaction forces
@@ -136,6 +138,7 @@ const char* stage_name(StageId id) {
     case StageId::kElasticity: return "elasticity";
     case StageId::kHourglass: return "hourglass";
     case StageId::kIntegrate: return "integrate";
+    case StageId::kVolumeSolve: return "volume_solve";
     case StageId::kConstraints: return "constraints";
     case StageId::kContact: return "contact";
     case StageId::kHaptics: return "haptics";
@@ -150,12 +153,21 @@ Scratch make_scratch(const Model& model) {
   Scratch s;
   s.force.assign(n, Vec3::Zero());
   if (model.elastic.enabled) {
-    s.displacement.assign(n, Vec3::Zero());
+    s.displacement.assign(n, Vec4::Zero());
     s.deformation.assign(n, Mat3::Identity());
-    s.piola_b.assign(n, Mat3::Zero());
+    s.piola_b.assign(n, Mat43::Zero());
     s.wave_modulus.assign(n, 0.0);
     s.bad.assign(n, 0);
     if (model.elastic.settings.xsph > 0.0) s.smoothed_velocity.assign(n, Vec3::Zero());
+  }
+  if (model.integrator == IntegratorKind::kSplit && model.elastic.enabled) {
+    VolumeSolveScratch& v = s.volume;
+    v.pressure.assign(n, 0.0), v.tangent.assign(n, 1.0), v.gradient.assign(n, Mat43::Zero());
+    v.inverse_mass.assign(n, Vec4::Zero());
+    v.c.assign(model.elastic.neighbor.size(), Vec4f::Zero());
+    v.e.assign(model.elastic.neighbor.size(), Vec4f::Zero());
+    v.q.assign(n, Vec4::Zero()), v.y.assign(n, Vec4::Zero()), v.velocity.assign(n, Vec4::Zero());
+    for (auto* a : {&v.diagonal_mass, &v.diagonal, &v.sigma, &v.r, &v.z, &v.p, &v.Ap}) a->assign(n, 0.0);
   }
   if (model.integrator == IntegratorKind::kRK2) {
     s.start_position.assign(n, Vec3::Zero());
@@ -170,6 +182,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
     fail(w, false, -1, "internal: step_tick needs the Bullet world of the model's instruments (RigidWorld::create)");
     return;
   }
+  if (m.integrator == IntegratorKind::kSplit) prepare_volumetric(m, s, w);
   forces(m, c, s, w, pool);
   if (!check_deformation(m, s, w)) return;
   int n = 1;
@@ -188,6 +201,14 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
         break;
       case IntegratorKind::kSymplecticEuler:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); drift(m, dt, s, w, pool); }
+        constraints(m, s, w, pool);
+        contact(m, c, k, n, dt, s, w);
+        if (k + 1 < n) forces(m, c, s, w, pool);
+        break;
+      case IntegratorKind::kSplit:
+        { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); }
+        { StageTimer t(w, StageId::kVolumeSolve); solve_volumetric(m, dt, s, w, pool); }
+        { StageTimer t(w, StageId::kIntegrate); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
         contact(m, c, k, n, dt, s, w);
         if (k + 1 < n) forces(m, c, s, w, pool);

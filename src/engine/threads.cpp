@@ -37,7 +37,7 @@ bool spin_until(Pred done) {
 }  // namespace
 
 ThreadPool::ThreadPool(int threads) {
-  for (int i = 1; i < std::max(1, threads); ++i) workers_.emplace_back([this, i] { worker_main(i); });
+  for (int i = 1; i < std::max(1, threads); ++i) workers_.emplace_back([this] { worker_main(); });
 }
 
 ThreadPool::~ThreadPool() {
@@ -49,6 +49,32 @@ ThreadPool::~ThreadPool() {
   for (std::thread& t : workers_) t.join();
 }
 
+void ThreadPool::run_chunks(std::uint32_t gen) {
+  const RangeFn* job;
+  std::int64_t n, chunks;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (generation_.load(std::memory_order_acquire) != gen) return;  // that job is over
+    job = job_, n = job_n_, chunks = job_chunks_;
+  }
+  for (;;) {
+    std::uint64_t word = claim_.load(std::memory_order_acquire);
+    std::int64_t c;
+    do {
+      if ((word >> 32) != gen) return;
+      c = static_cast<std::int64_t>(word & 0xffffffffu);
+      if (c >= chunks) return;
+    } while (!claim_.compare_exchange_weak(word, word + 1, std::memory_order_acq_rel));
+    std::int64_t begin, end;
+    chunk(n, static_cast<int>(chunks), static_cast<int>(c), begin, end);
+    (*job)(begin, end);
+    if (finished_.fetch_add(1, std::memory_order_acq_rel) + 1 == chunks) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      done_.notify_one();
+    }
+  }
+}
+
 void ThreadPool::parallel_for(std::int64_t n, const RangeFn& fn, std::int64_t grain) {
   if (n <= 0) return;
   const int parts = size();
@@ -56,25 +82,30 @@ void ThreadPool::parallel_for(std::int64_t n, const RangeFn& fn, std::int64_t gr
     fn(0, n);
     return;
   }
+  // chunks of at least `grain` items, kChunksPerThread per thread at most
+  const std::int64_t chunks = std::clamp<std::int64_t>(n / std::max<std::int64_t>(1, grain), parts, std::int64_t{parts} * kChunksPerThread);
+  std::uint32_t gen;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     job_ = &fn;
     job_n_ = n;
-    pending_.store(parts - 1, std::memory_order_relaxed);
-    generation_.fetch_add(1, std::memory_order_release);
+    job_chunks_ = chunks;
+    finished_.store(0, std::memory_order_relaxed);
+    gen = generation_.load(std::memory_order_relaxed) + 1;
+    claim_.store(std::uint64_t{gen} << 32, std::memory_order_release);
+    generation_.store(gen, std::memory_order_release);
   }
   wake_.notify_all();
-  std::int64_t begin, end;
-  chunk(n, parts, 0, begin, end);
-  fn(begin, end);
-  if (!spin_until([this] { return pending_.load(std::memory_order_acquire) == 0; })) {
+  run_chunks(gen);
+  auto all_done = [&] { return finished_.load(std::memory_order_acquire) == chunks; };
+  if (!spin_until(all_done)) {
     std::unique_lock<std::mutex> lock(mutex_);
-    done_.wait(lock, [this] { return pending_.load(std::memory_order_acquire) == 0; });
+    done_.wait(lock, all_done);
   }
 }
 
-void ThreadPool::worker_main(int index) {
-  std::uint64_t seen = 0;
+void ThreadPool::worker_main() {
+  std::uint32_t seen = 0;
   for (;;) {
     auto ready = [&] { return stopping_.load(std::memory_order_acquire) || generation_.load(std::memory_order_acquire) != seen; };
     if (!spin_until(ready)) {
@@ -82,21 +113,8 @@ void ThreadPool::worker_main(int index) {
       wake_.wait(lock, ready);
     }
     if (stopping_.load()) return;
-    const RangeFn* job;
-    std::int64_t n;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      seen = generation_.load();
-      job = job_;
-      n = job_n_;
-    }
-    std::int64_t begin, end;
-    chunk(n, size(), index, begin, end);
-    (*job)(begin, end);
-    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
-      std::lock_guard<std::mutex> lock(mutex_);
-      done_.notify_one();
-    }
+    seen = generation_.load(std::memory_order_acquire);
+    run_chunks(seen);
   }
 }
 

@@ -11,3 +11,6 @@ target_compile_definitions(bench_render PRIVATE LAPSPH_SOURCE_DIR="${PROJECT_SOU
 add_executable(bench_contact bench_contact.cpp)
 target_link_libraries(bench_contact PRIVATE lapsph_app benchmark::benchmark)
 target_compile_definitions(bench_contact PRIVATE LAPSPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_executable(bench_realtime bench_realtime.cpp)
+target_link_libraries(bench_realtime PRIVATE lapsph_app benchmark::benchmark)
+target_compile_definitions(bench_realtime PRIVATE LAPSPH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

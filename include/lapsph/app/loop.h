@@ -59,6 +59,9 @@ struct RunReport {
   std::int64_t substeps = 0;
   double min_stable_dt = 0.0;         // s, smallest CFL limit met (0 without elasticity)
   int max_substeps = 0;               // most substeps one tick needed
+  std::int64_t implicit_iterations = 0;  // split integrator: CG iterations over the run
+  int implicit_max_iterations = 0;       // ... most in one substep
+  std::int64_t implicit_unconverged = 0; // ... substeps that stopped at simulation.implicit_max_iterations
   std::uint64_t final_hash = 0;
   std::string ended_early;            // why a completed run stopped before options.ticks (the end of a replay)
   PacingReport pacing;

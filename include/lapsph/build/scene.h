@@ -81,6 +81,8 @@ struct SimulationDesc {
   double haptic_rate = 1000.0;            // Hz: one tick = 1/haptic_rate s
   std::optional<double> max_substep;      // s: physics dt bound; none = one substep per tick
   IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
+  double implicit_tolerance = 1e-3;   // split: relative residual of the pressure solve
+  int implicit_max_iterations = 100;  // split: CG iterations per substep at most
   Vec3 gravity = Vec3(0.0, 0.0, -9.81);   // m/s^2
   double cfl = 0.3;                       // stable dt = cfl * spacing / p-wave speed
   StepPolicy step_policy = StepPolicy::kAdapt;

@@ -31,6 +31,31 @@ void accumulate_elastic_forces(const Model& model, const State& state, Scratch& 
 // prediction F_i X_ij - x_ij along x_ij is resisted with stiffness alpha E V_i V_j W_ij / |X_ij|^2.
 void accumulate_hourglass_forces(const Model& model, const State& state, Scratch& scratch, ThreadPool& pool);
 
+// The split integrator's implicit volumetric step (src/engine/volume_solve.cpp). prepare_volumetric
+// once per tick: (model, state.grasped) => (scratch.volume.inverse_mass); solve_volumetric per substep,
+// after the explicit kick: (scratch.volume from the force pass, state.velocity) => (state.velocity)
+void prepare_volumetric(const Model& model, const State& state, Scratch& scratch);
+void solve_volumetric(const Model& model, double dt, State& state, Scratch& scratch, ThreadPool& pool);
+
+// The volumetric force on particle k of a pressure field p, from the operator the last split force
+// pass stored: f_k = V_k (p_k q_k + sum_i p_i e_ki) = -(J^T V p)_k. With p = scratch.volume.pressure
+// it is the force the explicit pass left out, so the two add up to the whole elastic force.
+inline Vec4 volumetric_force4(const ElasticModel& e, const VolumeSolveScratch& v, const std::vector<double>& p, std::int64_t k) {
+  const auto k_ = static_cast<std::size_t>(k);
+  Vec4 f0 = p[k_] * v.q[k_], f1 = Vec4::Zero();  // two sums: the adds of one do not wait on the other
+  auto a = static_cast<std::size_t>(e.neighbor_begin[k_]);
+  const auto end = static_cast<std::size_t>(e.neighbor_begin[k_ + 1]);
+  for (; a + 1 < end; a += 2) {
+    f0 += p[static_cast<std::size_t>(e.neighbor[a])] * v.e[a].cast<double>();
+    f1 += p[static_cast<std::size_t>(e.neighbor[a + 1])] * v.e[a + 1].cast<double>();
+  }
+  if (a < end) f0 += p[static_cast<std::size_t>(e.neighbor[a])] * v.e[a].cast<double>();
+  return e.volume[k_] * (f0 + f1);
+}
+inline Vec3 volumetric_force(const ElasticModel& e, const VolumeSolveScratch& v, const std::vector<double>& p, std::int64_t k) {
+  return volumetric_force4(e, v, p, k).head<3>();
+}
+
 // Total strain energy sum_i V_i W(F_i) from the last force pass (J); NaN when a body's law has no
 // energy (organ_paper). The elastic force is exactly minus its gradient.
 double elastic_energy(const Model& model, const Scratch& scratch);
@@ -41,5 +66,24 @@ double stable_substep(const Model& model, const Scratch& scratch);
 
 // The CFL limit at rest, from each material's rest p-wave modulus.
 double rest_stable_substep(const Model& model);
+// ... as if the model were integrated by `integrator` (the split one's limit is the shear wave's).
+double rest_stable_substep(const Model& model, IntegratorKind integrator);
+
+// The largest angular frequency of each body's explicit elastic force at rest, rad/s: power
+// iteration on M^-1 K, K v by central differences of the force, from a fixed start (the same
+// every run). The Rayleigh quotient approaches the top from below, so after `iterations` it is a
+// slight underestimate. Symplectic Euler and velocity Verlet are stable for dt < 2 / omega.
+std::vector<double> rest_max_frequency(const Model& model, ThreadPool& pool, int iterations = 60);
+
+// The split integrator's pressure solve at a substep dt, estimated from the rest state: the
+// condition number of its Jacobi-preconditioned system, about 1 + (2 cfl dt / dt_bulk)^2 with
+// dt_bulk the explicit (bulk-wave) limit, and the conjugate-gradient iterations that reach
+// Model::implicit_tolerance from a cold start, 1/2 sqrt(condition) ln(2 / tolerance).
+struct SolveEstimate {
+  double bulk_dt = 0.0;     // s, the explicit limit the split step exceeds
+  double condition = 1.0;
+  int iterations = 0;
+};
+SolveEstimate estimate_volume_solve(const Model& model, double dt);
 
 }  // namespace lapsph

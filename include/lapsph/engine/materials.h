@@ -84,4 +84,24 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
 // NaN for organ_paper, which is not hyperelastic.
 double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasure measure);
 
+// The split integrator's view of a law (README Physics notes 7): the stiff volumetric part is a
+// scalar function of one volume measure t of F, P_vol = pressure * dt/dF, integrated implicitly;
+// the rest of the stress is integrated explicitly and sets the step.
+//   hookean, organ_paper:  t = tr E (Green), dt/dF = F            (S_vol = pressure I)
+//   organ_hyperelastic:    t = J = det F,    dt/dF = cof F = J F^-T (S_vol = pressure J C^-1)
+enum class VolumeMeasure { kGreenTrace, kJacobian };
+VolumeMeasure volume_measure(const MaterialLaw& law);
+
+struct SplitStress {
+  Mat3 rest = Mat3::Zero();  // S - S_vol: the explicit part of the second Piola stress, Pa
+  double pressure = 0.0;     // d U_vol / dt, Pa: P_vol = pressure * dt/dF
+  double tangent = 0.0;      // d pressure / dt, Pa (positive for a stable law; floored)
+  double rest_wave_modulus = 0.0;  // the explicit part's p-wave modulus, Pa (sets the split step)
+};
+SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure);
+
+// The volume measure t of F and dt/dF.
+double volume_measure_value(VolumeMeasure kind, const Mat3& F);
+Mat3 volume_measure_gradient(VolumeMeasure kind, const Mat3& F);
+
 }  // namespace lapsph

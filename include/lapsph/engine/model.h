@@ -16,7 +16,9 @@
 
 namespace lapsph {
 
-enum class IntegratorKind { kVelocityVerlet, kSymplecticEuler, kRK2 };
+// kSplit: explicit (symplectic Euler) for the elastic force less its volumetric part, linearly
+// implicit for the volumetric part (README Physics notes 7): the step is bound by the shear wave.
+enum class IntegratorKind { kVelocityVerlet, kSymplecticEuler, kRK2, kSplit };
 
 // What happens when the stable time step (CFL) is shorter than the scene's max_substep.
 enum class StepPolicy { kAdapt, kRefuse };
@@ -101,6 +103,8 @@ struct Model {
   double cfl = 0.3;
   StepPolicy step_policy = StepPolicy::kAdapt;
   IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
+  double implicit_tolerance = 1e-3;   // kSplit: relative residual of the pressure solve
+  int implicit_max_iterations = 100;  // kSplit: CG iterations per substep at most
   Vec3 gravity = Vec3::Zero();      // m/s^2
 
   // particles (n = rest_position.size())

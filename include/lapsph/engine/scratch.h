@@ -16,7 +16,7 @@
 namespace lapsph {
 
 // The stages of a tick, in the order step_tick runs them (see src/engine/step.cpp).
-enum class StageId : int { kExternalForces = 0, kElasticity, kHourglass, kIntegrate, kConstraints, kContact, kHaptics, kOutput, kCount };
+enum class StageId : int { kExternalForces = 0, kElasticity, kHourglass, kIntegrate, kVolumeSolve, kConstraints, kContact, kHaptics, kOutput, kCount };
 const char* stage_name(StageId id);
 
 struct StageTimers {
@@ -61,11 +61,30 @@ struct ContactScratch {
   std::int64_t pairs_tested = 0, organ_pairs = 0;  // this tick
 };
 
+// The split integrator's implicit volumetric solve (src/engine/volume_solve.cpp).
+struct VolumeSolveScratch {
+  std::vector<double> pressure;      // (n) sigma0: dU/dt at the last force pass, Pa
+  std::vector<double> tangent;       // (n) k = d pressure / dt, Pa
+  std::vector<Mat43> gradient;       // (n) H_i = (dt/dF)_i B_i, padded
+  std::vector<Vec4> inverse_mass;    // (n) 1/m per axis, 0 along held axes (clamped, fixed, grasped), padded
+  std::vector<Vec4f> c, e;           // (nnz) H_i d_ij and H_j d_ij, padded (float: the solve's tolerance is far coarser)
+  std::vector<Vec4> q;               // (n) H_i g_i, padded
+  std::vector<double> diagonal_mass; // (n) V_i^2 sum_k |dt_i/dx_k|^2 / m_k: the dt^2 part of the Jacobi diagonal
+  std::vector<double> diagonal;      // (n) Jacobi preconditioner
+  std::vector<double> sigma, r, z, p, Ap;  // (n) conjugate gradients
+  std::vector<Vec4> y, velocity;     // (n) M^-1 f_vol of a pressure field; the velocity after the kick, padded
+  std::vector<double> partial, partial2;  // per reduction block
+  int iterations_last_tick = 0;      // over the tick's substeps
+  int max_iterations = 0;            // most in one substep, this run
+  std::int64_t iterations_total = 0;
+  std::int64_t unconverged = 0;      // substeps that stopped at implicit_max_iterations
+};
+
 struct Scratch {
   std::vector<Vec3> force;           // (n) total force on each particle, N
-  std::vector<Vec3> displacement;    // (n) u = x - X
+  std::vector<Vec4> displacement;    // (n) u = x - X, padded
   std::vector<Mat3> deformation;     // (n) F_i, eq. 4 (with correction)
-  std::vector<Mat3> piola_b;         // (n) P_i B_i: first Piola stress times the correction
+  std::vector<Mat43> piola_b;        // (n) P_i B_i: first Piola stress times the correction, padded
   std::vector<double> wave_modulus;  // (n) current p-wave modulus, Pa (sets the stable step)
   std::vector<std::uint8_t> bad;     // (n) 1 where F is not finite, inverted or absurdly strained
   std::vector<Vec3> smoothed_velocity;         // (n) XSPH velocity used by the drift
@@ -75,6 +94,7 @@ struct Scratch {
   double min_stable_dt = 0.0;        // s, smallest CFL limit seen in the run
   int max_substeps = 0;
   ContactScratch contact;
+  VolumeSolveScratch volume;
   TickFailure failure;
   StageTimers timers;
 };

@@ -1,6 +1,9 @@
 // A fixed pool of worker threads owned by the run (no global pool). parallel_for splits [0, n) into
-// contiguous chunks, one per thread, always the same way for the same n and size(): work that writes
-// only its own items is therefore bit-identical for any thread count, and for running serially.
+// contiguous chunks, always the same way for the same n and size(); the threads, the caller's among
+// them, claim chunks until none is left. Work that writes only its own items is therefore
+// bit-identical for any thread count, and for running serially. Because chunks are claimed rather
+// than assigned, a worker that the OS does not schedule (cores shared with other processes) costs
+// at most the chunk it holds: the others take the rest.
 //
 // A 1 kHz tick calls parallel_for a dozen times, so waking the workers must cost microseconds: they
 // spin briefly on an atomic before sleeping on a condition variable. Work too small to repay even
@@ -36,16 +39,23 @@ class ThreadPool {
   // Runs fn on each chunk and returns when every chunk is done.
   void parallel_for(std::int64_t n, const RangeFn& fn, std::int64_t grain = kTrivialGrain);
 
+  // Chunks per thread: enough that a stalled thread's share is taken over in small pieces.
+  static constexpr int kChunksPerThread = 4;
+
  private:
-  void worker_main(int index);
+  void worker_main();
+  // claims and runs chunks of generation `gen` until none is left
+  void run_chunks(std::uint32_t gen);
 
   std::vector<std::thread> workers_;
   std::mutex mutex_;
   std::condition_variable wake_, done_;
   const RangeFn* job_ = nullptr;
   std::int64_t job_n_ = 0;
-  std::atomic<std::uint64_t> generation_{0};
-  std::atomic<int> pending_{0};
+  std::int64_t job_chunks_ = 0;
+  std::atomic<std::uint64_t> claim_{0};   // generation << 32 | next unclaimed chunk
+  std::atomic<std::uint32_t> generation_{0};
+  std::atomic<std::int64_t> finished_{0};  // chunks done in the current generation
   std::atomic<bool> stopping_{false};
 };
 

@@ -1,0 +1,155 @@
+// Stage: the implicit volumetric step of the split integrator (README Physics notes 7).
+//
+// The stiff volumetric energy sum_i V_i U(t_i) (t = tr E or J, see split_stress) is integrated by
+// linearly implicit Euler, the rest of the elastic force explicitly (symplectic Euler). The unknown
+// is one pressure per particle, as in implicit SPH pressure solvers:
+//   v     = v* + dt M^-1 f_vol(sigma),  f_vol,k = V_k (sigma_k q_k + sum_i sigma_i e_ki)
+//   sigma = sigma0 + k dt (J v)_i,      (J y)_i = sum_j c_ij . (y_j - y_i)      (t linearised)
+// where v* is the velocity after the explicit kick, c_ij = H_i d_ij, e_ij = H_j d_ij, q_i = H_i g_i,
+// H_i = (dt/dF)_i B_i and d_ij = V_j grad W_ij (eq. 7). f_vol = -J^T V sigma exactly (the gradient
+// of the energy, as in accumulate_elastic_forces), so eliminating v gives the SPD system
+//   (V k^-1 + dt^2 V J M^-1 J^T V) sigma = V k^-1 sigma0 + dt V J v*
+// solved by Jacobi-preconditioned conjugate gradients from sigma0 (the pressure the State implies,
+// so a resumed run repeats the same iterations). Held particles (clamped, fixed axes, grasped) have
+// M^-1 = 0 along their held axes. Every sum is gathered, and the dot products are summed over
+// fixed blocks in a fixed order: the same bits for any thread count.
+#include <cmath>
+
+#include "lapsph/engine/elastic.h"
+
+namespace lapsph {
+namespace {
+
+constexpr std::int64_t kBlock = 128;  // particles per reduction block (fixed: the sums' order)
+
+// sum over particles of fn(i, second), blockwise in a fixed order whatever the thread count; fn may
+// add a second sum into `second`, returned in `second_total`
+template <class Fn>
+double blocked_sum(ThreadPool& pool, std::int64_t n, std::vector<double>& partial, std::vector<double>& partial2,
+                   double& second_total, Fn&& fn, std::int64_t grain_particles = ThreadPool::kHeavyGrain) {
+  const std::int64_t blocks = (n + kBlock - 1) / kBlock;
+  partial.assign(static_cast<std::size_t>(blocks), 0.0);
+  partial2.assign(static_cast<std::size_t>(blocks), 0.0);
+  pool.parallel_for(blocks, [&](std::int64_t b0, std::int64_t b1) {
+    for (std::int64_t b = b0; b < b1; ++b) {
+      double sum = 0.0, sum2 = 0.0;
+      for (std::int64_t i = b * kBlock, end = std::min(n, (b + 1) * kBlock); i < end; ++i) {
+        double second = 0.0;
+        sum += fn(i, second);
+        sum2 += second;
+      }
+      partial[static_cast<std::size_t>(b)] = sum;
+      partial2[static_cast<std::size_t>(b)] = sum2;
+    }
+  }, std::max<std::int64_t>(1, grain_particles / kBlock));
+  double total = 0.0;
+  second_total = 0.0;
+  for (std::size_t b = 0; b < partial.size(); ++b) total += partial[b], second_total += partial2[b];
+  return total;
+}
+
+template <class Fn>
+void for_particles(ThreadPool& pool, std::int64_t n, Fn&& fn) {
+  pool.parallel_for(n, [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t i = begin; i < end; ++i) fn(i);
+  }, ThreadPool::kHeavyGrain);
+}
+
+}  // namespace
+
+void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPool& pool) {
+  if (!m.elastic.enabled) return;
+  const ElasticModel& e = m.elastic;
+  VolumeSolveScratch& v = w.volume;
+  const std::int64_t n = m.particle_count();
+  const auto& nb = e.neighbor_begin;
+
+  // the velocity change per unit dt that pressures p cause: M^-1 f_vol(p)
+  auto velocity_of = [&](const std::vector<double>& p, std::int64_t k) {
+    return Vec4(v.inverse_mass[k].cwiseProduct(volumetric_force4(e, v, p, k)));
+  };
+  // (J y)_i = sum_j c_ij . (y_j - y_i), two sums (even and odd pairs) for the adds' latency
+  auto divergence = [&](const std::vector<Vec4>& y, std::int64_t i) {
+    Vec4 d0 = Vec4::Zero(), d1 = Vec4::Zero();
+    const Vec4 yi = y[i];
+    std::int32_t a = nb[i];
+    for (; a + 1 < nb[i + 1]; a += 2) {
+      d0 += v.c[a].cast<double>().cwiseProduct(y[e.neighbor[a]] - yi);
+      d1 += v.c[a + 1].cast<double>().cwiseProduct(y[e.neighbor[a + 1]] - yi);
+    }
+    if (a < nb[i + 1]) d0 += v.c[a].cast<double>().cwiseProduct(y[e.neighbor[a]] - yi);
+    return (d0 + d1).sum();
+  };
+
+  // from sigma0, the current pressure: u = v* + dt M^-1 f_vol(sigma0), and the Jacobi diagonal
+  for_particles(pool, n, [&](std::int64_t k) {
+    v.sigma[k] = v.pressure[k];
+    v.diagonal[k] = e.volume[k] / v.tangent[k] + dt * dt * v.diagonal_mass[k];
+    v.velocity[k] << s.velocity[k], 0.0;
+  });
+  for_particles(pool, n, [&](std::int64_t k) { v.y[k] = v.velocity[k] + dt * velocity_of(v.sigma, k); });
+  // r = b - A sigma0 = dt V J u (the V k^-1 sigma0 terms cancel), b = V k^-1 sigma0 + dt V J v*
+  double bz = 0.0;
+  double rz = blocked_sum(pool, n, v.partial, v.partial2, bz, [&](std::int64_t i, double& b_part) {
+    const double Vi = e.volume[i];
+    const double r = dt * Vi * divergence(v.y, i);
+    const double b = Vi * v.pressure[i] / v.tangent[i] + dt * Vi * divergence(v.velocity, i);
+    v.r[i] = r;
+    v.z[i] = r / v.diagonal[i];
+    v.p[i] = v.z[i];
+    b_part = b * b / v.diagonal[i];
+    return r * v.z[i];
+  });
+
+  const double tol2 = m.implicit_tolerance * m.implicit_tolerance;
+  int it = 0;
+  double unused = 0.0;
+  for (; it < m.implicit_max_iterations && rz > tol2 * bz; ++it) {
+    for_particles(pool, n, [&](std::int64_t k) { v.y[k] = velocity_of(v.p, k); });
+    const double pAp = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
+      const double Vi = e.volume[i];
+      const double Ap = Vi * v.p[i] / v.tangent[i] - dt * dt * Vi * divergence(v.y, i);
+      v.Ap[i] = Ap;
+      return v.p[i] * Ap;
+    });
+    if (!(pAp > 0.0)) break;  // converged to rounding (or a broken state, which the check reports)
+    const double alpha = rz / pAp;
+    const double rz_next = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
+      v.sigma[i] += alpha * v.p[i];
+      v.r[i] -= alpha * v.Ap[i];
+      v.z[i] = v.r[i] / v.diagonal[i];
+      return v.r[i] * v.z[i];
+    }, ThreadPool::kTrivialGrain);
+    const double beta = rz_next / rz;
+    rz = rz_next;
+    pool.parallel_for(n, [&](std::int64_t b0, std::int64_t b1) {
+      for (std::int64_t i = b0; i < b1; ++i) v.p[i] = v.z[i] + beta * v.p[i];
+    });
+  }
+  v.iterations_last_tick += it;
+  v.iterations_total += it;
+  v.max_iterations = std::max(v.max_iterations, it);
+  if (rz > tol2 * bz) ++v.unconverged;
+
+  // v = v* + dt M^-1 f_vol(sigma)
+  for_particles(pool, n, [&](std::int64_t k) { v.y[k] = velocity_of(v.sigma, k); });
+  pool.parallel_for(n, [&](std::int64_t b0, std::int64_t b1) {
+    for (std::int64_t k = b0; k < b1; ++k) s.velocity[k] += dt * v.y[k].head<3>();
+  });
+}
+
+void prepare_volumetric(const Model& m, const State& s, Scratch& w) {
+  if (!m.elastic.enabled) return;
+  VolumeSolveScratch& v = w.volume;
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    const double minv = m.inverse_mass[i];
+    Vec4 mi(minv, minv, minv, 0.0);
+    for (int a = 0; a < 3; ++a)
+      if (m.fixed_axes[i] & (1u << a)) mi[a] = 0.0;
+    v.inverse_mass[i] = mi;
+  }
+  for (const GraspedParticle& g : s.grasped) v.inverse_mass[g.particle] = Vec4::Zero();
+  v.iterations_last_tick = 0;
+}
+
+}  // namespace lapsph

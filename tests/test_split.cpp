@@ -1,0 +1,176 @@
+// The split integrator (README Physics notes 7): explicit for the elastic force less its volumetric
+// part, linearly implicit for the volumetric part. Checked here:
+//   - the split is exact: the explicit part plus the volumetric force of the current pressure is
+//     the whole elastic force, for every law;
+//   - the implicit solve is consistent: over one substep from rest it moves the particles as the
+//     explicit integrator does, to first order in dt;
+//   - (statics against the explicit reference: tests/test_cantilever.cpp, labelled slow);
+//   - its step is the shear wave's, and a nearly incompressible block runs far past the explicit
+//     limit without blowing up;
+//   - determinism: the same bits on 1, 2 and 3 threads, and when resumed from a saved state.
+#include <gtest/gtest.h>
+
+#include <random>
+#include <sstream>
+
+#include "elastic_fixture.h"
+#include "test_scenes.h"
+
+using namespace lapsph;
+using namespace lapsph::test;
+
+namespace {
+
+std::string split_elasticity() { return R"({"damping": 0})"; }
+
+Block split_block(const std::string& material, int n = 8, double dx = 0.005) {
+  return make_block(n, n, n, dx, material, split_elasticity(), "");
+}
+
+// A smooth nonlinear deformation: affine stretch-shear plus a bend.
+std::vector<Vec3> deformed(const Model& m) {
+  Mat3 A;
+  A << 1.06, 0.04, -0.02, 0.01, 0.95, 0.03, -0.03, 0.02, 1.02;
+  std::vector<Vec3> x;
+  for (const Vec3& X : m.rest_position) x.push_back(A * X + Vec3(0, 0, 3.0 * X.x() * X.x()));
+  return x;
+}
+
+Model with_integrator(Model m, IntegratorKind k) {
+  m.integrator = k;
+  return m;
+}
+
+}  // namespace
+
+// f_explicit(split) + f_vol(pressure) = f_full, particle by particle. The operator that carries the
+// volumetric force is stored in float (the solve's tolerance is 1e-3), so the bound is float
+// rounding of each pair term, about 1e-7 of the largest force; 1e-5 leaves room for the sums.
+TEST(Split, ExplicitPartPlusPressureForceIsTheWholeElasticForce) {
+  for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.49, "density": 1000})",
+                               R"({"model": "organ_paper", "preset": "liver"})", R"({"model": "organ_hyperelastic", "preset": "liver"})",
+                               R"({"model": "organ_hyperelastic", "preset": "kidney"})"}) {
+    Block b = split_block(material);
+    const std::vector<Vec3> x = deformed(b.model);
+    const Scratch full = forces_at(with_integrator(b.model, IntegratorKind::kSymplecticEuler), x);
+    const Model sm = with_integrator(b.model, IntegratorKind::kSplit);
+    const Scratch part = forces_at(sm, x);
+    double scale = 0, worst = 0, vol = 0;
+    for (int i = 0; i < sm.particle_count(); ++i) {
+      const Vec3 fv = volumetric_force(sm.elastic, part.volume, part.volume.pressure, i);
+      scale = std::max(scale, full.force[i].norm());
+      vol = std::max(vol, fv.norm());
+      worst = std::max(worst, (part.force[i] + fv - full.force[i]).norm());
+    }
+    std::printf("  %-60s largest force %.3e N, volumetric part %.3e N, split error %.2e of it\n", material, scale, vol, worst / scale);
+    EXPECT_GT(vol, 1e-3 * scale) << "the volumetric part must carry force: " << material;
+    EXPECT_LT(worst, 1e-5 * scale) << material;
+  }
+}
+
+// One substep from rest under a prescribed deformation: the implicit volumetric update differs from
+// the explicit kick only by the pressure's change over the step (k dt J v, itself O(dt^2) from
+// rest), so the relative difference of the velocities is O(dt^2) (solved here to 1e-12 so that the
+// tolerance does not hide it): halving dt must quarter it (measured ratio 4.0; bound 3).
+TEST(Split, OneSubstepAgreesWithTheExplicitKickToFirstOrder) {
+  Block b = split_block(R"({"model": "organ_paper", "preset": "liver"})");
+  Model sm = with_integrator(b.model, IntegratorKind::kSplit);
+  sm.implicit_tolerance = 1e-12;
+  sm.implicit_max_iterations = 1000;
+  const Model em = with_integrator(b.model, IntegratorKind::kSymplecticEuler);
+  const std::vector<Vec3> x = deformed(b.model);
+  auto velocity_after = [&](const Model& m, double dt) {
+    State s;
+    s.position = x;
+    s.velocity.assign(x.size(), Vec3::Zero());
+    Scratch w = make_scratch(m);
+    ThreadPool pool(1);
+    for (Vec3& f : w.force) f.setZero();
+    if (m.integrator == IntegratorKind::kSplit) prepare_volumetric(m, s, w);
+    accumulate_elastic_forces(m, s, w, pool);
+    kick(m, w, dt, s, pool);
+    if (m.integrator == IntegratorKind::kSplit) solve_volumetric(m, dt, s, w, pool);
+    return s.velocity;
+  };
+  double rel[2];
+  const double dts[2] = {4e-6, 2e-6};
+  for (int k = 0; k < 2; ++k) {
+    const auto vs = velocity_after(sm, dts[k]), ve = velocity_after(em, dts[k]);
+    double diff = 0, norm = 0;
+    for (std::size_t i = 0; i < vs.size(); ++i) diff += (vs[i] - ve[i]).squaredNorm(), norm += ve[i].squaredNorm();
+    rel[k] = std::sqrt(diff / norm);
+    std::printf("  dt %.0e s: split vs explicit velocity after one substep differ by %.3e (relative)\n", dts[k], rel[k]);
+  }
+  EXPECT_LT(rel[0], 0.05);
+  EXPECT_GT(rel[0] / rel[1], 3.0) << "the relative difference must shrink like dt^2";
+}
+
+// The same bits for 1, 2 and 3 threads: the elastic beam at 2.5 mm (2,560 particles, so the SPH
+// loops and the solve's reduction blocks split across threads), and resumed from a saved state.
+TEST(Split, DeterministicAcrossThreadsAndResumable) {
+  const std::string text = edit(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0.0025"), "\"max_substep\": 0.00025",
+                                "\"integrator\": \"split\"");
+  auto scene = parse_scene(text, "t.json");
+  ASSERT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built.ok()) << built.error().what();
+  const Model& m = built->model;
+  ASSERT_EQ(m.integrator, IntegratorKind::kSplit);
+  SteadyClock clock;
+  auto run = [&](int threads, State s, std::int64_t ticks) {
+    Scratch w = make_scratch(m);
+    ThreadPool pool(threads);
+    RunReport r = run_loop(*built, s, w, pool, {ticks, false}, clock, {});
+    EXPECT_TRUE(r.completed) << r.failure;
+    EXPECT_GT(w.volume.iterations_total, 0) << "the solve must iterate";
+    return s;
+  };
+  const State one = run(1, initial_state(m), 10);
+  EXPECT_EQ(state_hash(one), state_hash(run(2, initial_state(m), 10)));
+  EXPECT_EQ(state_hash(one), state_hash(run(3, initial_state(m), 10)));
+  const State half = run(2, initial_state(m), 4);
+  EXPECT_EQ(state_hash(one), state_hash(run(2, half, 6))) << "a saved state resumes bit for bit";
+}
+
+// A nearly incompressible block (nu = 0.499) released from a 10 % simple shear (isochoric, as
+// tissue deforms): the split step is the shear wave's (16x the explicit bulk limit at this nu), and
+// it oscillates without a non-finite value, an inverted particle or a gain of energy: kinetic plus
+// strain energy at the end stays within the symplectic Euler's bounded oscillation of the start
+// (the implicit volumetric part only damps).
+TEST(Split, NearlyIncompressibleBlockRunsAtTheShearStep) {
+  const std::string text = R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.05, "gravity": [0, 0, 0], "integrator": "split"},
+    "elasticity": {"damping": 0},
+    "materials": {"m": {"youngs_modulus": 10000, "poisson_ratio": 0.499, "density": 1000}},
+    "bodies": [{"name": "cube", "material": "m", "spacing": 0.005,
+                "shape": {"type": "box", "center": [0, 0, 0], "size": [0.04, 0.04, 0.04]}}],
+    "fixed": [{"region": {"type": "box", "center": [0, 0, -0.02], "size": [1, 1, 0.0055]}}]})";
+  auto scene = parse_scene(text, "cube.json");
+  ASSERT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built.ok()) << built.error().what();
+  const Model& m = built->model;
+  const double split_dt = rest_stable_substep(m);
+  const double explicit_dt = rest_stable_substep(m, IntegratorKind::kSymplecticEuler);
+  std::printf("  nu 0.499: rest stable step %.3e s split, %.3e s explicit (ratio %.1f)\n", split_dt, explicit_dt, split_dt / explicit_dt);
+  EXPECT_GT(split_dt / explicit_dt, 12.0) << "sqrt((1 - nu) / (1 - 2 nu)) = 15.8 at nu = 0.499";
+  State s = initial_state(m);
+  auto energy = [&](const State& st) {
+    double kinetic = 0;
+    for (int i = 0; i < m.particle_count(); ++i) kinetic += 0.5 * m.mass[i] * st.velocity[i].squaredNorm();
+    return kinetic + elastic_energy(m, forces_at(m, st.position));
+  };
+  for (int i = 0; i < m.particle_count(); ++i) s.position[i].x() += 0.1 * (m.rest_position[i].z() + 0.0175);
+  const double initial = energy(s);
+  Scratch w = make_scratch(m);
+  ThreadPool pool(2);
+  SteadyClock clock;
+  RunReport r = run_loop(*built, s, w, pool, {built->config.ticks_total, false}, clock, {});
+  EXPECT_TRUE(r.completed) << r.failure;
+  for (int i = 0; i < m.particle_count(); ++i) ASSERT_TRUE(s.position[i].allFinite());
+  const double end = energy(s);
+  std::printf("  released from 10 %% shear: %d substeps per tick at most, %lld CG iterations, energy %.4e J (initial %.4e)\n",
+              r.max_substeps, static_cast<long long>(w.volume.iterations_total), end, initial);
+  EXPECT_LE(r.max_substeps, 4) << "the explicit integrators need 28";
+  EXPECT_LT(end, 1.05 * initial);
+}
