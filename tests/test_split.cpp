@@ -174,3 +174,58 @@ TEST(Split, NearlyIncompressibleBlockRunsAtTheShearStep) {
   EXPECT_LE(r.max_substeps, 4) << "the explicit integrators need 28";
   EXPECT_LT(end, 1.05 * initial);
 }
+
+namespace {
+
+// Steps a perturbed block at one fixed substep per tick of `dt`, the guard out of the way (a CFL
+// number far past any the scene parser accepts): stayed near rest, or blew up.
+bool runs_at(Model m, double dt, int ticks) {
+  m.tick_dt = dt, m.max_substep_dt = dt, m.min_substeps_per_tick = 1, m.cfl = 1e3;
+  State s = initial_state(m);
+  std::uint64_t seed = 12345;
+  auto noise = [&] {
+    seed = seed * 6364136223846793005ull + 1442695040888963407ull;
+    return (static_cast<double>(seed >> 11) / 9007199254740992.0 - 0.5) * 1e-7;
+  };
+  for (int i = 0; i < m.particle_count(); ++i)
+    if (m.inverse_mass[i] > 0) s.position[i] += Vec3(noise(), noise(), noise());
+  Scratch w = make_scratch(m);
+  ThreadPool pool(1);
+  const Controls c = scripted_controls(m, 0.0);
+  for (int t = 0; t < ticks; ++t) {
+    step_tick(m, c, s, w, pool, nullptr);
+    EXPECT_EQ(w.substeps_last_tick, 1) << "the guard must not subdivide the step under test";
+    if (w.failure.failed) return false;
+  }
+  for (int i = 0; i < m.particle_count(); ++i)
+    if ((s.position[i] - m.rest_position[i]).norm() > 1e-4) return false;  // grew a thousandfold: unstable
+  return true;
+}
+
+}  // namespace
+
+// The measured stability limit (validate prints it) is the real one: power iteration gives
+// omega_max of the force Jacobian, and a step 5 % past 2 / omega_max blows up from a 1e-7 m
+// perturbation within 400 steps while one 5 % below stays at rest, for velocity Verlet and for
+// the split integrator's explicit part. The heuristic guard is the same limit times a constant
+// (printed: about 0.6 of dx / c_p for velocity Verlet).
+TEST(Split, MeasuredStabilityLimitIsTheRealOne) {
+  for (IntegratorKind k : {IntegratorKind::kVelocityVerlet, IntegratorKind::kSplit}) {
+    Block b = split_block(R"({"youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000})", 6, 0.01);
+    Model m = with_integrator(b.model, k);
+    for (int i = 0; i < m.particle_count(); ++i)  // clamp the bottom layer
+      if (m.rest_position[i].z() < -0.02) m.inverse_mass[i] = 0, m.clamped[i] = 1, m.fixed_axes[i] = 7;
+    ThreadPool pool(1);
+    const double limit = 2.0 / rest_max_frequency(m, pool)[0];
+    const bool below = runs_at(m, 0.95 * limit, 400), above = runs_at(m, 1.05 * limit, 400);
+    std::printf("  %s: measured limit %.4e s, the guard's dx / c_p (CFL 1) %.4e s; 0.95x %s, 1.05x %s\n",
+                k == IntegratorKind::kSplit ? "split" : "velocity Verlet", limit, rest_stable_substep(m) / m.cfl,
+                below ? "runs" : "blows up", above ? "runs" : "blows up");
+    EXPECT_TRUE(below);
+    EXPECT_FALSE(above);
+    // "stability": "measured" puts the guard's rest step at cfl times that limit
+    Model measured = m;
+    measure_stability(measured, pool);
+    EXPECT_NEAR(rest_stable_substep(measured) / measured.cfl, limit, 1e-9 * limit);
+  }
+}

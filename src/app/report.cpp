@@ -47,7 +47,9 @@ std::string describe_model(const BuiltScene& scene) {
     if (std::isfinite(measured) && std::isfinite(config.rest_stable_dt))
       s << "stability: measured limit at rest " << measured << " s (2 / omega_max, power iteration on the "
         << (m.integrator == IntegratorKind::kSplit ? "explicit part's " : "") << "stiffness); the guard's step at CFL " << m.cfl
-        << " is " << config.rest_stable_dt / measured << " of it\n";
+        << " is " << config.rest_stable_dt / measured << " of it ("
+        << (m.stability_scale.empty() ? "the estimate dx / c_p; \"stability\": \"measured\" scales it to the measured limit"
+                                      : "scaled to the measured limit") << ")\n";
   }
   if (m.integrator == IntegratorKind::kSplit && m.elastic.enabled) {
     const double dt = m.tick_dt / std::max(m.min_substeps_per_tick, cfl_substeps);

@@ -223,6 +223,7 @@ SimulationDesc read_simulation(const std::string& file, const json* j) {
   d.cfl = o.positive("cfl", "Courant number", d.cfl);
   if (d.cfl > 1.0) fail(file, o.at("cfl"), "expected a Courant number in (0, 1], found " + fmt(d.cfl));
   d.step_policy = static_cast<StepPolicy>(o.choice("step_policy", {"adapt", "refuse"}, 0));
+  d.stability = static_cast<StabilityGuard>(o.choice("stability", {"auto", "estimate", "measured"}, 0));
   o.done();
   return d;
 }

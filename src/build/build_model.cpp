@@ -371,6 +371,13 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   m.cfl = scene.simulation.cfl;
   m.step_policy = scene.simulation.step_policy;
   precompute_elastic(m, scene.elasticity, scene.materials);
+  const StabilityGuard guard = scene.simulation.stability != StabilityGuard::kAuto ? scene.simulation.stability
+                               : m.integrator == IntegratorKind::kSplit         ? StabilityGuard::kMeasured
+                                                                                : StabilityGuard::kEstimate;
+  if (guard == StabilityGuard::kMeasured && m.elastic.enabled) {
+    ThreadPool pool(1);
+    measure_stability(m, pool);
+  }
   cfg.rest_stable_dt = rest_stable_substep(m);
   if (m.step_policy == StepPolicy::kRefuse && m.max_substep_dt > cfg.rest_stable_dt)
     return bad_input(scene.file, "simulation.max_substep",

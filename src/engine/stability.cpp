@@ -8,6 +8,13 @@
 #include "lapsph/engine/elastic.h"
 
 namespace lapsph {
+namespace {
+
+double stability_scale(const Model& m, std::int32_t body) {
+  return m.stability_scale.empty() ? 1.0 : m.stability_scale[static_cast<std::size_t>(body)];
+}
+
+}  // namespace
 
 double stable_substep(const Model& m, const Scratch& w) {
   double dt = std::numeric_limits<double>::infinity();
@@ -17,7 +24,7 @@ double stable_substep(const Model& m, const Scratch& w) {
     const BodyModel& b = m.bodies[static_cast<std::size_t>(m.body_of[i])];
     const double rho = m.mass[i] / m.volume[i];
     const double c = std::sqrt(std::max(w.wave_modulus[i], 0.0) / rho);
-    if (c > 0.0) dt = std::min(dt, m.cfl * b.spacing / c);
+    if (c > 0.0) dt = std::min(dt, m.cfl * stability_scale(m, m.body_of[i]) * b.spacing / c);
   }
   return dt;
 }
@@ -36,14 +43,33 @@ double rest_stable_substep(const Model& m, IntegratorKind integrator) {
     else
       second_piola_stress(law, Mat3::Identity(), m.elastic.settings.strain, &modulus);
     const double c = std::sqrt(modulus / law.density);
-    if (c > 0.0) dt = std::min(dt, m.cfl * b.spacing / c);
+    const double scale = integrator == m.integrator ? stability_scale(m, static_cast<std::int32_t>(&b - m.bodies.data())) : 1.0;
+    if (c > 0.0) dt = std::min(dt, m.cfl * scale * b.spacing / c);
   }
   return dt;
 }
 
+void measure_stability(Model& m, ThreadPool& pool) {
+  m.stability_scale.assign(m.bodies.size(), 1.0);
+  if (!m.elastic.enabled) return;
+  const std::vector<double> omega = rest_max_frequency(m, pool);
+  for (std::size_t b = 0; b < m.bodies.size(); ++b) {
+    const BodyModel& body = m.bodies[b];
+    if (body.count < 2 || !(omega[b] > 0.0)) continue;
+    const MaterialLaw& law = m.elastic.laws[static_cast<std::size_t>(body.material)];
+    double modulus = 0.0;
+    if (m.integrator == IntegratorKind::kSplit)
+      modulus = split_stress(law, Mat3::Identity(), m.elastic.settings.strain).rest_wave_modulus;
+    else
+      second_piola_stress(law, Mat3::Identity(), m.elastic.settings.strain, &modulus);
+    const double estimate = body.spacing / std::sqrt(modulus / law.density);  // dx / c_p
+    if (modulus > 0.0) m.stability_scale[b] = (2.0 / omega[b]) / estimate;
+  }
+}
+
 SolveEstimate estimate_volume_solve(const Model& m, double dt) {
   SolveEstimate out;
-  out.bulk_dt = rest_stable_substep(m, IntegratorKind::kSymplecticEuler);
+  out.bulk_dt = rest_stable_substep(m, IntegratorKind::kSymplecticEuler);  // the estimate, unscaled
   if (!std::isfinite(out.bulk_dt) || !(dt > 0.0)) return out;
   const double x = 2.0 * m.cfl * dt / out.bulk_dt;
   out.condition = 1.0 + x * x;

@@ -1,5 +1,6 @@
 // Real time: wall milliseconds per simulated millisecond (one haptic tick at 1 kHz), the explicit
-// reference (velocity Verlet) and the split integrator side by side in one run:
+// reference (velocity Verlet, CFL 0.3) and the split integrator (CFL 0.3 and 0.9 of its measured
+// stability limit) side by side in one run:
 //   - the default scene (the CT liver and kidney, the paper's liver law, the grasper), rendering
 //     and file outputs off, as `lapsph run` steps it;
 //   - liver cubes (the paper's liver law, clamped base, gravity) of about 1k, 5k, 20k and 100k
@@ -21,7 +22,11 @@ using namespace lapsph;
 
 namespace {
 
+// the variants compared: 0 the explicit reference as shipped (velocity Verlet, CFL 0.3 of the
+// dx / c_p estimate), 1 split at CFL 0.3 and 2 split at CFL 0.9 of the measured limit
 const char* integrator_name(int k) { return k == 0 ? "velocity_verlet" : "split"; }
+const char* variant_name(int k) { return k == 0 ? "velocity_verlet cfl 0.3" : k == 1 ? "split cfl 0.3" : "split cfl 0.9"; }
+double variant_cfl(int k) { return k == 2 ? 0.9 : 0.3; }
 
 struct Run {
   Model model;
@@ -59,10 +64,11 @@ void step_and_report(benchmark::State& st, const Model& m, RigidWorld* rigid, in
 void BM_DefaultScene(benchmark::State& st) {
   SceneDesc scene = load_scene(LAPSPH_SOURCE_DIR "/assets/scenes/default.json").value();
   scene.simulation.integrator = st.range(0) == 0 ? IntegratorKind::kVelocityVerlet : IntegratorKind::kSplit;
+  scene.simulation.cfl = variant_cfl(static_cast<int>(st.range(0)));
   scene.simulation.duration = 1.0;
   Model m = build_model(scene).value();
   auto rigid = RigidWorld::create(m);
-  st.SetLabel(integrator_name(static_cast<int>(st.range(0))));
+  st.SetLabel(variant_name(static_cast<int>(st.range(0))));
   step_and_report(st, m, rigid.get(), static_cast<int>(st.range(1)));
 }
 
@@ -71,7 +77,8 @@ void BM_LiverCube(benchmark::State& st) {
   const int edge = static_cast<int>(st.range(0));
   const double dx = 0.005, side = edge * dx;
   const std::string text = R"({"format": "lapsph-scene", "version": 1,
-    "simulation": {"gravity": [0, 0, -9.81], "integrator": ")" + std::string(integrator_name(static_cast<int>(st.range(1)))) + R"("},
+    "simulation": {"gravity": [0, 0, -9.81], "integrator": ")" + std::string(integrator_name(static_cast<int>(st.range(1)))) +
+                           R"(", "cfl": )" + std::to_string(variant_cfl(static_cast<int>(st.range(1)))) + R"(},
     "elasticity": {"damping": 5},
     "materials": {"liver": {"model": "organ_paper", "preset": "liver"}},
     "bodies": [{"name": "cube", "material": "liver", "spacing": 0.005,
@@ -80,13 +87,13 @@ void BM_LiverCube(benchmark::State& st) {
     "fixed": [{"region": {"type": "box", "center": [0, 0, )" + std::to_string(-0.5 * side) + R"(], "size": [1, 1, 0.0055]}}]})";
   SceneDesc scene = parse_scene(text, LAPSPH_SOURCE_DIR "/bench.json").value();
   Model m = build_model(scene).value();
-  st.SetLabel(integrator_name(static_cast<int>(st.range(1))));
+  st.SetLabel(variant_name(static_cast<int>(st.range(1))));
   step_and_report(st, m, nullptr, static_cast<int>(st.range(2)));
 }
 
 }  // namespace
 
-BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1}, {2}})->ArgNames({"split", "threads"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1, 2}, {2}})->ArgNames({"variant", "threads"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
 // 10^3, 17^3, 27^3, 46^3 particles: about 1k, 5k, 20k and 100k
-BENCHMARK(BM_LiverCube)->ArgsProduct({{10, 17, 27, 46}, {0, 1}, {2}})->ArgNames({"edge", "split", "threads"})->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(BM_LiverCube)->ArgsProduct({{10, 17, 27, 46}, {0, 1, 2}, {2}})->ArgNames({"edge", "variant", "threads"})->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK_MAIN();

@@ -60,8 +60,9 @@ inline Vec3 volumetric_force(const ElasticModel& e, const VolumeSolveScratch& v,
 // energy (organ_paper). The elastic force is exactly minus its gradient.
 double elastic_energy(const Model& model, const Scratch& scratch);
 
-// Stable substep from the current stiffness: dt = cfl * min_i spacing_i / c_p,i with
-// c_p = sqrt(wave_modulus / rho). Infinity when no particle is elastic.
+// Stable substep from the current stiffness: dt = cfl * min_i scale_b spacing_i / c_p,i with
+// c_p = sqrt(wave_modulus / rho) and scale_b the body's Model::stability_scale (1 unless
+// measured). Infinity when no particle is elastic.
 double stable_substep(const Model& model, const Scratch& scratch);
 
 // The CFL limit at rest, from each material's rest p-wave modulus.
@@ -74,6 +75,11 @@ double rest_stable_substep(const Model& model, IntegratorKind integrator);
 // every run). The Rayleigh quotient approaches the top from below, so after `iterations` it is a
 // slight underestimate. Symplectic Euler and velocity Verlet are stable for dt < 2 / omega.
 std::vector<double> rest_max_frequency(const Model& model, ThreadPool& pool, int iterations = 60);
+
+// Sets model.stability_scale: per body, the measured limit 2 / omega_max over the guard's estimate
+// dx / c_p at rest, for the model's integrator. The guard then steps at cfl times the measured
+// limit, still following the current stiffness through c_p.
+void measure_stability(Model& model, ThreadPool& pool);
 
 // The split integrator's pressure solve at a substep dt, estimated from the rest state: the
 // condition number of its Jacobi-preconditioned system, about 1 + (2 cfl dt / dt_bulk)^2 with

@@ -20,6 +20,11 @@ namespace lapsph {
 // implicit for the volumetric part (README Physics notes 7): the step is bound by the shear wave.
 enum class IntegratorKind { kVelocityVerlet, kSymplecticEuler, kRK2, kSplit };
 
+// Where the stability guard's limit at rest comes from: the estimate dx / c_p, or that estimate
+// scaled per body to the limit 2 / omega_max measured by power iteration at build (README
+// "Stability guard"). kAuto: measured for the split integrator, the estimate for the others.
+enum class StabilityGuard { kAuto, kEstimate, kMeasured };
+
 // What happens when the stable time step (CFL) is shorter than the scene's max_substep.
 enum class StepPolicy { kAdapt, kRefuse };
 
@@ -101,6 +106,7 @@ struct Model {
   int min_substeps_per_tick = 1;    // from max_substep; the CFL guard and the instruments' travel add more
   double max_substep_dt = 1e-3;     // s, tick_dt / min_substeps_per_tick: no substep is longer
   double cfl = 0.3;
+  std::vector<double> stability_scale;  // (bodies, or empty: 1) measured limit / (dx / c_p) at rest
   StepPolicy step_policy = StepPolicy::kAdapt;
   IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
   double implicit_tolerance = 1e-3;   // kSplit: relative residual of the pressure solve
