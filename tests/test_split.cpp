@@ -229,3 +229,97 @@ TEST(Split, MeasuredStabilityLimitIsTheRealOne) {
     EXPECT_NEAR(rest_stable_substep(measured) / measured.cfl, limit, 1e-9 * limit);
   }
 }
+
+namespace {
+
+// A ball probe (R = 5 mm) pressed 1.5 mm into a 3 x 2 x 1.2 cm pad of 10 kPa, nu = 0.45 tissue held
+// at its base, over 0.2 s, then held: the mean contact force over the hold (0.25-0.3 s), N.
+std::string press_scene(const std::string& integrator, double max_substep) {
+  std::ostringstream s;
+  s.precision(17);
+  s << R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.3, "gravity": [0, 0, 0], "integrator": ")" << integrator << R"(", "max_substep": )" << max_substep
+    << (integrator == "split" ? R"(, "cfl": 0.9)" : "") << R"(},
+    "elasticity": {"damping": 10},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.002,
+                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.03, 0.02, 0.012]}}],
+    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.0115], "size": [1, 1, 0.0015]}}],
+    "contact": {"pressure_mask": true},
+    "instruments": [{"name": "probe", "spacing": 0.001, "friction": 0.2,
+      "parts": [{"sphere": {"radius": 0.005, "center": [0, 0, 0.003]}}],
+      "trocar": [0, 0, 0.1], "direction": [0, 0, -1], "up": [0, 1, 0],
+      "keyframes": [{"time": 0.0, "insertion": 0.091}, {"time": 0.2, "insertion": 0.0935}]}]})";
+  return s.str();
+}
+
+double held_probe_force(const std::string& integrator, double max_substep, int* substeps) {
+  auto scene = parse_scene(press_scene(integrator, max_substep), "press.json");
+  EXPECT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  EXPECT_TRUE(built.ok()) << built.error().what();
+  const Model& m = built->model;
+  struct Force final : RunObserver {
+    double sum = 0;
+    int count = 0;
+    Status on_tick(const BuiltScene& b, const State& st) override {
+      const double t = state_time(b.model, st);
+      if (t >= 0.25 - 1e-9) sum += st.tools[0].contact_force.z(), ++count;
+      return Ok{};
+    }
+  } force;
+  State st = initial_state(m);
+  Scratch w = make_scratch(m);
+  ThreadPool pool(1);
+  SteadyClock clock;
+  RunReport r = run_loop(*built, st, w, pool, {built->config.ticks_total, false}, clock, {&force});
+  EXPECT_TRUE(r.completed) << r.failure;
+  *substeps = r.max_substeps;
+  return force.sum / std::max(1, force.count);
+}
+
+}  // namespace
+
+// The force the trainee feels does not depend on how the tick is divided (issue: within 10 % over
+// 1x to 4x the substeps). The split integrator holds the particles an instrument pushes in its
+// pressure solve, so the pressure they carry reaches the instrument; left free, they relieved it
+// (on the mask_drag pad the held force was 13 % low at 2 substeps a tick before that). Measured
+// now: within 0.2 % at 1x, 2x and 4x the guard's 2 substeps, and of velocity Verlet at its 12;
+// bounds 3 % and 5 %.
+TEST(Split, InstrumentForceDoesNotDependOnTheSubsteps) {
+  int n_ref = 0;
+  const double reference = held_probe_force("velocity_verlet", 1e-3, &n_ref);
+  ASSERT_GT(reference, 1e-3) << "the probe must press";
+  double first = 0;
+  for (double max_substep : {1e-3, 2.5e-4, 1.25e-4}) {  // the guard's 2 substeps, then 4 and 8
+    int n = 0;
+    const double f = held_probe_force("split", max_substep, &n);
+    std::printf("  split, %d substeps a tick: held force %.5f N (velocity Verlet, %d substeps: %.5f N, %+.2f %%)\n", n, f, n_ref, reference,
+                100 * (f / reference - 1));
+    if (first == 0) first = f;
+    EXPECT_NEAR(f, first, 0.03 * first);
+    EXPECT_NEAR(f, reference, 0.05 * reference);
+  }
+}
+
+// The particles an instrument pushes are part of the State (the solve holds them), so a run resumed
+// from a saved State in mid-press repeats the straight run bit for bit.
+TEST(Split, ResumedMidPressIsBitIdentical) {
+  auto scene = parse_scene(press_scene("split", 1e-3), "press.json");
+  ASSERT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built.ok()) << built.error().what();
+  const Model& m = built->model;
+  SteadyClock clock;
+  auto run = [&](State s, std::int64_t ticks) {
+    Scratch w = make_scratch(m);
+    ThreadPool pool(2);
+    RunReport r = run_loop(*built, s, w, pool, {ticks, false}, clock, {});
+    EXPECT_TRUE(r.completed) << r.failure;
+    return s;
+  };
+  const State straight = run(initial_state(m), 150);
+  const State half = run(initial_state(m), 120);
+  ASSERT_FALSE(half.tool_contact.empty()) << "the probe must be pushing at the save";
+  EXPECT_EQ(state_hash(run(half, 30)), state_hash(straight));
+}

@@ -87,6 +87,7 @@ void place_tools(const Model& m, const Controls& c, const State& s, double f0, d
 }
 
 void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) {
+  const bool record_contacts = m.integrator == IntegratorKind::kSplit;
   const SpatialGrid& grid = w.grid;
   const bool mask = m.contact.pressure_mask;
   double r_max = 0.0;
@@ -158,6 +159,7 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
       const double r = m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
       if (phi >= r) continue;
       ++touching;
+      if (record_contacts) w.pushed.emplace_back(j, n);
       s.position[j] += (r - phi) * n;
       const Vec3 J = impulse(s.velocity[j] - v_tool, n, m.mass[j], tool.friction);
       s.velocity[j] += J * m.inverse_mass[j];
@@ -248,7 +250,14 @@ void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, d
     for (double r : m.contact.radius) reach = std::max(reach, r);
     for (const InstrumentModel& t : m.instruments) reach = std::max(reach, reach + 2.0 * t.spacing);
     place_tools(m, c, s, f0, f1, dt, reach, w);
+    w.pushed.clear();
     tool_organ(m, s, w, last);
+    if (m.integrator == IntegratorKind::kSplit) {  // by particle; the first instrument's normal where two push
+      std::stable_sort(w.pushed.begin(), w.pushed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+      s.tool_contact.clear(), s.tool_contact_normal.clear();
+      for (const auto& [j, n] : w.pushed)
+        if (s.tool_contact.empty() || s.tool_contact.back() != j) s.tool_contact.push_back(j), s.tool_contact_normal.push_back(n);
+    }
   }
   if (m.contact.organ_organ) organ_organ(m, s, w);
   for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 0;

@@ -120,10 +120,14 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
         v.c[a] = c.cast<float>();
         v.e[a] = (Hj * d).cast<float>();
         diag += c.cwiseAbs2().cwiseProduct(v.inverse_mass[j]);
+        const double cn = c.dot(v.normal[j]);  // held along an instrument's normal (zero elsewhere)
+        diag[0] -= v.inverse_mass[j][0] * cn * cn;
       }
       const Vec4 q = Hi * e.vgrad_sum[i];
       v.q[i] = q;
-      v.diagonal_mass[i] = e.volume[i] * e.volume[i] * (diag.sum() + q.cwiseAbs2().dot(v.inverse_mass[i]));
+      const double qn = q.dot(v.normal[i]);
+      v.diagonal_mass[i] = e.volume[i] * e.volume[i] *
+                           std::max(0.0, diag.sum() + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);
       const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + fx + fy + fz;
       w.force[i] += e.volume[i] * f.head<3>();
     }

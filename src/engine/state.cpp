@@ -43,6 +43,12 @@ std::uint64_t state_hash(const State& state) {
     h.mix(&g.particle, sizeof g.particle);
     h.mix(g.local.data(), 3 * sizeof(double));
   }
+  if (!state.tool_contact.empty()) {
+    const std::uint64_t k = state.tool_contact.size();
+    h.mix(&k, sizeof k);
+    h.mix(state.tool_contact.data(), k * sizeof(std::int32_t));
+    for (const Vec3& n : state.tool_contact_normal) h.mix(n.data(), 3 * sizeof(double));
+  }
   return h.value;
 }
 

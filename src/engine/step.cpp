@@ -164,6 +164,7 @@ Scratch make_scratch(const Model& model) {
     VolumeSolveScratch& v = s.volume;
     v.pressure.assign(n, 0.0), v.tangent.assign(n, 1.0), v.gradient.assign(n, Mat43::Zero());
     v.inverse_mass.assign(n, Vec4::Zero());
+    v.normal.assign(n, Vec4::Zero());
     v.c.assign(model.elastic.neighbor.size(), Vec4f::Zero());
     v.e.assign(model.elastic.neighbor.size(), Vec4f::Zero());
     v.q.assign(n, Vec4::Zero()), v.y.assign(n, Vec4::Zero()), v.velocity.assign(n, Vec4::Zero());
@@ -182,7 +183,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
     fail(w, false, -1, "internal: step_tick needs the Bullet world of the model's instruments (RigidWorld::create)");
     return;
   }
-  if (m.integrator == IntegratorKind::kSplit) prepare_volumetric(m, s, w);
+  if (m.integrator == IntegratorKind::kSplit) prepare_volumetric(m, s, w), w.volume.iterations_last_tick = 0;
   forces(m, c, s, w, pool);
   if (!check_deformation(m, s, w)) return;
   int n = 1;
@@ -211,7 +212,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
         { StageTimer t(w, StageId::kIntegrate); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
         contact(m, c, k, n, dt, s, w);
-        if (k + 1 < n) forces(m, c, s, w, pool);
+        if (k + 1 < n) prepare_volumetric(m, s, w), forces(m, c, s, w, pool);
         break;
       case IntegratorKind::kRK2:
         {

@@ -11,8 +11,11 @@
 //   (V k^-1 + dt^2 V J M^-1 J^T V) sigma = V k^-1 sigma0 + dt V J v*
 // solved by Jacobi-preconditioned conjugate gradients from sigma0 (the pressure the State implies,
 // so a resumed run repeats the same iterations). Held particles (clamped, fixed axes, grasped) have
-// M^-1 = 0 along their held axes. Every sum is gathered, and the dot products are summed over
-// fixed blocks in a fixed order: the same bits for any thread count.
+// M^-1 = 0 along their held axes in the system, and the particles an instrument pushed in the last
+// substep (State::tool_contact) along its normal: they move with the instrument there. Every
+// sum is gathered, and the dot products are summed over fixed blocks in a fixed order: the same
+// bits for any thread count.
+#include <algorithm>
 #include <cmath>
 
 #include "lapsph/engine/elastic.h"
@@ -65,8 +68,11 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   const auto& nb = e.neighbor_begin;
 
   // the velocity change per unit dt that pressures p cause: M^-1 f_vol(p)
+  // (held along held axes, and along the instrument's normal where it pushes: M^-1 (I - n n^T))
   auto velocity_of = [&](const std::vector<double>& p, std::int64_t k) {
-    return Vec4(v.inverse_mass[k].cwiseProduct(volumetric_force4(e, v, p, k)));
+    Vec4 y = v.inverse_mass[k].cwiseProduct(volumetric_force4(e, v, p, k));
+    const Vec4& nk = v.normal[k];
+    return Vec4(y - y.dot(nk) * nk);
   };
   // (J y)_i = sum_j c_ij . (y_j - y_i), two sums (even and odd pairs) for the adds' latency
   auto divergence = [&](const std::vector<Vec4>& y, std::int64_t i) {
@@ -85,7 +91,11 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   for_particles(pool, n, [&](std::int64_t k) {
     v.sigma[k] = v.pressure[k];
     v.diagonal[k] = e.volume[k] / v.tangent[k] + dt * dt * v.diagonal_mass[k];
+    // a particle the instrument pushed moves with the instrument along its normal: as the contact
+    // left it, not as the explicit kick would take it into the instrument
     v.velocity[k] << s.velocity[k], 0.0;
+    const Vec4& nk = v.normal[k];
+    if (!nk.isZero()) v.velocity[k] -= ((dt * m.inverse_mass[k]) * w.force[k]).dot(nk.head<3>()) * nk;
   });
   for_particles(pool, n, [&](std::int64_t k) { v.y[k] = v.velocity[k] + dt * velocity_of(v.sigma, k); });
   // r = b - A sigma0 = dt V J u (the V k^-1 sigma0 terms cancel), b = V k^-1 sigma0 + dt V J v*
@@ -131,10 +141,11 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   v.max_iterations = std::max(v.max_iterations, it);
   if (rz > tol2 * bz) ++v.unconverged;
 
-  // v = v* + dt M^-1 f_vol(sigma)
-  for_particles(pool, n, [&](std::int64_t k) { v.y[k] = velocity_of(v.sigma, k); });
-  pool.parallel_for(n, [&](std::int64_t b0, std::int64_t b1) {
-    for (std::int64_t k = b0; k < b1; ++k) s.velocity[k] += dt * v.y[k].head<3>();
+  // v = v* + dt M^-1 f_vol(sigma), with the true inverse mass: a particle the solve held (grasped, or
+  // pushed by an instrument) takes its pressure force too, so the impulse with which the grasp or the
+  // contact then holds it, the instrument's reaction, includes it (constraints zero the fixed axes)
+  for_particles(pool, n, [&](std::int64_t k) {
+    s.velocity[k] += (dt * m.inverse_mass[k]) * volumetric_force4(e, v, v.sigma, k).head<3>();
   });
 }
 
@@ -149,7 +160,15 @@ void prepare_volumetric(const Model& m, const State& s, Scratch& w) {
     v.inverse_mass[i] = mi;
   }
   for (const GraspedParticle& g : s.grasped) v.inverse_mass[g.particle] = Vec4::Zero();
-  v.iterations_last_tick = 0;
+  std::fill(v.normal.begin(), v.normal.end(), Vec4::Zero());
+  for (std::size_t c = 0; c < s.tool_contact.size(); ++c) {
+    const std::int32_t j = s.tool_contact[c];
+    if (m.fixed_axes[j] || v.inverse_mass[j].isZero()) {
+      v.inverse_mass[j] = Vec4::Zero();  // held already (or along an axis as well: held whole)
+    } else {
+      v.normal[j] << s.tool_contact_normal[c], 0.0;
+    }
+  }
 }
 
 }  // namespace lapsph

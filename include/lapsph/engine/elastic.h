@@ -32,8 +32,9 @@ void accumulate_elastic_forces(const Model& model, const State& state, Scratch& 
 void accumulate_hourglass_forces(const Model& model, const State& state, Scratch& scratch, ThreadPool& pool);
 
 // The split integrator's implicit volumetric step (src/engine/volume_solve.cpp). prepare_volumetric
-// once per tick: (model, state.grasped) => (scratch.volume.inverse_mass); solve_volumetric per substep,
-// after the explicit kick: (scratch.volume from the force pass, state.velocity) => (state.velocity)
+// before each force pass: (model, state.grasped, state.tool_contact) => (scratch.volume.inverse_mass);
+// solve_volumetric per substep, after the explicit kick: (scratch.volume from the force pass,
+// state.velocity) => (state.velocity)
 void prepare_volumetric(const Model& model, const State& state, Scratch& scratch);
 void solve_volumetric(const Model& model, double dt, State& state, Scratch& scratch, ThreadPool& pool);
 

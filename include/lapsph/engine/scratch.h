@@ -58,6 +58,7 @@ struct ContactScratch {
   std::vector<std::int32_t> tool_contacts;    // (instruments) most organ particles touched in one substep
   std::vector<Vec3> contact_points;           // organ particles touching an instrument in the last substep
   std::vector<std::pair<std::int32_t, std::int32_t>> jaw_contacts;  // (instrument, particle) touching a jaw, last substep
+  std::vector<std::pair<std::int32_t, Vec3>> pushed;  // organ particles an instrument pushed this substep, with the normal
   std::int64_t pairs_tested = 0, organ_pairs = 0;  // this tick
 };
 
@@ -66,7 +67,8 @@ struct VolumeSolveScratch {
   std::vector<double> pressure;      // (n) sigma0: dU/dt at the last force pass, Pa
   std::vector<double> tangent;       // (n) k = d pressure / dt, Pa
   std::vector<Mat43> gradient;       // (n) H_i = (dt/dF)_i B_i, padded
-  std::vector<Vec4> inverse_mass;    // (n) 1/m per axis, 0 along held axes (clamped, fixed, grasped), padded
+  std::vector<Vec4> inverse_mass;    // (n) 1/m per axis, 0 along held axes (clamped, fixed, grasped, pushed), padded
+  std::vector<Vec4> normal;          // (n) State::tool_contact's normal, zero elsewhere: held along it
   std::vector<Vec4f> c, e;           // (nnz) H_i d_ij and H_j d_ij, padded (float: the solve's tolerance is far coarser)
   std::vector<Vec4> q;               // (n) H_i g_i, padded
   std::vector<double> diagonal_mass; // (n) V_i^2 sum_k |dt_i/dx_k|^2 / m_k: the dt^2 part of the Jacobi diagonal

@@ -33,13 +33,20 @@ struct State {
   std::vector<Vec3> velocity;      // (n) v, m/s
   std::vector<ToolState> tools;    // (instruments)
   std::vector<GraspedParticle> grasped;  // in the order they were grasped
+  // Split integrator only (else empty): the organ particles an instrument pushed in the last
+  // substep, in increasing order, and the instrument surface's normal there. Its pressure solve
+  // holds them along the normal, as the instrument does: free, they would relieve the pressure
+  // that the instrument feels.
+  std::vector<std::int32_t> tool_contact;
+  std::vector<Vec3> tool_contact_normal;
 };
 
 // The rest state: x = X, v = each body's initial velocity (zero for clamped particles).
 State initial_state(const Model& model);
 
 // Stable 64-bit hash: FNV-1a over tick, then every position and velocity component as the
-// IEEE-754 bytes of a double, in particle order, then the instruments and the grasped particles. Equal states give equal hashes on any run of the
+// IEEE-754 bytes of a double, in particle order, then the instruments, the grasped particles and
+// (when there are any) the particles in instrument contact. Equal states give equal hashes on any run of the
 // same build; this is what determinism tests and replay checks compare.
 std::uint64_t state_hash(const State& state);
 
