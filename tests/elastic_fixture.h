@@ -35,11 +35,17 @@ inline Block make_block(int nx, int ny, int nz, double dx, const std::string& ma
 
 inline const std::string kSoft = R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})";
 
-// Elastic (and hourglass) forces at positions x, with nothing else acting.
-inline Scratch forces_at(const Model& m, const std::vector<Vec3>& x) {
+// A state at positions x, at rest.
+inline State still_at(const std::vector<Vec3>& x) {
   State s;
   s.position = x;
   s.velocity.assign(x.size(), Vec3::Zero());
+  return s;
+}
+
+// Elastic (and hourglass) forces at positions x, with nothing else acting.
+inline Scratch forces_at(const Model& m, const std::vector<Vec3>& x) {
+  const State s = still_at(x);
   Scratch w = make_scratch(m);
   ThreadPool pool(1);
   for (Vec3& f : w.force) f.setZero();

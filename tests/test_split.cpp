@@ -80,9 +80,7 @@ TEST(Split, OneSubstepAgreesWithTheExplicitKickToFirstOrder) {
   const Model em = with_integrator(b.model, IntegratorKind::kSymplecticEuler);
   const std::vector<Vec3> x = deformed(b.model);
   auto velocity_after = [&](const Model& m, double dt) {
-    State s;
-    s.position = x;
-    s.velocity.assign(x.size(), Vec3::Zero());
+    State s = still_at(x);
     Scratch w = make_scratch(m);
     ThreadPool pool(1);
     for (Vec3& f : w.force) f.setZero();
