@@ -9,6 +9,7 @@ set(LAPSPH_TESTS
   test_sampling
   test_build_model
   test_loop
+  test_realtime
   test_free_motion
   test_determinism
   test_output
@@ -27,6 +28,7 @@ set(LAPSPH_TESTS
   test_render
   test_contact
   test_contact_slow
+  test_tradeoff
 )
 foreach(t ${LAPSPH_ENGINE_TESTS})
   add_executable(${t} ${t}.cpp)
@@ -49,11 +51,12 @@ foreach(t ${LAPSPH_TESTS})
   # the cantilever solves are long dynamic relaxations: labelled slow, and left out of the sanitizer
   # run (they exercise the same code as the fast elasticity tests, 50x slower under ASan)
   set(labels fast)
-  if(t STREQUAL "test_cantilever" OR t STREQUAL "test_contact_slow")
+  if(t STREQUAL "test_cantilever" OR t STREQUAL "test_contact_slow" OR t STREQUAL "test_tradeoff")
     set(labels slow)
   endif()
   gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS ${labels} TIMEOUT 600)
 endforeach()
 add_dependencies(test_cli lapsph)
+add_dependencies(test_tradeoff lapsph)
 target_link_libraries(test_volume PRIVATE ZLIB::ZLIB)

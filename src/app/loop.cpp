@@ -3,10 +3,12 @@
 
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <sstream>
 #include <thread>
 
 #include "lapsph/app/haptics.h"
+#include "lapsph/app/output_thread.h"
 #include "lapsph/engine/rigid.h"
 #include "lapsph/engine/step.h"
 
@@ -52,9 +54,17 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
   const double t_start = clock.now();
   const std::int64_t first_tick = state.tick;
 
+  // in real time the outputs run on their own thread; the loop's thread may hold what a writer
+  // binds to (the renderer's context) until then
+  std::optional<OutputThread> output_thread;
+  if (options.outputs_on_thread) {
+    for (RunObserver* o : observers) o->release_thread();
+    output_thread.emplace(scene, observers);
+  }
   auto output = [&](bool frame) {
     const auto t0 = std::chrono::steady_clock::now();
-    Status st = notify(observers, scene, state, tick_findings(scratch), frame);
+    Status st = output_thread ? output_thread->post(state, tick_findings(scratch), frame)
+                              : notify(observers, scene, state, tick_findings(scratch), frame);
     scratch.timers.seconds[static_cast<int>(StageId::kOutput)] +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ++scratch.timers.calls[static_cast<int>(StageId::kOutput)];
@@ -63,16 +73,24 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
 
   ScriptedDevice script;
   HapticDevice& device = options.device ? *options.device : script;
+  std::optional<HapticWatchdog> watchdog;  // real time: the force fades in wall time when a tick stalls
+  if (options.realtime && options.outputs_on_thread && !model.instruments.empty())
+    watchdog.emplace(device, config.haptics, model.tick_dt);
   std::vector<Vec3> sent(model.instruments.size());
   auto send = [&] {
     for (std::size_t t = 0; t < sent.size(); ++t) sent[t] = state.tools[t].haptic_force;
-    if (!sent.empty()) device.write(state.tick, sent);
+    if (sent.empty()) return;
+    if (watchdog) watchdog->write(state.tick, sent);
+    else device.write(state.tick, sent);
   };
-  // a failed tick: the device's force fades to zero over the fade time (the state is kept as it was)
+  // a failed tick: the device's force fades to zero over the fade time (the state is kept as it
+  // was), one write per tick of wall time in real time
   auto fade_out = [&] {
     if (model.instruments.empty()) return;
     const auto ticks = static_cast<std::int64_t>(std::ceil(config.haptics.fade / model.tick_dt));
+    const double t0 = clock.now();
     for (std::int64_t k = 0; k <= ticks; ++k) {
+      if (options.realtime && k > 0) clock.sleep_until(t0 + static_cast<double>(k) * model.tick_dt);
       for (ToolState& t : state.tools) haptic_filter(config.haptics, Vec3::Zero(), false, false, model.tick_dt, t);
       send();
     }
@@ -132,6 +150,15 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
     }
   }
 
+  if (output_thread) {
+    Status st = output_thread->finish();  // what is queued is written before the run reports
+    if (!st && r.failure.empty()) r.failure = st.error().what();
+    r.frames = output_thread->frames_written();
+    r.pacing.outputs_on_thread = true;
+    r.pacing.frames_dropped = output_thread->frames_dropped();
+    r.pacing.output_waits = output_thread->waits();
+  }
+  if (watchdog) r.pacing.stalls = watchdog->stalls(), r.pacing.lowest_gain = watchdog->lowest_gain();
   r.completed = r.failure.empty();
   r.pacing.wall_seconds = clock.now() - t_start;
   r.pacing.simulated_seconds = static_cast<double>(r.ticks) * model.tick_dt;

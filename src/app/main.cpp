@@ -19,6 +19,7 @@
 #include "lapsph/app/report.h"
 #include "lapsph/app/scene_json.h"
 #include "lapsph/app/session.h"
+#include "lapsph/app/tradeoff.h"
 #include "lapsph/organ/prepare.h"
 #include "lapsph/render/image.h"
 #include "lapsph/version.h"
@@ -52,6 +53,18 @@ usage:
       Run a scene with an instrument twice, with and without the pressure mask (eq. 11), and compare
       the first instrument's contact force: prints its roughness (total variation per second, from
       S seconds on) and writes mask_study.csv and mask_study.png to DIR (default out/mask_study).
+  lapsph tradeoff [--sweep ci|full] [--out DIR] [--threads N] [--scene FILE] [--duration S] [--index N | --list]
+  lapsph tradeoff --merge PATH... [--out DIR]
+      Measure the speed-accuracy trade: reference problems with known answers (cantilever, elastica,
+      first bending frequency, the default scene's probes and grasper against its fine explicit run)
+      over resolution x integrator x CFL. Each case writes DIR/case_NNNN.csv (default out/tradeoff):
+      error, wall seconds per simulated second, particles. Without --index every case runs, then
+      the merge writes DIR/tradeoff.csv and the Pareto plot DIR/tradeoff.png.
+        --index N      run case N alone ($SLURM_ARRAY_TASK_ID when set and --index is not given),
+                       so that a job array or GNU parallel spreads a sweep over machines
+        --list         print the sweep's cases and their indices
+        --merge PATH   collect case files (or folders of them) into DIR/tradeoff.csv and .png
+        --scene FILE   the default scene (default assets/scenes/default.json); --duration S its length
   lapsph validate SCENE
       Check a scene and print what it would build: bodies, particle counts, time steps, stages.
   lapsph prepare SOURCE --out MODEL.lapm SELECTION SAMPLING [SURFACE]
@@ -395,6 +408,93 @@ int cmd_compare(const std::vector<std::string>& a) {
   return over.empty() ? kExitOk : 3;
 }
 
+void print_tradeoff(const std::vector<TradeoffRow>& rows) {
+  std::printf("| case | problem | metric | integrator | CFL | across | particles | cost (wall s / sim s) | substeps/tick | error | vs explicit | note |\n");
+  std::printf("| ---: | --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |\n");
+  auto pct = [](double v) { return std::isfinite(v) ? std::to_string(100 * v).substr(0, 6) + " %" : std::string("-"); };
+  for (const TradeoffRow& r : rows)
+    std::printf("| %d | %s | %s | %s | %.2g | %d | %d | %.3g | %.3g | %s | %s | %s |\n", r.index, r.problem.c_str(), r.metric.c_str(), r.integrator.c_str(),
+                r.cfl, r.across, r.particles, r.cost, r.substeps_per_tick, pct(r.error).c_str(), pct(r.vs_explicit).c_str(), r.note.c_str());
+}
+
+int cmd_tradeoff(const std::vector<std::string>& a) {
+  TradeoffOptions o;
+  std::optional<int> index;
+  bool list = false, merge = false;
+  std::vector<std::string> merge_inputs;
+  std::string error;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const std::string& s = a[i];
+    auto value = [&]() -> std::optional<std::string> {
+      if (i + 1 >= a.size()) return std::nullopt;
+      return a[++i];
+    };
+    if (s == "--sweep" || s == "--out" || s == "--scene") {
+      auto v = value();
+      if (!v) return usage_error("tradeoff: " + s + ": expected a value");
+      (s == "--sweep" ? o.sweep : s == "--out" ? o.out : o.scene) = *v;
+    } else if (s == "--threads" || s == "--index") {
+      auto v = value();
+      int n = -1;
+      if (!v || std::from_chars(v->data(), v->data() + v->size(), n).ptr != v->data() + v->size() || n < 0 || (s == "--threads" && n < 1))
+        return usage_error("tradeoff: " + s + ": expected a " + (s == "--threads" ? "positive" : "non-negative") + " whole number");
+      if (s == "--threads") o.threads = n;
+      else index = n;
+    } else if (s == "--duration") {
+      auto v = value();
+      if (!v || !parse_double(s, *v, o.default_duration, error) || !(o.default_duration > 0)) return usage_error("tradeoff: --duration: expected a positive number of seconds");
+    } else if (s == "--list") {
+      list = true;
+    } else if (s == "--merge") {
+      merge = true;
+    } else if (merge && !s.empty() && s[0] != '-') {
+      merge_inputs.push_back(s);
+    } else {
+      return usage_error("tradeoff: unknown option '" + s + "'");
+    }
+  }
+  if (merge) {
+    if (merge_inputs.empty()) return usage_error("tradeoff: --merge: expected case files or folders");
+    auto rows = merge_tradeoff(merge_inputs, o.out);
+    if (!rows) return report_error(rows.error());
+    print_tradeoff(*rows);
+    std::printf("wrote %s/tradeoff.csv and tradeoff.png\n", o.out.c_str());
+    return kExitOk;
+  }
+  auto sweep = tradeoff_sweep(o.sweep);
+  if (!sweep) return report_error(sweep.error());
+  if (list) {
+    for (std::size_t k = 0; k < sweep->size(); ++k) {
+      const TradeoffCase& c = (*sweep)[k];
+      std::printf("%zu %s across=%d %s cfl=%g%s\n", k, c.problem.c_str(), c.across, c.integrator.c_str(), c.cfl, c.reference ? " (reference)" : "");
+    }
+    return kExitOk;
+  }
+  if (const char* slurm = std::getenv("SLURM_ARRAY_TASK_ID"); !index && slurm && *slurm) {
+    int n = -1;
+    const std::string v = slurm;
+    if (std::from_chars(v.data(), v.data() + v.size(), n).ptr != v.data() + v.size() || n < 0)
+      return usage_error("tradeoff: SLURM_ARRAY_TASK_ID: expected a non-negative whole number, found '" + v + "'");
+    index = n;
+  }
+  if (index) {
+    auto rows = run_tradeoff_case(o, *index);
+    if (!rows) return report_error(rows.error());
+    print_tradeoff(*rows);
+    return kExitOk;
+  }
+  for (std::size_t k = 0; k < sweep->size(); ++k) {
+    std::fprintf(stderr, "tradeoff: case %zu of %zu\n", k + 1, sweep->size());
+    auto rows = run_tradeoff_case(o, static_cast<int>(k));
+    if (!rows) return report_error(rows.error());
+  }
+  auto rows = merge_tradeoff({o.out}, o.out);
+  if (!rows) return report_error(rows.error());
+  print_tradeoff(*rows);
+  std::printf("wrote %s/tradeoff.csv and tradeoff.png\n", o.out.c_str());
+  return kExitOk;
+}
+
 int cmd_mask_study(const RunArgs& args) {
   auto scene = load_scene(args.scene);
   if (!scene) return report_error(scene.error());
@@ -424,6 +524,7 @@ int main(int argc, char** argv) {
     if (cmd == "--version") { std::cout << "lapsph " << kVersion << "\n"; return kExitOk; }
     if (cmd == "prepare") return cmd_prepare(args);
     if (cmd == "compare") return cmd_compare(args);
+    if (cmd == "tradeoff") return cmd_tradeoff(args);
     if (cmd != "run" && cmd != "validate" && cmd != "mask-study") return usage_error("unknown command '" + cmd + "'");
     std::string error;
     auto parsed = parse_run_args(args, cmd != "validate", error);

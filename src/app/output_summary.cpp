@@ -80,7 +80,10 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
        ", \"wall_seconds\": " + number(p.wall_seconds) + ", \"target_tick_rate\": " + number(p.target_tick_rate) +
        ", \"achieved_tick_rate\": " + number(p.achieved_tick_rate) + ", \"target_frame_rate\": " + number(p.target_frame_rate) +
        ", \"achieved_frame_rate\": " + number(p.achieved_frame_rate) + ", \"deadlines_missed\": " +
-       std::to_string(p.deadlines_missed) + ", \"worst_lateness\": " + number(p.worst_lateness) + "},\n";
+       std::to_string(p.deadlines_missed) + ", \"worst_lateness\": " + number(p.worst_lateness) +
+       ", \"outputs_on_thread\": " + (p.outputs_on_thread ? "true" : "false") + ", \"frames_dropped\": " +
+       std::to_string(p.frames_dropped) + ", \"output_waits\": " + std::to_string(p.output_waits) +
+       ", \"stalls\": " + std::to_string(p.stalls) + ", \"lowest_device_gain\": " + number(p.lowest_gain) + "},\n";
   s += "  \"stages\": [";
   for (std::size_t k = 0; k < config.stages.size(); ++k) {
     const Stage& st = config.stages[k];

@@ -588,6 +588,7 @@ HapticsDesc read_haptics(const std::string& file, const json* j, const std::stri
   d.max_rate = o.positive("max_rate", "force rate limit in N/s", d.max_rate);
   d.ramp = o.non_negative("ramp", "ramp-in time in s", d.ramp);
   d.fade = o.positive("fade", "fade-out time in s", d.fade);
+  d.stall = o.positive("stall", "wall time in s without a tick before the force fades (real time)", d.stall);
   d.environment_stiffness = o.non_negative("environment_stiffness", "stiffness in N/m", d.environment_stiffness);
   if (o.has("replay")) d.replay = (std::filesystem::path(directory) / o.string("replay")).lexically_normal().string();
   o.done();

@@ -148,7 +148,7 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
       << "\n";
   SteadyClock clock;
   result.report = run_loop(scene, state, scratch, pool,
-                           {config.ticks_total, options.realtime, replay ? &*replay : nullptr}, clock, observers);
+                           {config.ticks_total, options.realtime, replay ? &*replay : nullptr, options.realtime}, clock, observers);
   const RunReport& report = result.report;
   probes.reset();  // flush and close probes.csv before the summary says the run is done
   if (instruments) info.instruments = instruments->stats(), instruments.reset();

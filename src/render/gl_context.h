@@ -19,6 +19,8 @@ class GlContext {
   const std::string& platform() const { return platform_; }
   // Makes this context current on the calling thread (several renderers may live in one process).
   bool make_current() const;
+  // Releases it from the calling thread if it is current there, so that another thread can make it current.
+  void release_current() const;
 
  private:
   GlContext() = default;

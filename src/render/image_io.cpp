@@ -89,6 +89,70 @@ Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& se
   return from_bgr(m);
 }
 
+Image plot_loglog(const std::vector<ScatterSeries>& series, const std::string& title, const std::string& x_label,
+                  const std::string& y_label, int width, int height) {
+  cv::Mat m(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int left = 70, right = 20, top = 50, bottom = 55;
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0, y0 = x0, y1 = -x0;
+  auto usable = [](double v) { return std::isfinite(v) && v > 0.0; };
+  for (const ScatterSeries& s : series)
+    for (std::size_t k = 0; k < std::min(s.x.size(), s.y.size()); ++k)
+      if (usable(s.x[k]) && usable(s.y[k]))
+        x0 = std::min(x0, std::log10(s.x[k])), x1 = std::max(x1, std::log10(s.x[k])), y0 = std::min(y0, std::log10(s.y[k])),
+        y1 = std::max(y1, std::log10(s.y[k]));
+  if (!std::isfinite(x0)) x0 = 0, x1 = 1, y0 = 0, y1 = 1;
+  x0 = std::floor(x0), x1 = std::max(x0 + 1, std::ceil(x1)), y0 = std::floor(y0), y1 = std::max(y0 + 1, std::ceil(y1));
+  auto px = [&](double v) { return left + static_cast<int>(std::lround((std::log10(v) - x0) / (x1 - x0) * (width - left - right))); };
+  auto py = [&](double v) { return height - bottom - static_cast<int>(std::lround((std::log10(v) - y0) / (y1 - y0) * (height - top - bottom))); };
+  const cv::Scalar black(0, 0, 0), grey(210, 210, 210);
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  char buf[32];
+  for (double d = x0; d <= x1 + 1e-9; d += 1) {
+    const double v = std::pow(10.0, d);
+    cv::line(m, {px(v), top}, {px(v), height - bottom}, grey, 1);
+    std::snprintf(buf, sizeof buf, "%g", v);
+    cv::putText(m, buf, {px(v) - 12, height - bottom + 20}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  for (double d = y0; d <= y1 + 1e-9; d += 1) {
+    const double v = std::pow(10.0, d);
+    cv::line(m, {left, py(v)}, {width - right, py(v)}, grey, 1);
+    std::snprintf(buf, sizeof buf, "%g", v);
+    cv::putText(m, buf, {6, py(v) + 5}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  cv::rectangle(m, {left, top}, {width - right, height - bottom}, black, 1);
+  int legend = 0;
+  for (std::size_t s = 0; s < series.size(); ++s) {
+    const ScatterSeries& ss = series[s];
+    const cv::Scalar c(ss.rgb[2], ss.rgb[1], ss.rgb[0]);
+    std::vector<cv::Point> points;
+    for (std::size_t k = 0; k < std::min(ss.x.size(), ss.y.size()); ++k)
+      if (usable(ss.x[k]) && usable(ss.y[k])) points.push_back({px(ss.x[k]), py(ss.y[k])});
+    for (std::size_t k = 0; k < points.size(); ++k) {
+      cv::circle(m, points[k], 4, c, ss.joined ? cv::FILLED : 1, cv::LINE_AA);
+      if (ss.joined && k > 0) cv::line(m, points[k - 1], points[k], c, 2, cv::LINE_AA);
+    }
+    if (ss.label.empty()) continue;
+    const int ly = top + 20 + 20 * legend++;
+    cv::circle(m, {width - right - 230, ly - 5}, 4, c, ss.joined ? cv::FILLED : 1, cv::LINE_AA);
+    cv::putText(m, ss.label, {width - right - 220, ly}, font, 0.45, black, 1, cv::LINE_AA);
+  }
+  cv::putText(m, title, {left, 22}, font, 0.55, black, 1, cv::LINE_AA);
+  cv::putText(m, x_label, {width / 2 - 120, height - 12}, font, 0.45, black, 1, cv::LINE_AA);
+  cv::putText(m, y_label, {6, top - 8}, font, 0.45, black, 1, cv::LINE_AA);
+  return from_bgr(m);
+}
+
+Image stack_images(const std::vector<Image>& images) {
+  Image out;
+  for (const Image& i : images) {
+    if (out.width == 0) out.width = i.width;
+    if (i.width != out.width) continue;
+    out.height += i.height;
+    out.rgb.insert(out.rgb.end(), i.rgb.begin(), i.rgb.end());
+  }
+  return out;
+}
+
 Expected<Image> read_png(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such image");

@@ -384,6 +384,9 @@ double upload(Renderer::Impl& r, const BuiltScene& scene, const RenderDesc& d, b
 
 Renderer::Renderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Renderer::~Renderer() = default;
+void Renderer::release_thread() {
+  if (impl_->context) impl_->context->release_current();
+}
 const std::string& Renderer::gl_renderer() const { return impl_->renderer; }
 const std::string& Renderer::gl_version() const { return impl_->version; }
 double Renderer::last_skin_seconds() const { return impl_->skin_s; }

@@ -4,7 +4,11 @@
 // everything between it and the device is here.
 #pragma once
 
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "lapsph/build/build_model.h"
@@ -83,6 +87,47 @@ class ReplayDevice final : public HapticDevice {
  private:
   std::vector<std::vector<ToolControls>> rows_;  // (ticks) (instruments), from tick 0
   bool truncated_ = false;
+};
+
+// Real time: the device force in wall time. The loop's writes pass through; when no tick has ended
+// for `limits.stall` s of wall time (a stalled tick), a thread of its own fades the last force
+// linearly to zero over `limits.fade` s, writing it again every tick_dt of wall time. When ticks
+// resume, the force comes back over `limits.ramp` s from where the fade had reached. The gain scales
+// only what the device receives: the State and instruments.csv keep the simulated force, so a
+// replay has the same bits. Device writes are serialised; the device's read stays on the loop's thread.
+class HapticWatchdog {
+ public:
+  HapticWatchdog(HapticDevice& device, const HapticsDesc& limits, double tick_dt);
+  ~HapticWatchdog();
+  HapticWatchdog(const HapticWatchdog&) = delete;
+  HapticWatchdog& operator=(const HapticWatchdog&) = delete;
+
+  void write(std::int64_t tick, const std::vector<Vec3>& force);  // the loop's write after `tick`
+  std::int64_t stalls() const;      // fades begun
+  double lowest_gain() const;       // the lowest gain a write had
+
+ private:
+  using Time = std::chrono::steady_clock::time_point;
+  enum class Mode { kNormal, kFading, kRecovering };
+  double gain(Time now) const;      // under mutex_
+  void send(std::int64_t tick, const std::vector<Vec3>& force, double g);  // under mutex_
+  void run();
+
+  HapticDevice& device_;
+  HapticsDesc limits_;
+  std::chrono::duration<double> tick_dt_, stall_;
+  Mode mode_ = Mode::kNormal;
+  Time since_{};                    // when the fade or the recovery began
+  double from_ = 1.0;               // ... and the gain it began from
+  Time last_write_{};
+  std::int64_t last_tick_ = -1;
+  std::vector<Vec3> last_force_, scaled_;
+  std::int64_t stalls_ = 0;
+  double lowest_gain_ = 1.0;
+  bool stop_ = false;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::thread thread_;
 };
 
 // The header and the rows of instruments.csv (one row per instrument per tick, from tick 0).

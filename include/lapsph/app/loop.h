@@ -36,6 +36,9 @@ class RunObserver {
   virtual Status on_tick(const BuiltScene&, const State&) { return Ok{}; }   // after every tick
   // tick 0, then every k ticks; `found` is what that tick found besides the state (contacts)
   virtual Status on_frame(const BuiltScene&, const State&, const TickFindings& /*found*/) { return Ok{}; }
+  // The calling thread makes no more calls: free what is bound to it (an OpenGL context), so that
+  // another thread can make them (the output thread in real time, include/lapsph/app/output_thread.h).
+  virtual void release_thread() {}
 };
 
 struct PacingReport {
@@ -48,6 +51,11 @@ struct PacingReport {
   double achieved_frame_rate = 0.0;   // frames / wall second
   std::int64_t deadlines_missed = 0;  // realtime: ticks that ended after their wall-clock deadline
   double worst_lateness = 0.0;        // s, largest amount a tick ended past its deadline
+  bool outputs_on_thread = false;     // the outputs ran on their own thread, from snapshots
+  std::int64_t frames_dropped = 0;    // ... frames skipped because the previous one was still being written
+  std::int64_t output_waits = 0;      // ... ticks that waited for the output thread (its queue was full)
+  std::int64_t stalls = 0;            // realtime: times a tick ran past haptics.stall and the device force faded
+  double lowest_gain = 1.0;           // realtime: the lowest wall-clock gain the device force had
 };
 
 struct RunReport {
@@ -74,13 +82,18 @@ struct LoopOptions {
   std::int64_t ticks = 0;             // how many ticks to run
   bool realtime = false;
   HapticDevice* device = nullptr;     // the instruments' controls and forces (null: the scene's keyframes)
+  // The observers run on an output thread from snapshots of the State, so that writing and rendering
+  // do not stall the tick; a frame due while the last one is still being written is skipped
+  // (PacingReport::frames_dropped). With `realtime`, the device force also fades in wall time when a
+  // tick stalls (HapticWatchdog, include/lapsph/app/haptics.h). `lapsph run --realtime` sets it.
+  bool outputs_on_thread = false;
 };
 
 // Runs `options.ticks` ticks from `state`, with the Bullet world built from the model. An observer
 // error stops the run (completed = false). A non-finite position or velocity stops it before that
 // tick's output is written. After every tick the instruments' reaction forces go through the
 // safety filter (RunConfig::haptics) to the device; when a tick fails, the device gets the fade to
-// zero (HapticsDesc::fade) before the loop returns.
+// zero (HapticsDesc::fade) before the loop returns, over that much wall time in real time.
 RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, ThreadPool& pool,
                    const LoopOptions& options, Clock& clock, std::vector<RunObserver*> observers);
 

@@ -71,6 +71,7 @@ class FrameWriter final : public RunObserver {
   static Expected<std::unique_ptr<FrameWriter>> open(const BuiltScene& scene, const std::string& dir, Renderer& renderer, RenderInfo& info);
   ~FrameWriter() override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;
+  void release_thread() override { renderer_.release_thread(); }
   void finish();  // closes the video
   const std::vector<std::string>& files() const { return files_; }
   const Image& last_frame() const { return image_; }

@@ -187,6 +187,7 @@ struct HapticsDesc {
   double max_rate = 1000.0;             // N/s, rate limit
   double ramp = 0.05;                   // s, ramp-in after first contact
   double fade = 0.01;                   // s, fade to zero after a failed tick
+  double stall = 0.02;                  // s of wall time without a tick (real time) before the force fades
   double environment_stiffness = 400.0; // N/m, wall force per metre of penetration into rigid geometry
   std::string replay;                   // "" (script) or an instruments.csv recording to drive the instruments
   std::string json_path = "haptics";

@@ -24,6 +24,21 @@ struct PlotSeries {
 // A line plot with axes, tick labels, a title and a legend (drawn with OpenCV).
 Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& series, const std::string& title,
                  const std::string& x_label, const std::string& y_label, int width = 960, int height = 540);
+// Points (x_k, y_k) of one series, drawn as markers, joined by a line where `joined` (a Pareto front);
+// a series without a label has no legend entry.
+struct ScatterSeries {
+  std::string label;
+  std::vector<double> x, y;
+  std::array<std::uint8_t, 3> rgb{0, 0, 0};
+  bool joined = false;
+};
+// A log-log scatter plot with decade grid lines, a title and a legend (drawn with OpenCV). Points
+// that are not finite and positive are left out.
+Image plot_loglog(const std::vector<ScatterSeries>& series, const std::string& title, const std::string& x_label,
+                  const std::string& y_label, int width = 640, int height = 420);
+// Images of the same width, one under the other.
+Image stack_images(const std::vector<Image>& images);
+
 Expected<Image> read_png(const std::string& path);
 
 // Frames to a video file. ".mp4" asks for H.264 ("avc1"); where the OpenCV build cannot encode it,

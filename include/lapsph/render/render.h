@@ -63,6 +63,10 @@ class Renderer {
   // normals, read back from OpenGL): what was drawn, whichever side skinned it.
   Status read_surface(std::size_t organ, std::vector<Vec3>& positions, std::vector<Vec3>& normals) const;
 
+  // Frees the OpenGL context from the calling thread: the next call to render, from any thread,
+  // takes it (one thread at a time; an OpenGL context is current on one thread).
+  void release_thread();
+
   const std::string& gl_renderer() const;  // GL_RENDERER
   const std::string& gl_version() const;   // GL_VERSION
   // Seconds of the last frame's parts: skinning and normals (on the CPU, or the GPU passes' upload

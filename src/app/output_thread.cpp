@@ -1,0 +1,111 @@
+// The run's outputs on their own thread (see include/lapsph/app/output_thread.h).
+#include "lapsph/app/output_thread.h"
+
+#include <algorithm>
+
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
+
+namespace lapsph {
+
+OutputThread::OutputThread(const BuiltScene& scene, std::vector<RunObserver*> observers, std::size_t queue)
+    : scene_(scene), observers_(std::move(observers)), queue_(std::max<std::size_t>(queue, 2)) {
+  thread_ = std::thread([this] { run(); });
+}
+
+OutputThread::~OutputThread() { (void)finish(); }
+
+Status OutputThread::post(const State& state, const TickFindings& found, bool frame) {
+  std::size_t slot = 0;
+  {
+    std::unique_lock lock(mutex_);
+    if (error_) return *error_;
+    if (frame && frame_pending_) {  // the tick's own outputs (on_tick) were posted before its frame
+      ++frames_dropped_;
+      return Ok{};
+    }
+    if (count_ == queue_.size()) {
+      ++waits_;
+      space_.wait(lock, [this] { return count_ < queue_.size() || error_; });
+      if (error_) return *error_;
+    }
+    slot = head_;
+  }
+  // the slot is the producer's until it is counted: copying needs no lock (copy-assignment reuses
+  // the vectors' storage, so a steady run allocates nothing here)
+  Snapshot& s = queue_[slot];
+  s.state = state;
+  s.frame = frame;
+  s.has_grid = frame && found.contact_grid;
+  if (frame) s.contact_points.assign(found.contact_points.begin(), found.contact_points.end());
+  if (s.has_grid) s.grid = *found.contact_grid;
+  {
+    std::lock_guard lock(mutex_);
+    if (frame) frame_pending_ = true;
+    head_ = (head_ + 1) % queue_.size();
+    ++count_;
+  }
+  work_.notify_one();
+  return Ok{};
+}
+
+void OutputThread::run() {
+#ifdef __linux__
+  // below the simulation's threads: when the cores are shared, the tick wins them
+  setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
+#endif
+  std::unique_lock lock(mutex_);
+  for (;;) {
+    work_.wait(lock, [this] { return count_ > 0 || stop_; });
+    if (count_ == 0) break;  // stopped, and nothing is left
+    Snapshot& s = queue_[tail_];
+    const bool skip = error_.has_value();
+    lock.unlock();
+    Status st = Ok{};
+    if (!skip) {
+      const TickFindings found{s.contact_points, s.has_grid ? &s.grid : nullptr};
+      for (RunObserver* o : observers_) {
+        st = s.frame ? o->on_frame(scene_, s.state, found) : o->on_tick(scene_, s.state);
+        if (!st) break;
+      }
+    }
+    lock.lock();
+    if (!st && !error_) error_ = st.error();
+    if (s.frame) frame_pending_ = false, frames_written_ += st.ok() && !skip ? 1 : 0;
+    tail_ = (tail_ + 1) % queue_.size();
+    --count_;
+    space_.notify_one();
+  }
+  lock.unlock();
+  for (RunObserver* o : observers_) o->release_thread();
+}
+
+Status OutputThread::finish() {
+  {
+    std::lock_guard lock(mutex_);
+    stop_ = true;
+  }
+  work_.notify_one();
+  if (thread_.joinable()) thread_.join();
+  std::lock_guard lock(mutex_);
+  if (error_) return *error_;
+  return Ok{};
+}
+
+std::int64_t OutputThread::frames_written() const {
+  std::lock_guard lock(mutex_);
+  return frames_written_;
+}
+std::int64_t OutputThread::frames_dropped() const {
+  std::lock_guard lock(mutex_);
+  return frames_dropped_;
+}
+std::int64_t OutputThread::waits() const {
+  std::lock_guard lock(mutex_);
+  return waits_;
+}
+
+}  // namespace lapsph

@@ -1,0 +1,277 @@
+// Real-time pacing (issue: rendering and file output must not stall the haptic tick, and the safety
+// fade runs in wall time): the output thread, the wall-clock haptic watchdog, and both in the loop.
+// Nothing here asserts how long anything took. Where a test needs an output to be slower than the
+// simulation, it sleeps far longer (50 ms a frame) than the ticks it races take.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "lapsph/app/haptics.h"
+#include "lapsph/app/loop.h"
+#include "lapsph/app/session.h"
+#include "test_scenes.h"
+
+namespace fs = std::filesystem;
+using namespace lapsph;
+using lapsph::test::edit;
+using lapsph::test::kBeamScene;
+using namespace std::chrono_literals;
+
+namespace {
+
+BuiltScene build(const std::string& text) {
+  auto scene = parse_scene(text, "t.json");
+  EXPECT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  EXPECT_TRUE(built.ok()) << built.error().what();
+  return std::move(*built);
+}
+
+// Records what it is called with, and on which thread; a frame can be made slow.
+class Recorder final : public RunObserver {
+ public:
+  explicit Recorder(std::chrono::milliseconds frame_cost = 0ms) : frame_cost_(frame_cost) {}
+  Status on_tick(const BuiltScene&, const State& s) override {
+    ticks.push_back(s.tick), tip.push_back(s.position.back()), threads.push_back(std::this_thread::get_id());
+    return Ok{};
+  }
+  Status on_frame(const BuiltScene&, const State& s, const TickFindings&) override {
+    std::this_thread::sleep_for(frame_cost_);
+    frame_ticks.push_back(s.tick), threads.push_back(std::this_thread::get_id());
+    return Ok{};
+  }
+  void release_thread() override { ++releases; }
+  std::vector<std::int64_t> ticks, frame_ticks;
+  std::vector<Vec3> tip;
+  std::vector<std::thread::id> threads;
+  int releases = 0;
+
+ private:
+  std::chrono::milliseconds frame_cost_;
+};
+
+// A device that records every force it is sent, with the wall time.
+struct Write {
+  std::chrono::steady_clock::time_point at;
+  std::int64_t tick;
+  Vec3 force;
+};
+class RecordingDevice final : public HapticDevice {
+ public:
+  bool read(const Model& model, std::int64_t tick, std::vector<ToolControls>& controls) override {
+    if (tick == stall_at) std::this_thread::sleep_for(stall_for);
+    return script.read(model, tick, controls);
+  }
+  void write(std::int64_t tick, const std::vector<Vec3>& force) override {
+    std::lock_guard lock(mutex);
+    writes.push_back({std::chrono::steady_clock::now(), tick, force.at(0)});
+  }
+  std::vector<Write> snapshot() {
+    std::lock_guard lock(mutex);
+    return writes;
+  }
+  ScriptedDevice script;
+  std::int64_t stall_at = -1;
+  std::chrono::milliseconds stall_for = 0ms;
+  std::mutex mutex;
+  std::vector<Write> writes;
+};
+
+}  // namespace
+
+// The outputs on their own thread see every tick in order and the same states as in the loop; a
+// frame that is still being written when the next is due is skipped, and the simulation does not wait.
+TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
+  // frames every 5 ticks; the beam's load is a step that it has not settled from by 0.1 s
+  const BuiltScene built = build(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.08"));
+  SteadyClock clock;
+  ThreadPool pool(2);
+  auto run = [&](Recorder& rec, bool on_thread) {
+    State s = initial_state(built.model);
+    Scratch w = make_scratch(built.model);
+    LoopOptions o{built.config.ticks_total, false};
+    o.outputs_on_thread = on_thread;
+    return run_loop(built, s, w, pool, o, clock, {&rec});
+  };
+  Recorder inline_rec, threaded(50ms);
+  const RunReport a = run(inline_rec, false), b = run(threaded, true);
+  ASSERT_TRUE(a.completed && b.completed) << a.failure << b.failure;
+  EXPECT_EQ(b.final_hash, a.final_hash) << "the outputs' thread does not touch the simulation";
+  EXPECT_EQ(threaded.ticks, inline_rec.ticks) << "every tick is written, in order";
+  EXPECT_EQ(threaded.tip, inline_rec.tip) << "from snapshots equal to the states the loop had";
+  for (std::thread::id t : threaded.threads) EXPECT_NE(t, std::this_thread::get_id());
+  EXPECT_EQ(threaded.releases, 2) << "released by the loop's thread before, and by the output thread after";
+
+  // 17 frames were due (ticks 0, 5, ..., 80); at 50 ms each they do not fit into the ~ms the ticks take
+  EXPECT_EQ(static_cast<std::int64_t>(inline_rec.frame_ticks.size()), 17);
+  EXPECT_TRUE(b.pacing.outputs_on_thread);
+  EXPECT_GT(b.pacing.frames_dropped, 0);
+  EXPECT_EQ(b.frames + b.pacing.frames_dropped, 17);
+  EXPECT_EQ(static_cast<std::int64_t>(threaded.frame_ticks.size()), b.frames);
+  EXPECT_EQ(threaded.frame_ticks.front(), 0);
+  for (std::int64_t t : threaded.frame_ticks) EXPECT_EQ(t % 5, 0) << "a written frame is one that was due";
+}
+
+// An observer's error on the output thread stops the run, and the loop reports it.
+TEST(OutputThread, AnObserverErrorStopsTheRun) {
+  struct Failing final : RunObserver {
+    Status on_tick(const BuiltScene&, const State& s) override {
+      if (s.tick == 4) return internal_error("probes.csv", "write failed (disk full?)");
+      return Ok{};
+    }
+  } failing;
+  const BuiltScene built = build(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.2"));
+  State s = initial_state(built.model);
+  Scratch w = make_scratch(built.model);
+  SteadyClock clock;
+  ThreadPool pool(1);
+  LoopOptions o{built.config.ticks_total, false};
+  o.outputs_on_thread = true;
+  const RunReport r = run_loop(built, s, w, pool, o, clock, {&failing});
+  EXPECT_FALSE(r.completed);
+  EXPECT_NE(r.failure.find("disk full"), std::string::npos) << r.failure;
+  EXPECT_LT(r.ticks, 200) << "the run stopped";
+}
+
+// With no tick for `stall` s of wall time, the device force fades to zero over `fade` s, repeated
+// once per tick of wall time; when ticks resume it comes back over `ramp` s, not at once.
+TEST(HapticWatchdog, AStalledTickFadesTheForceInWallTimeAndItComesBackSmoothly) {
+  HapticsDesc limits;
+  limits.stall = 0.01, limits.fade = 0.02, limits.ramp = 0.05;
+  RecordingDevice device;
+  const Vec3 f(0, 0, 1.5);
+  std::size_t before_stall = 0;
+  {
+    HapticWatchdog dog(device, limits, 1e-3);
+    for (int k = 0; k < 5; ++k) dog.write(k, {f});
+    before_stall = device.snapshot().size();
+    std::this_thread::sleep_for(150ms);  // the tick after 4 stalls: 0.01 s to notice, 0.02 s to fade
+    for (int k = 5; k < 100; ++k) dog.write(k, {f}), std::this_thread::sleep_for(1ms);
+    EXPECT_EQ(dog.stalls(), 1);
+    EXPECT_EQ(dog.lowest_gain(), 0.0);
+  }
+  const std::vector<Write> w = device.snapshot();
+  ASSERT_EQ(before_stall, 5u);
+  for (std::size_t k = 0; k < 5; ++k) EXPECT_EQ(w[k].force, f) << "before a stall the force passes unchanged";
+  // the watchdog's writes repeat tick 4, falling, down to zero
+  std::size_t k = 5;
+  double last = f.norm();
+  for (; k < w.size() && w[k].tick == 4; ++k) {
+    EXPECT_LE(w[k].force.norm(), last + 1e-12) << "write " << k;
+    EXPECT_GE(w[k - 1].at, w[0].at);
+    last = w[k].force.norm();
+  }
+  ASSERT_GT(k, 6u) << "the watchdog wrote during the stall";
+  EXPECT_EQ(last, 0.0) << "faded to zero";
+  ASSERT_LT(k, w.size());
+  EXPECT_EQ(w[k].tick, 5);
+  EXPECT_LT(w[k].force.norm(), 0.5 * f.norm()) << "the first tick after the stall does not jump back";
+  EXPECT_EQ(w.back().force, f) << "after the ramp the force is whole again";
+  for (std::size_t j = k + 1; j < w.size(); ++j) EXPECT_GE(w[j].force.norm(), w[j - 1].force.norm() - 1e-12);
+}
+
+TEST(HapticWatchdog, TicksOnTimePassUnchanged) {
+  HapticsDesc limits;
+  limits.stall = 0.5;  // far longer than these writes are apart, however loaded the machine
+  RecordingDevice device;
+  {
+    HapticWatchdog dog(device, limits, 1e-3);
+    for (int k = 0; k < 20; ++k) dog.write(k, {Vec3(0.1 * k, 0, 0)}), std::this_thread::sleep_for(1ms);
+    EXPECT_EQ(dog.stalls(), 0);
+    EXPECT_EQ(dog.lowest_gain(), 1.0);
+  }
+  const std::vector<Write> w = device.snapshot();
+  ASSERT_EQ(w.size(), 20u);
+  for (int k = 0; k < 20; ++k) {
+    EXPECT_EQ(w[k].tick, k);
+    EXPECT_EQ(w[k].force, Vec3(0.1 * k, 0, 0));
+  }
+}
+
+// In the loop: a tick that stalls (the device's read blocks for 150 ms) fades the force the device
+// gets, but not the simulation: the State ends on the same bits as a run at full speed.
+TEST(HapticWatchdog, InTheLoopAStallFadesTheDeviceNotTheState) {
+  const BuiltScene built = build(R"({"format": "lapsph-scene", "version": 1, "name": "press",
+    "simulation": {"duration": 0.12, "haptic_rate": 1000, "gravity": [0, 0, -9.81]},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.003,
+                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.036, 0.018, 0.012]}}],
+    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.011], "size": [1, 1, 0.002]}}],
+    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": 0.001,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+                     "keyframes": [{"time": 0, "insertion": 0.093}, {"time": 0.06, "insertion": 0.097}]}],
+    "haptics": {"ramp": 0.005, "stall": 0.02, "fade": 0.01},
+    "outputs": {"probes_csv": false, "particles_vtk": false, "surfaces_vtk": false}
+  })");
+  SteadyClock clock;
+  ThreadPool pool(2);
+  auto run = [&](RecordingDevice& device, bool realtime) {
+    State s = initial_state(built.model);
+    Scratch w = make_scratch(built.model);
+    LoopOptions o{built.config.ticks_total, realtime, &device};
+    o.outputs_on_thread = realtime;
+    return run_loop(built, s, w, pool, o, clock, {});
+  };
+  RecordingDevice steady, stalled;
+  stalled.stall_at = 90, stalled.stall_for = 150ms;  // the read that starts tick 90 -> 91
+  const RunReport a = run(steady, false), b = run(stalled, true);
+  ASSERT_TRUE(a.completed && b.completed) << a.failure << b.failure;
+  EXPECT_EQ(b.final_hash, a.final_hash);
+  EXPECT_GE(b.pacing.stalls, 1);
+  EXPECT_EQ(b.pacing.lowest_gain, 0.0);
+  const std::vector<Write> w = stalled.snapshot();
+  const std::vector<Write> ref = steady.snapshot();
+  ASSERT_EQ(ref.size(), 120u);
+  ASSERT_EQ(ref[89].tick, 90);
+  ASSERT_GT(ref[89].force.norm(), 0.0) << "the probe presses the pad by tick 90";
+  // while the tick after 90 stalled, the device heard tick 90's force again, fading to zero
+  std::size_t repeats = 0;
+  bool reached_zero = false;
+  for (std::size_t k = 1; k < w.size(); ++k)
+    if (w[k].tick == 90 && w[k - 1].tick == 90) ++repeats, reached_zero |= w[k].force.norm() == 0.0;
+  EXPECT_GT(repeats, 5u);
+  EXPECT_TRUE(reached_zero);
+}
+
+// `lapsph run --realtime` renders on the output thread: the frames are the pixels the loop's own
+// thread renders, and the summary says how many frames fitted.
+TEST(Session, RealtimeRendersOnTheOutputThreadTheSamePixels) {
+  const fs::path dir = fs::temp_directory_path() / ("lapsph-realtime-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  SessionOptions o;
+  o.scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json";
+  o.duration = 0.04;  // frames due at ticks 0, 20 and 40
+  o.width = 96, o.height = 72;
+  o.threads = 2;
+  std::ostringstream log, warn;
+  o.out = (dir / "inline").string();
+  auto a = run_session(o, log, warn);
+  o.out = (dir / "realtime").string(), o.realtime = true;
+  auto b = run_session(o, log, warn);
+  ASSERT_TRUE(a && b);
+  ASSERT_TRUE(a->report.completed && b->report.completed) << a->report.failure << b->report.failure;
+  if (warn.str().find("rendering is off") != std::string::npos) GTEST_SKIP() << "no EGL here: " << warn.str();
+  EXPECT_EQ(b->report.final_hash, a->report.final_hash);
+  EXPECT_EQ(a->report.frames, 3);
+  EXPECT_GE(b->report.frames, 1);
+  EXPECT_EQ(b->report.frames + b->report.pacing.frames_dropped, 3);
+  auto slurp = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string first = slurp(dir / "inline" / "frame_000000.png");
+  EXPECT_FALSE(first.empty());
+  EXPECT_EQ(slurp(dir / "realtime" / "frame_000000.png"), first) << "tick 0 is drawn the same on either thread";
+  std::ifstream in(dir / "realtime" / "summary.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j["pacing"]["outputs_on_thread"], true);
+  EXPECT_EQ(j["frames"], b->report.frames);
+  fs::remove_all(dir);
+}
