@@ -83,6 +83,19 @@ TEST(SceneParse, TruncatedJson) {
   EXPECT_NE(e.message.find("malformed JSON"), std::string::npos) << e.message;
 }
 
+// Hostile JSON (a fuzzing run's findings): a number past a double's range is bad input naming the
+// file, not an internal error; nesting 100,000 deep is refused while parsing (it took 198 s and
+// 14.8 GB when every level was parsed).
+TEST(SceneParse, NumberOverflowAndDeepNestingAreBadInput) {
+  expect_error(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": 1e400"), "", "number overflow");
+  const std::string deep = "{\"format\": \"lapsph-scene\", \"version\": 1, \"x\": " + std::string(100000, '[') + std::string(100000, ']') + "}";
+  const Error e = parse_error(deep);
+  EXPECT_EQ(e.kind, ErrorKind::kBadInput);
+  EXPECT_EQ(e.file, "scenes/bad.json");
+  EXPECT_EQ(e.path.rfind("x[0][0][0]", 0), 0u) << "the path to where it got too deep: " << e.path;
+  EXPECT_NE(e.message.find("nested more than 64 deep"), std::string::npos) << e.message;
+}
+
 TEST(SceneParse, WrongType) {
   expect_error(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": \"fine\""), "bodies[0].spacing",
                "expected a number, found string \"fine\"");

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -339,5 +340,114 @@ TEST(Nrrd, BadInputNamesTheField) {
   ASSERT_TRUE(good.ok()) << good.error().what();
   EXPECT_NEAR(good->voxel_volume(), 6e-9, 1e-18);
   EXPECT_FALSE(read_volume((dir / "v.mha").string()).ok()) << "unknown formats are refused by name";
+  fs::remove_all(dir);
+}
+
+// Hostile headers (a fuzzing run's findings): a header that claims more voxels than the limit, or
+// more data than the file holds, is refused naming the field, before anything of the claimed size
+// is allocated. Each case is checked to cost less than 100 MB (the process's peak resident size).
+namespace {
+
+long peak_rss_kb() {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return std::stol(line.substr(6));
+  return 0;
+}
+
+// A NIfTI-1 header (352 bytes: 348 and the extension flag), uint8, 1 mm voxels, with these dims.
+std::string nifti1_header(std::int16_t nx, std::int16_t ny, std::int16_t nz) {
+  std::string h(352, '\0');
+  auto put = [&](int at, auto value) { std::memcpy(h.data() + at, &value, sizeof value); };
+  put(0, std::int32_t{348});
+  put(40, std::int16_t{3}), put(42, nx), put(44, ny), put(46, nz), put(48, std::int16_t{1}), put(50, std::int16_t{1});
+  put(70, std::int16_t{2}), put(72, std::int16_t{8});
+  for (int k = 0; k < 4; ++k) put(76 + 4 * k, 1.0f);
+  put(108, 352.0f);
+  std::memcpy(h.data() + 344, "n+1", 4);
+  return h;
+}
+
+}  // namespace
+
+TEST(HostileHeaders, ClaimsBeyondTheFileOrTheLimitAreRefusedByField) {
+  const fs::path dir = scratch_dir();
+  // made first, so that the 64 MiB the test compresses is not counted below
+  const std::string bomb = gzip_bytes(std::string(64u << 20, '\1'), dir);
+  const long rss0 = peak_rss_kb();
+  // 32767^3 voxels claimed by a 352-byte file: past the 2^30 limit
+  std::ofstream(dir / "huge.nii", std::ios::binary) << nifti1_header(32767, 32767, 32767);
+  auto huge = read_nifti((dir / "huge.nii").string());
+  ASSERT_FALSE(huge.ok());
+  EXPECT_EQ(huge.error().kind, ErrorKind::kBadInput);
+  EXPECT_EQ(huge.error().path, "dim");
+  EXPECT_NE(huge.error().message.find("more than the limit"), std::string::npos) << huge.error().what();
+  // 1000^3 (within the limit) claimed by an uncompressed file that holds 10 bytes of data
+  std::ofstream(dir / "short.nii", std::ios::binary) << nifti1_header(1000, 1000, 1000) + std::string(10, '\1');
+  auto shortfile = read_nifti((dir / "short.nii").string());
+  ASSERT_FALSE(shortfile.ok());
+  EXPECT_EQ(shortfile.error().path, "dim");
+  EXPECT_NE(shortfile.error().message.find("but the file holds 362 bytes"), std::string::npos) << shortfile.error().what();
+  // ... and by a compressed one: read in pieces, so refused as truncated without a 1 GB buffer
+  {
+    const std::string raw = nifti1_header(1000, 1000, 1000) + std::string(10, '\1');
+    gzFile g = gzopen((dir / "short.nii.gz").string().c_str(), "wb6");
+    gzwrite(g, raw.data(), static_cast<unsigned>(raw.size()));
+    gzclose(g);
+  }
+  auto shortgz = read_nifti((dir / "short.nii.gz").string());
+  ASSERT_FALSE(shortgz.ok());
+  EXPECT_NE(shortgz.error().message.find("truncated: expected 1000000000 bytes"), std::string::npos) << shortgz.error().what();
+  // NIfTI-2 dims whose product overflows 64 bits
+  {
+    std::string h(544, '\0');
+    auto put = [&](int at, auto value) { std::memcpy(h.data() + at, &value, sizeof value); };
+    put(0, std::int32_t{540});
+    std::memcpy(h.data() + 4, "n+2", 4);
+    put(12, std::int16_t{2});
+    const std::int64_t dims[4] = {3, std::int64_t{1} << 62, 2, 2};
+    for (int k = 0; k < 4; ++k) put(16 + 8 * k, dims[k]);
+    for (int k = 0; k < 4; ++k) put(104 + 8 * k, 1.0);
+    put(168, std::int64_t{544});
+    std::ofstream(dir / "overflow.nii", std::ios::binary) << h;
+  }
+  auto overflow = read_nifti((dir / "overflow.nii").string());
+  ASSERT_FALSE(overflow.ok());
+  EXPECT_EQ(overflow.error().path, "dim");
+  // NRRD and MetaImage sizes past 2^32, and data files that are devices
+  auto nrrd = [&](const std::string& text) {
+    std::ofstream(dir / "v.nhdr", std::ios::binary) << text;
+    return read_volume((dir / "v.nhdr").string());
+  };
+  auto sizes = nrrd("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4294967296 4294967296 1\nencoding: raw\nspacings: 1 1 1\n\n");
+  ASSERT_FALSE(sizes.ok());
+  EXPECT_EQ(sizes.error().path, "sizes");
+  auto huge_sizes = nrrd("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1e30 1 1\nencoding: raw\nspacings: 1 1 1\n\n");
+  ASSERT_FALSE(huge_sizes.ok());
+  EXPECT_EQ(huge_sizes.error().path, "sizes");
+  auto device = nrrd("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\nspacings: 1 1 1\ndata file: /dev/zero\n\n");
+  ASSERT_FALSE(device.ok());
+  EXPECT_EQ(device.error().path, "data file");
+  EXPECT_NE(device.error().message.find("not a regular file"), std::string::npos) << device.error().what();
+  auto folder = nrrd("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\nspacings: 1 1 1\ndata file: /\n\n");
+  ASSERT_FALSE(folder.ok());
+  EXPECT_EQ(folder.error().path, "data file");
+  std::ofstream(dir / "v.mhd", std::ios::binary) << "ObjectType = Image\nNDims = 3\nDimSize = 4 4 4\nElementType = MET_UCHAR\nElementDataFile = /dev/zero\n";
+  auto mhd = read_volume((dir / "v.mhd").string());
+  ASSERT_FALSE(mhd.ok());
+  EXPECT_EQ(mhd.error().path, "ElementDataFile");
+  std::ofstream(dir / "w.mhd", std::ios::binary) << "ObjectType = Image\nNDims = 3\nDimSize = 4294967296 4294967296 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
+  auto mhd_sizes = read_volume((dir / "w.mhd").string());
+  ASSERT_FALSE(mhd_sizes.ok());
+  EXPECT_EQ(mhd_sizes.error().path, "DimSize");
+  // a gzip NRRD declaring 8 voxels whose stream inflates to 64 MiB: only the declared bytes are inflated
+  {
+    auto inflated = nrrd("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: gzip\nspacings: 1 1 1\n\n" + bomb);
+    ASSERT_TRUE(inflated.ok()) << inflated.error().what();
+    EXPECT_EQ(inflated->values.size(), 8u);
+  }
+  const long grown_mb = (peak_rss_kb() - rss0) / 1024;
+  std::printf("  peak resident size grew by %ld MB over these files\n", grown_mb);
+  EXPECT_LT(grown_mb, 100);
   fs::remove_all(dir);
 }

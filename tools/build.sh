@@ -7,7 +7,8 @@ cd "$(dirname "$0")/.."
 kind="${1:-release}"
 case "$kind" in
   release) dir=build; flags=(-DCMAKE_BUILD_TYPE=Release) ;;
-  asan) dir=build-asan; flags=(-DCMAKE_BUILD_TYPE=RelWithDebInfo -DLAPSPH_SANITIZE=ON -DLAPSPH_BUILD_BENCH=OFF) ;;
+  # -g1: line tables for the sanitizers' stack traces, at a fraction of full debug information's build time
+  asan) dir=build-asan; flags=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O2 -g1 -DNDEBUG" -DLAPSPH_SANITIZE=ON -DLAPSPH_BUILD_BENCH=OFF) ;;
   *) echo "usage: tools/build.sh [release|asan]" >&2; exit 2 ;;
 esac
 if [ ! -f "$dir/build.ninja" ]; then

@@ -611,12 +611,20 @@ OutputDesc read_outputs(const std::string& file, const json* j, double haptic_ra
   return d;
 }
 
+// Objects and arrays nested deeper than a scene ever needs (its deepest is about 6) are refused
+// while parsing: a hostile file nested 100,000 deep would otherwise cost time quadratic in the depth.
+constexpr std::size_t kMaxSceneDepth = 64;
+struct TooDeep {
+  std::string path;
+};
+
 // Tracks the path of every object and array while parsing, to report duplicate keys by path.
 class DuplicateKeyCheck {
  public:
   explicit DuplicateKeyCheck(std::string* first) : first_(first) {}
-  bool operator()(int, json::parse_event_t e, json& value) {
+  bool operator()(int depth, json::parse_event_t e, json& value) {
     using E = json::parse_event_t;
+    if (depth > static_cast<int>(kMaxSceneDepth) || stack_.size() >= kMaxSceneDepth) throw TooDeep{stack_.empty() ? "" : stack_.back().path};
     if (e == E::object_start || e == E::array_start) {
       std::string path = child_path();
       stack_.push_back({e == E::object_start, path, {}, -1, ""});
@@ -661,6 +669,12 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
     auto at = what.find("parse error");
     what = at == std::string::npos ? what : what.substr(at);
     fail(file, "", "malformed JSON: " + what);
+  } catch (const json::out_of_range& e) {  // a number beyond a double's range, such as 1e400
+    std::string what = e.what();
+    auto at = what.find("number overflow");
+    fail(file, "", "malformed JSON: " + (at == std::string::npos ? what : what.substr(at)) + " (beyond the range of a double)");
+  } catch (const TooDeep& e) {
+    fail(file, e.path, "objects and arrays are nested more than " + std::to_string(kMaxSceneDepth) + " deep; a scene needs far fewer");
   }
   if (!duplicate.empty()) fail(file, duplicate, "duplicate key; each key may appear once in an object");
 

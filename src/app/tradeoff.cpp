@@ -317,7 +317,7 @@ void plot(const std::vector<TradeoffRow>& rows, const std::string& path, Status&
       double best = std::numeric_limits<double>::infinity();
       for (const auto& [x, y] : pts) {
         all.x.push_back(x), all.y.push_back(y);
-        if (y < best) best = y, front.x.push_back(x), front.y.push_back(y);
+        if (y < best * (1 - 1e-3)) best = y, front.x.push_back(x), front.y.push_back(y);  // better by more than rounding
       }
       series.push_back(all), series.push_back(front);
     }

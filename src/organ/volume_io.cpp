@@ -46,6 +46,7 @@ class GzFile {
     return static_cast<long long>(done);
   }
   bool write(const void* data, std::size_t n) { return gzwrite(f_, data, static_cast<unsigned>(n)) == static_cast<int>(n); }
+  bool compressed() const { return gzdirect(f_) == 0; }  // a gzip stream (a plain file reads through)
 
  private:
   gzFile f_;
@@ -86,8 +87,10 @@ Mat3 quaternion_rotation(double b, double c, double d) {
   return R;
 }
 
-// Inflates a whole gzip or zlib stream held in memory; false when it is corrupt or cut short.
-bool gunzip(const unsigned char* data, std::size_t size, std::vector<unsigned char>& out) {
+// Inflates a gzip or zlib stream held in memory, up to `limit` bytes (what the header declares: more
+// is never needed, so a stream that inflates far past it costs nothing); false when it is corrupt or
+// cut short before the limit.
+bool gunzip(const unsigned char* data, std::size_t size, std::vector<unsigned char>& out, std::size_t limit) {
   z_stream z{};
   if (inflateInit2(&z, 32 + MAX_WBITS) != Z_OK) return false;  // 32: detect the gzip or zlib header
   z.next_in = const_cast<unsigned char*>(data);
@@ -99,9 +102,11 @@ bool gunzip(const unsigned char* data, std::size_t size, std::vector<unsigned ch
     z.avail_out = sizeof buf;
     r = inflate(&z, Z_NO_FLUSH);
     out.insert(out.end(), buf, buf + (sizeof buf - z.avail_out));
+    if (out.size() >= limit) break;
     if (r == Z_BUF_ERROR && z.avail_in == 0) break;  // input ended before the stream did
   }
   inflateEnd(&z);
+  if (out.size() >= limit) return out.resize(limit), true;
   return r == Z_STREAM_END;
 }
 
@@ -127,20 +132,44 @@ std::vector<double> numbers_in(const std::string& s) {
   return v;
 }
 
-// "4 3 2" -> the volume's dims, refused unless three positive whole numbers.
-Status parse_sizes(const std::string& path, const char* key, const std::string& text, Volume& v) {
-  const std::vector<double> n = numbers_in(text);
-  if (n.size() != 3) return bad_input(path, key, "expected 3 sizes, found \"" + text + "\"");
-  for (int k = 0; k < 3; ++k) {
-    if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, key, "expected positive whole sizes, found \"" + text + "\"");
-    v.dims[k] = static_cast<std::int64_t>(n[k]);
-  }
+// Three positive sizes whose product, computed without overflow, is at most kMaxVolumeVoxels.
+Status check_dims(const std::string& path, const std::string& key, const std::array<std::int64_t, 3>& dims) {
+  std::int64_t total = 1;
+  for (std::int64_t d : dims)
+    if (d < 1 || __builtin_mul_overflow(total, d, &total) || total > kMaxVolumeVoxels)
+      return bad_input(path, key, "the header claims " + std::to_string(dims[0]) + " x " + std::to_string(dims[1]) + " x " +
+                                      std::to_string(dims[2]) + " voxels, more than the limit of 2^30 (4 GiB of voxel values)");
   return Ok{};
 }
 
+// "4 3 2" -> the volume's dims, refused unless three positive whole numbers within check_dims.
+Status parse_sizes(const std::string& path, const char* key, const std::string& text, Volume& v) {
+  const std::vector<double> n = numbers_in(text);
+  if (n.size() != 3) return bad_input(path, key, "expected 3 sizes, found \"" + text.substr(0, 80) + "\"");
+  for (int k = 0; k < 3; ++k) {
+    if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, key, "expected positive whole sizes, found \"" + text.substr(0, 80) + "\"");
+    // above the limit, the cast could overflow: clamp, and let check_dims refuse it
+    v.dims[k] = n[k] > static_cast<double>(kMaxVolumeVoxels) ? kMaxVolumeVoxels + 1 : static_cast<std::int64_t>(n[k]);
+  }
+  return check_dims(path, key, v.dims);
+}
+
+// A detached data file: a regular file (not a device such as /dev/zero, not a folder), read whole.
+Status read_data_file(const std::string& path, const char* key, const std::string& file, std::string& payload) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) return bad_input(path, key, file + " is not a regular file");
+  std::ifstream d(file, std::ios::binary);
+  if (!d) return bad_input(path, key, "cannot read " + file);
+  payload.assign((std::istreambuf_iterator<char>(d)), std::istreambuf_iterator<char>());
+  return Ok{};
+}
+
+// Bytes of voxel data the dims need (check_dims keeps this within 8 GiB).
+std::size_t voxel_bytes(const Volume& v, int bytes_per) { return static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes_per); }
+
 // The decoded voxel bytes -> v.values, refused when there are fewer than the dims need.
 Status fill_voxels(const std::string& path, const std::vector<unsigned char>& raw, int datatype, int bytes_per, Volume& v) {
-  const std::size_t want = static_cast<std::size_t>(v.count()) * static_cast<std::size_t>(bytes_per);
+  const std::size_t want = voxel_bytes(v, bytes_per);
   if (raw.size() < want)
     return bad_input(path, "", "truncated: expected " + std::to_string(want) + " bytes of voxel data, found " + std::to_string(raw.size()));
   v.values.resize(static_cast<std::size_t>(v.count()));
@@ -230,9 +259,7 @@ Expected<Volume> read_nrrd(const std::string& path) {
   std::string payload;
   if (field.count("data file")) {
     const auto file = (std::filesystem::path(path).parent_path() / field["data file"]).string();
-    std::ifstream d(file, std::ios::binary);
-    if (!d) return bad_input(path, "data file", "cannot read " + file);
-    payload.assign((std::istreambuf_iterator<char>(d)), std::istreambuf_iterator<char>());
+    if (Status st = read_data_file(path, "data file", file, payload); !st) return st.error();
   } else {
     if (data_start == std::string::npos) return bad_input(path, "", "truncated: the header has no blank line, so no data follows");
     payload = bytes.substr(data_start);
@@ -240,7 +267,7 @@ Expected<Volume> read_nrrd(const std::string& path) {
   const std::string encoding = field.count("encoding") ? field["encoding"] : "raw";
   std::vector<unsigned char> raw;
   if (encoding == "gzip" || encoding == "gz") {
-    if (!gunzip(reinterpret_cast<const unsigned char*>(payload.data()), payload.size(), raw))
+    if (!gunzip(reinterpret_cast<const unsigned char*>(payload.data()), payload.size(), raw, voxel_bytes(v, bytes_per)))
       return bad_input(path, "encoding", "the gzip data is corrupt or truncated");
   } else if (encoding == "raw") {
     raw.assign(payload.begin(), payload.end());
@@ -339,14 +366,12 @@ Expected<Volume> read_metaimage(const std::string& path) {
     payload = bytes.substr(data_start);
   } else {
     const auto file = (std::filesystem::path(path).parent_path() / *data_file).string();
-    std::ifstream d(file, std::ios::binary);
-    if (!d) return bad_input(path, "ElementDataFile", "cannot read " + file);
-    payload.assign((std::istreambuf_iterator<char>(d)), std::istreambuf_iterator<char>());
+    if (Status st = read_data_file(path, "ElementDataFile", file, payload); !st) return st.error();
   }
   std::vector<unsigned char> raw;
   const bool compressed = field.count("CompressedData") && (field["CompressedData"] == "True" || field["CompressedData"] == "true");
   if (compressed) {
-    if (!gunzip(reinterpret_cast<const unsigned char*>(payload.data()), payload.size(), raw))
+    if (!gunzip(reinterpret_cast<const unsigned char*>(payload.data()), payload.size(), raw, voxel_bytes(v, bytes_per)))
       return bad_input(path, "CompressedData", "the zlib data is corrupt or truncated");
   } else {
     raw.assign(payload.begin(), payload.end());
@@ -419,6 +444,7 @@ Expected<Volume> read_nifti(const std::string& path) {
     if (dim[k] < 1) return bad_input(path, "dim[" + std::to_string(k) + "]", "expected a positive size, found " + std::to_string(dim[k]));
     v.dims[k - 1] = dim[k];
   }
+  if (Status st = check_dims(path, "dim", v.dims); !st) return st.error();
   const int bytes = datatype_bytes(datatype);
   if (!bytes) return bad_input(path, "datatype", "unsupported datatype code " + std::to_string(datatype) + " (expected an integer or float scalar type)");
   for (int k = 1; k <= 3; ++k)
@@ -447,16 +473,36 @@ Expected<Volume> read_nifti(const std::string& path) {
 
   // voxel data from vox_offset
   const std::int64_t header_bytes = sizeof_hdr;
+  if (!std::isfinite(vox_offset) || vox_offset > static_cast<double>(std::int64_t{1} << 40))
+    return bad_input(path, "vox_offset", "expected the byte offset of the voxel data, found " + num(vox_offset));
   if (vox_offset < header_bytes) vox_offset = static_cast<double>(header_bytes);
-  std::vector<unsigned char> skip(static_cast<std::size_t>(vox_offset) - static_cast<std::size_t>(header_bytes));
-  if (!skip.empty() && in.read(skip.data(), skip.size()) != static_cast<long long>(skip.size()))
-    return bad_input(path, "vox_offset", "truncated before the voxel data starts");
   const std::int64_t n = v.count();
-  std::vector<unsigned char> raw(static_cast<std::size_t>(n) * static_cast<std::size_t>(bytes));
-  const long long read = in.read(raw.data(), raw.size());
-  if (read < 0) return bad_input(path, "", "corrupt compressed data (the gzip stream is damaged)");
-  if (read < static_cast<long long>(raw.size()))
-    return bad_input(path, "", "truncated: expected " + std::to_string(raw.size()) + " bytes of voxel data for " + std::to_string(v.dims[0]) +
+  const std::size_t want = voxel_bytes(v, bytes);
+  const auto offset = static_cast<std::uintmax_t>(vox_offset);
+  // an uncompressed file must hold what its header claims; a compressed one is read in pieces, so
+  // memory follows the data that is really there, not the claim
+  const std::uintmax_t file_size = std::filesystem::file_size(path, ec);
+  if (!in.compressed() && !ec && offset + want > file_size)
+    return bad_input(path, "dim", "the header claims " + std::to_string(want) + " bytes of voxel data from byte " + std::to_string(offset) +
+                                      ", but the file holds " + std::to_string(file_size) + " bytes");
+  for (std::uintmax_t skipped = static_cast<std::uintmax_t>(header_bytes); skipped < offset;) {
+    unsigned char buf[1 << 14];
+    const std::size_t chunk = static_cast<std::size_t>(std::min<std::uintmax_t>(sizeof buf, offset - skipped));
+    if (in.read(buf, chunk) != static_cast<long long>(chunk)) return bad_input(path, "vox_offset", "truncated before the voxel data starts");
+    skipped += chunk;
+  }
+  std::vector<unsigned char> raw;
+  long long read = 0;
+  for (std::size_t chunk = std::min<std::size_t>(want, 16u << 20); static_cast<std::size_t>(read) < want;
+       chunk = std::min<std::size_t>(want - static_cast<std::size_t>(read), 2 * chunk)) {
+    raw.resize(static_cast<std::size_t>(read) + chunk);
+    const long long got = in.read(raw.data() + read, chunk);
+    if (got < 0) return bad_input(path, "", "corrupt compressed data (the gzip stream is damaged)");
+    read += got;
+    if (got < static_cast<long long>(chunk)) break;
+  }
+  if (static_cast<std::size_t>(read) < want)
+    return bad_input(path, "", "truncated: expected " + std::to_string(want) + " bytes of voxel data for " + std::to_string(v.dims[0]) +
                                    "x" + std::to_string(v.dims[1]) + "x" + std::to_string(v.dims[2]) + " voxels, found " + std::to_string(read));
   const bool scaled = slope != 0.0 && std::isfinite(slope) && !(slope == 1.0 && inter == 0.0);
   v.values.resize(static_cast<std::size_t>(n));

@@ -111,7 +111,7 @@ Image plot_loglog(const std::vector<ScatterSeries>& series, const std::string& t
     const double v = std::pow(10.0, d);
     cv::line(m, {px(v), top}, {px(v), height - bottom}, grey, 1);
     std::snprintf(buf, sizeof buf, "%g", v);
-    cv::putText(m, buf, {px(v) - 12, height - bottom + 20}, font, 0.45, black, 1, cv::LINE_AA);
+    cv::putText(m, buf, {std::min(px(v) - 12, width - 40), height - bottom + 20}, font, 0.45, black, 1, cv::LINE_AA);
   }
   for (double d = y0; d <= y1 + 1e-9; d += 1) {
     const double v = std::pow(10.0, d);

@@ -16,6 +16,10 @@
 
 namespace lapsph {
 
+// The most voxels a volume may have: 2^30, 4 GiB of voxel values (a whole-body CT at 0.5 mm is
+// about 2^30). A header that claims more is refused before anything is allocated.
+inline constexpr std::int64_t kMaxVolumeVoxels = std::int64_t{1} << 30;
+
 struct Volume {
   std::string file;
   std::array<std::int64_t, 3> dims{0, 0, 0};  // voxels along i, j, k
@@ -23,6 +27,7 @@ struct Volume {
   Vec3 origin = Vec3::Zero();                 // patient position of voxel (0, 0, 0)'s centre, m
   std::vector<float> values;                  // i fastest, then j, then k
 
+  // the readers keep dims positive with a product of at most kMaxVolumeVoxels
   std::int64_t count() const { return dims[0] * dims[1] * dims[2]; }
   std::int64_t index(std::int64_t i, std::int64_t j, std::int64_t k) const { return (k * dims[1] + j) * dims[0] + i; }
   Vec3 position(double i, double j, double k) const { return linear * Vec3(i, j, k) + origin; }
