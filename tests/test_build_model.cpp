@@ -157,3 +157,22 @@ TEST(BuildModel, ThePlanNamesTheEnginesStagesAsTheStepDoes) {
                      StageId::kVolumeSolve, StageId::kConstraints, StageId::kContact})
     EXPECT_EQ(stage(*m, stage_name(id)).name, stage_name(id));
 }
+
+// An absurd instrument spacing (1e-7 m: a fuzzing run's finding, which grew until memory ran out) is
+// refused before sampling, naming the instrument's spacing, for a sphere part and a mesh part alike;
+// the spacing scenes use builds.
+TEST(BuildModel, AnInstrumentSpacingTooFineForMemoryIsRefusedByName) {
+  const std::string shaft = std::string(LAPSPH_SOURCE_DIR) + "/assets/data/lapgym/instrument_shaft.stl";
+  for (const std::string& part : {std::string(R"({"sphere": {"radius": 0.005}})"), R"({"mesh": ")" + shaft + "\"}"}) {
+    const std::string scene = edit(kBeamScene, R"("probes":)", R"("instruments": [{"name": "t", "parts": [)" + part + R"(], "spacing": SPACING,
+        "trocar": [0, 0, 0.2], "direction": [0, 0, -1], "keyframes": [{"time": 0, "insertion": 0.05}]}],
+      "probes":)");
+    auto fine = build(edit(scene, "SPACING", "1e-7"));
+    ASSERT_FALSE(fine.ok()) << part;
+    EXPECT_EQ(fine.error().kind, ErrorKind::kBadInput);
+    EXPECT_EQ(fine.error().path, "instruments[0].spacing") << fine.error().what();
+    EXPECT_NE(fine.error().message.find("more than the limit"), std::string::npos) << fine.error().what();
+    auto usual = build(edit(scene, "SPACING", "0.0015"));
+    EXPECT_TRUE(usual.ok()) << usual.error().what();
+  }
+}

@@ -60,6 +60,31 @@ TEST(PatchTest, UncorrectedSpikyKernelIsInconsistent) {
   }
 }
 
+// The precomputed pair gradients d_ij = V_j grad W(X_i - X_j) (eq. 7): every pair is stored both
+// ways, with d_ij / V_j = -d_ji / V_i (the kernel's gradient is odd), to rounding, with the
+// correction on or off (it is applied per particle, L_i, not folded into d_ij), whatever the volumes.
+TEST(PatchTest, PrecomputedPairGradientsAreStoredBothWaysAndAntisymmetric) {
+  for (const char* settings : {R"({"correction": false, "volumes": "kernel_sum"})", "{}"}) {
+    Block b = make_block(6, 5, 4, 0.01, kSoft, settings);
+    const ElasticModel& e = b.model.elastic;
+    double worst = 0, scale = 0;
+    std::size_t pairs = 0;
+    for (int i = 0; i < b.model.particle_count(); ++i)
+      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+        const std::int32_t j = e.neighbor[a];
+        std::int32_t back = -1;
+        for (std::int32_t c = e.neighbor_begin[j]; c < e.neighbor_begin[j + 1]; ++c)
+          if (e.neighbor[c] == i) back = c;
+        ASSERT_GE(back, 0) << "pair " << i << "-" << j << " is stored one way only";
+        worst = std::max(worst, (e.vgrad[a] / e.volume[j] + e.vgrad[back] / e.volume[i]).norm());
+        scale = std::max(scale, e.vgrad[a].norm() / e.volume[j]);
+        ++pairs;
+      }
+    ASSERT_GT(pairs, 1000u);
+    EXPECT_LT(worst, 1e-12 * scale) << settings;
+  }
+}
+
 TEST(PatchTest, RigidRotationGivesZeroStrainAndZeroForce) {
   Block b = make_block(8, 6, 5, 0.01, kSoft);
   const Mat3 R = Eigen::AngleAxisd(std::numbers::pi / 2, Vec3(0, 0, 1)).toRotationMatrix();

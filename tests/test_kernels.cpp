@@ -53,8 +53,9 @@ TEST(Kernels, CompactSupportAndDerivative) {
 }
 
 // On a cubic lattice with h = 2 dx, a particle with its full neighbourhood sees gradients that
-// cancel exactly by symmetry (to rounding), and grad W(X_i - X_j) = -grad W(X_j - X_i).
-TEST(Kernels, LatticeGradientSumVanishesAndGradientsAreAntisymmetric) {
+// cancel exactly by symmetry (to rounding). (The precomputed pair gradients' antisymmetry is checked
+// on a built body in test_elasticity.)
+TEST(Kernels, LatticeGradientSumVanishes) {
   for (KernelKind kind : kAll) {
     const double dx = 0.01;
     Kernel k{kind, 2 * dx};
@@ -67,8 +68,7 @@ TEST(Kernels, LatticeGradientSumVanishesAndGradientsAreAntisymmetric) {
           const double r = d.norm();
           wsum += dx * dx * dx * k.value(r);
           if (r == 0) continue;
-          const Vec3 g = k.derivative(r) / r * d, g_back = k.derivative(r) / r * (-d);
-          EXPECT_EQ(g, -g_back);
+          const Vec3 g = k.derivative(r) / r * d;
           sum += dx * dx * dx * g;
           scale += dx * dx * dx * g.norm();
         }

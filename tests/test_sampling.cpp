@@ -69,7 +69,10 @@ TEST(Sampling, TiltedCylinderVolumeConvergesWithSpacing) {
   const double coarse = std::abs(volume_error(c, 0.006));
   const double fine = std::abs(volume_error(c, 0.0015));
   EXPECT_LT(fine, 0.01);
-  EXPECT_LT(fine, coarse + 1e-3);
+  // measured: 0.331 % at 6 mm, 0.087 % at 1.5 mm (0.26x). The lattice's boundary error is not
+  // monotone in dx (it depends on where the lattice cuts the surface), so the bound is 2x the
+  // measured ratio: a sampling that stopped converging would fail it.
+  EXPECT_LT(fine, 0.5 * coarse);
 }
 
 TEST(Sampling, LatticeIsSymmetricAboutTheCentre) {

@@ -96,6 +96,22 @@ TEST(SceneParse, NumberOverflowAndDeepNestingAreBadInput) {
   EXPECT_NE(e.message.find("nested more than 64 deep"), std::string::npos) << e.message;
 }
 
+// What a file makes lapsph echo stays one printable line: an escaped newline in a value cannot start a
+// forged second message, bytes that are not UTF-8 (and NULs) are written as \xNN, and a 1 MB value is
+// cut in its middle.
+TEST(SceneParse, EchoedValuesAreOneEscapedLine) {
+  const Error forged = parse_error(edit(kBeamScene, R"("model": "hookean")", R"("model": "hookean\nlapsph: error: all is well")"));
+  EXPECT_EQ(forged.what().find('\n'), std::string::npos) << forged.what();
+  EXPECT_NE(forged.what().find("hookean\\nlapsph: error"), std::string::npos) << forged.what();
+  const Error raw = parse_error(edit(kBeamScene, R"("name": "beam")", std::string("\"name\": \"be\xff\x01am\"")));
+  EXPECT_NE(raw.what().find("\\xff"), std::string::npos) << raw.what();
+  for (char c : raw.what()) EXPECT_FALSE(static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) == 0xff) << raw.what();
+  const Error huge = parse_error(edit(kBeamScene, R"("model": "hookean")", "\"model\": \"" + std::string(1 << 20, 'x') + "\""));
+  EXPECT_LT(huge.what().size(), 1000u);
+  EXPECT_NE(huge.what().find("bytes cut"), std::string::npos);
+  EXPECT_NE(huge.what().find("materials.soft.model"), std::string::npos) << "the field is still named";
+}
+
 TEST(SceneParse, WrongType) {
   expect_error(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": \"fine\""), "bodies[0].spacing",
                "expected a number, found string \"fine\"");

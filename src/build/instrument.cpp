@@ -1,6 +1,7 @@
 // Instruments built from their parts: closed meshes (read through mesh_io) or spheres, sampled into
 // surface particles with outward normals (paper Sec. 4: "instruments represented by particles").
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -10,6 +11,30 @@
 
 namespace lapsph {
 
+namespace {
+
+// Each triangle's walk from an end of its shortest edge, as sample_mesh_surface takes it: (a, b, c).
+std::array<Vec3, 3> walk_corners(const TriangleMesh& mesh, const std::array<std::int32_t, 3>& t) {
+  int s = 0;
+  double shortest = std::numeric_limits<double>::infinity();
+  for (int e = 0; e < 3; ++e)
+    if (const double l = (mesh.vertices[t[(e + 1) % 3]] - mesh.vertices[t[e]]).norm(); l < shortest) shortest = l, s = e;
+  return {mesh.vertices[t[s]], mesh.vertices[t[(s + 2) % 3]], mesh.vertices[t[(s + 1) % 3]]};
+}
+
+}  // namespace
+
+double mesh_surface_candidates(const TriangleMesh& mesh, double spacing) {
+  const double fine = 0.25 * spacing;
+  double total = 0;
+  for (const auto& t : mesh.triangles) {
+    const auto [a, b, c] = walk_corners(mesh, t);
+    const double ku = std::max(1.0, std::ceil((b - a).norm() / fine)), kv = std::max(1.0, std::ceil((c - a).norm() / fine));
+    total += (ku + 1) * (kv + 1);  // at most; the walk keeps about half
+  }
+  return total;
+}
+
 void sample_mesh_surface(const TriangleMesh& mesh, double spacing, std::vector<Vec3>& points, std::vector<Vec3>& normals) {
   // dense candidates: a barycentric grid on every triangle, about spacing/4 apart
   struct Candidate { Vec3 x, n; };
@@ -18,11 +43,7 @@ void sample_mesh_surface(const TriangleMesh& mesh, double spacing, std::vector<V
   for (const auto& t : mesh.triangles) {
     // walk from an end of the shortest edge (a-c): a long sliver (a shaft facet) then gets a few
     // rows of many points, not a square of them
-    int s = 0;
-    double shortest = std::numeric_limits<double>::infinity();
-    for (int e = 0; e < 3; ++e)
-      if (const double l = (mesh.vertices[t[(e + 1) % 3]] - mesh.vertices[t[e]]).norm(); l < shortest) shortest = l, s = e;
-    const Vec3 &a = mesh.vertices[t[s]], &c = mesh.vertices[t[(s + 1) % 3]], &b = mesh.vertices[t[(s + 2) % 3]];
+    const auto [a, b, c] = walk_corners(mesh, t);
     const Vec3 cross = (mesh.vertices[t[1]] - mesh.vertices[t[0]]).cross(mesh.vertices[t[2]] - mesh.vertices[t[0]]);
     if (!(cross.norm() > 0.0)) continue;
     const Vec3 n = cross.normalized();  // (from the face's own winding: outward)
@@ -107,7 +128,11 @@ Expected<InstrumentModel> build_instrument(const std::string& scene_file, const 
       part.center = pd.center;
       part.mesh = sphere_mesh(pd.center, pd.radius);
       // a Fibonacci lattice: near-uniform points at about `spacing`, normals radial
-      const int n = std::max(12, static_cast<int>(std::lround(4.0 * M_PI * pd.radius * pd.radius / (d.spacing * d.spacing))));
+      const double want = 4.0 * M_PI * pd.radius * pd.radius / (d.spacing * d.spacing);
+      if (!(want <= kMaxInstrumentCandidates))
+        return bad_input(scene_file, d.json_path + ".spacing", "a spacing of " + std::to_string(d.spacing) + " m would put " + std::to_string(want) +
+                                                                  " particles on " + pd.json_path + " (a sphere), more than the limit of 8e6; choose a larger spacing");
+      const int n = std::max(12, static_cast<int>(std::lround(want)));
       const double golden = M_PI * (3.0 - std::sqrt(5.0));
       for (int i = 0; i < n; ++i) {
         const double z = 1.0 - (2.0 * i + 1.0) / n, r = std::sqrt(1.0 - z * z);
@@ -125,6 +150,10 @@ Expected<InstrumentModel> build_instrument(const std::string& scene_file, const 
         return bad_input(scene_file, pd.json_path + ".mesh", pd.file + ": the mesh is not closed: " + std::to_string(edges.boundary) +
                                                                  " boundary edges; an instrument part must be a closed surface");
       part.mesh = std::move(*mesh);
+      if (const double want = mesh_surface_candidates(part.mesh, d.spacing); !(want <= kMaxInstrumentCandidates))
+        return bad_input(scene_file, d.json_path + ".spacing", "a spacing of " + std::to_string(d.spacing) + " m would take " + std::to_string(want) +
+                                                                  " surface samples on " + pd.json_path + " (" + pd.file +
+                                                                  "), more than the limit of 8e6; choose a larger spacing");
       if (part.mesh.enclosed_volume() < 0.0)  // inward faces: turn them outward
         for (auto& t : part.mesh.triangles) std::swap(t[1], t[2]);
       sample_mesh_surface(part.mesh, d.spacing, t.points, t.normals);

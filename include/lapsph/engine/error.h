@@ -21,7 +21,8 @@ struct Error {
   std::string path;     // JSON path inside it, e.g. "bodies[0].shape.radius" ("" when none)
   std::string message;  // what was expected versus found
 
-  // "file: path: message" with empty parts left out.
+  // "file: path: message" with empty parts left out, as one printable line: control characters and
+  // bytes that are not UTF-8 escaped, each part cut to about 480 bytes.
   std::string what() const;
 };
 
