@@ -377,3 +377,14 @@ TEST(Cli, FreeCameraForReplayFromAnotherViewpoint) {
   }
   fs::remove_all(dir);
 }
+
+// A run clears its previous run's files from its folder, so the folder must be one of its own: an
+// empty --out and the root of the file system are refused by name (neither used to be).
+TEST(Cli, AnEmptyOrRootOutputFolderIsRefused) {
+  Result empty = lapsph("run " + kDefault + " --out ''");
+  EXPECT_EQ(empty.code, 2) << empty.output;
+  EXPECT_NE(empty.output.find("--out: expected a folder, found an empty name"), std::string::npos) << empty.output;
+  Result root = lapsph("run " + kDefault + " --duration 0.001 --out /");
+  EXPECT_EQ(root.code, 2) << root.output;
+  EXPECT_NE(root.output.find("the root of the file system"), std::string::npos) << root.output;
+}

@@ -85,7 +85,7 @@ TEST(VtkOutput, VtuHasPointsCellsAndPointDataThatReadBack) {
   ASSERT_EQ(off.size(), n);
   EXPECT_EQ(off.back(), "160");
   EXPECT_EQ(std::count(types.begin(), types.end(), "1"), static_cast<long>(n)) << "VTK_VERTEX cells";
-  EXPECT_FALSE(fs::exists(dir / "f.vtu.partial"));
+  for (const auto& e : fs::directory_iterator(dir)) EXPECT_FALSE(e.path().string().ends_with(".partial")) << "a temporary was left: " << e.path();
   fs::remove_all(dir);
 }
 
@@ -160,7 +160,7 @@ TEST(Summary, WrittenAtomicallyAsValidJson) {
   EXPECT_EQ(j["stages"].size(), b.built.config.stages.size());
   EXPECT_TRUE(j["timings"].contains("integrate"));
   EXPECT_TRUE(j["pacing"].contains("deadlines_missed"));
-  EXPECT_FALSE(fs::exists(dir / "summary.json.partial"));
+  for (const auto& e : fs::directory_iterator(dir)) EXPECT_FALSE(e.path().string().ends_with(".partial")) << "a temporary was left: " << e.path();
   fs::remove_all(dir);
 }
 

@@ -128,6 +128,7 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
     };
     if (allow_options && s == "--out") {
       auto v = value("--out"); if (!v) return std::nullopt;
+      if (v->empty()) { error = "--out: expected a folder, found an empty name"; return std::nullopt; }
       r.out = *v;
     } else if (allow_options && s == "--duration") {
       auto v = value("--duration"); if (!v) return std::nullopt;

@@ -3,6 +3,7 @@
 #include <fstream>
 
 #include "lapsph/app/output.h"
+#include "lapsph/organ/prepare.h"
 #include "output_files.h"
 
 namespace fs = std::filesystem;
@@ -11,6 +12,10 @@ namespace lapsph {
 
 Status prepare_output_dir(const std::string& dir) {
   std::error_code ec;
+  if (dir.empty()) return bad_input("", "--out", "expected a folder, found an empty name");
+  // a run removes its previous run's files from the folder: never from the root of the file system
+  if (const fs::path full = fs::weakly_canonical(fs::absolute(dir, ec), ec); !ec && full == full.root_path())
+    return bad_input(dir, "--out", "the root of the file system; give the run a folder of its own");
   fs::create_directories(dir, ec);
   if (ec || !fs::is_directory(dir)) return bad_input(dir, "--out", "cannot create the output folder: " + (ec ? ec.message() : std::string("not a folder")));
   // a previous run's files would make this folder look finished: remove them first
@@ -31,7 +36,7 @@ Status prepare_output_dir(const std::string& dir) {
 }
 
 Status write_file_atomically(const std::string& path, const std::string& contents) {
-  const std::string tmp = path + ".partial";
+  const std::string tmp = unique_partial_name(path);
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) return internal_error(path, "cannot open for writing");

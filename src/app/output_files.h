@@ -8,7 +8,8 @@
 
 namespace lapsph {
 
-// Writes to "path.partial", then renames: readers never see a half-written file.
+// Writes to a temporary beside `path` (unique_partial_name), then renames: readers never see a
+// half-written file, and concurrent writers never share a temporary.
 Status write_file_atomically(const std::string& path, const std::string& contents);
 
 // Shortest text that reads back to the same double.

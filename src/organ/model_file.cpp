@@ -10,6 +10,9 @@
 //   u64 FNV-1a checksum of every byte before it
 // A reader checks each count against the bytes left, every index against its range, and the
 // checksum, so a truncated or corrupt file is refused by section instead of read as garbage.
+#include <unistd.h>
+
+#include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -107,7 +110,7 @@ Status write_prepared(const std::string& path, const PreparedOrgan& o) {
   h.mix(w.bytes);
   w.put(h.value);
   // written whole to a temporary name, then renamed: a reader never sees half a file
-  const std::string tmp = path + ".partial";
+  const std::string tmp = unique_partial_name(path);
   {
     std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
     if (!f) return bad_input(path, "", "cannot be written (is the folder there and writable?)");
@@ -118,6 +121,11 @@ Status write_prepared(const std::string& path, const PreparedOrgan& o) {
   std::filesystem::rename(tmp, path, ec);
   if (ec) return internal_error(path, "could not be renamed into place: " + ec.message());
   return Ok{};
+}
+
+std::string unique_partial_name(const std::string& path) {
+  static std::atomic<std::uint64_t> calls{0};
+  return path + "." + std::to_string(::getpid()) + "-" + std::to_string(calls.fetch_add(1)) + ".partial";
 }
 
 Expected<PreparedOrgan> read_prepared(const std::string& path) {

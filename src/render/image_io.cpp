@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <limits>
 
+#include "lapsph/organ/prepare.h"
 #include "lapsph/render/image.h"
 
 namespace lapsph {
@@ -33,7 +34,7 @@ Image from_bgr(const cv::Mat& bgr) {
 }  // namespace
 
 Status write_png(const std::string& path, const Image& image) {
-  const std::string tmp = path + ".partial.png";
+  const std::string tmp = unique_partial_name(path) + ".png";  // OpenCV picks the encoder by the extension
   try {
     if (!cv::imwrite(tmp, to_bgr(image))) return bad_input(path, "", "cannot be written (is the folder there and writable?)");
   } catch (const cv::Exception& e) {

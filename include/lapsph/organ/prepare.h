@@ -72,6 +72,10 @@ Expected<std::string> source_digest(const std::string& path);
 
 // Model files (.lapm): binary, little endian, with a trailing checksum; see src/organ/model_file.cpp.
 Status write_prepared(const std::string& path, const PreparedOrgan& organ);
+
+// A temporary name beside `path` for writing it whole before a rename: unique to this process and
+// call, so that concurrent writers of the same file (two `prepare` runs, two sessions) never share one.
+std::string unique_partial_name(const std::string& path);
 Expected<PreparedOrgan> read_prepared(const std::string& path);
 
 // The cache folder: $LAPSPH_CACHE_DIR, else $XDG_CACHE_HOME/lapsph, else $HOME/.cache/lapsph;
