@@ -34,7 +34,7 @@ Result lapsph_command(const std::string& command) {
 }
 
 // The lapsph executable with these arguments.
-Result lapsph(const std::string& args) { return lapsph_command(std::string(LAPSPH_EXE) + " " + args); }
+Result run_lapsph(const std::string& args) { return lapsph_command(std::string(LAPSPH_EXE) + " " + args); }
 
 fs::path fresh_dir(const std::string& name) {
   fs::path d = fs::temp_directory_path() / ("lapsph-cli-" + name + "-" + std::to_string(::getpid()));

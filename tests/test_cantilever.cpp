@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "elastic_fixture.h"
+#include "lapsph/app/tradeoff.h"
 
 using namespace lapsph;
 
@@ -17,42 +18,14 @@ namespace {
 constexpr double kL = 0.1, kT = 0.01, kE = 1e6, kRho = 1000;   // m, m, Pa, kg/m^3; L/t = 10
 constexpr double kI = kT * kT * kT * kT / 12;                    // m^4
 
-// Clamped over 3 layers behind x = 0 (a full kernel support), square section, tip load spread over
-// the last layer, nu = 0 so that beam theory's plane sections need no Poisson correction.
+// The beam of src/app/tradeoff.cpp (BeamCase): clamped over 3 layers behind x = 0, square section,
+// tip load spread over the last layer, nu = 0 so that beam theory's plane sections need no Poisson
+// correction. (The constants above restate its geometry for the references.)
 std::string cantilever(int across, double load, double damping, double duration, double ramp, const std::string& options = "") {
-  const double dx = kT / across;
-  std::ostringstream s;
-  s.precision(17);
-  s << R"({"format": "lapsph-scene", "version": 1,
-    "simulation": {"duration": )" << duration << R"(, "haptic_rate": 200, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": )" << damping << options << R"(},
-    "materials": {"m": {"youngs_modulus": )" << kE << R"(, "poisson_ratio": 0.0, "density": )" << kRho << R"(}},
-    "bodies": [{"name": "beam", "material": "m", "spacing": )" << dx << R"(,
-      "shape": {"type": "box", "center": [)" << (kL - 3 * dx) / 2 << R"(, 0, 0], "size": [)" << kL + 3 * dx << ", " << kT << ", " << kT << R"(]}}],
-    "fixed": [{"region": {"type": "box", "center": [)" << -1.5 * dx << ", 0, 0], \"size\": [" << 3.2 * dx << R"(, 1, 1]}}],
-    "loads": [{"region": {"type": "box", "center": [)" << kL - 0.5 * dx << ", 0, 0], \"size\": [" << 0.9 * dx << R"(, 1, 1]},
-               "force": [0, 0, )" << -load << R"(], "ramp": )" << ramp << R"(}]})";
-  return s.str();
+  return beam_scene({across, load, damping, duration, ramp, "velocity_verlet", 0.3, options});
 }
 
-// Mean displacement of the tip layer, every tick.
-class TipRecorder final : public RunObserver {
- public:
-  explicit TipRecorder(const Model& m) {
-    double xmax = -1e9;
-    for (const Vec3& X : m.rest_position) xmax = std::max(xmax, X.x());
-    for (int i = 0; i < m.particle_count(); ++i)
-      if (m.rest_position[i].x() > xmax - 1e-9) tip.push_back(i);
-  }
-  Status on_tick(const BuiltScene& m, const State& s) override {
-    Vec3 u = Vec3::Zero();
-    for (int i : tip) u += s.position[i] - m.model.rest_position[i];
-    history.push_back(u / static_cast<double>(tip.size()));
-    return Ok{};
-  }
-  std::vector<int> tip;
-  std::vector<Vec3> history;
-};
+using TipRecorder = BeamTipRecorder;
 
 TipRecorder run(const std::string& text) {
   auto scene = parse_scene(text, "cantilever.json");

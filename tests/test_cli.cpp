@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "cli_run.h"
+#include "test_scenes.h"
 
 namespace fs = std::filesystem;
 
@@ -23,27 +24,27 @@ const std::string kDefault = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/de
 }  // namespace
 
 TEST(Cli, VersionAndHelp) {
-  Result v = lapsph("--version");
+  Result v = run_lapsph("--version");
   EXPECT_EQ(v.code, 0);
   EXPECT_NE(v.output.find("lapsph 0."), std::string::npos);
-  Result h = lapsph("--help");
+  Result h = run_lapsph("--help");
   EXPECT_EQ(h.code, 0);
   for (const char* s : {"run SCENE", "--out DIR", "--duration S", "--threads N", "--realtime", "validate SCENE"})
     EXPECT_NE(h.output.find(s), std::string::npos) << s;
 }
 
 TEST(Cli, UsageErrorsExitTwo) {
-  EXPECT_EQ(lapsph("").code, 2);
-  EXPECT_EQ(lapsph("simulate x.json").code, 2);
-  Result t = lapsph("run " + kDefault + " --threads zero");
+  EXPECT_EQ(run_lapsph("").code, 2);
+  EXPECT_EQ(run_lapsph("simulate x.json").code, 2);
+  Result t = run_lapsph("run " + kDefault + " --threads zero");
   EXPECT_EQ(t.code, 2);
   EXPECT_NE(t.output.find("--threads: expected an integer from 1 to 256, found 'zero'"), std::string::npos) << t.output;
-  EXPECT_EQ(lapsph("run " + kDefault + " --duration -1").code, 2);
-  EXPECT_EQ(lapsph("validate " + kDefault + " --realtime").code, 2) << "validate takes no run options";
+  EXPECT_EQ(run_lapsph("run " + kDefault + " --duration -1").code, 2);
+  EXPECT_EQ(run_lapsph("validate " + kDefault + " --realtime").code, 2) << "validate takes no run options";
 }
 
 TEST(Cli, MissingSceneFile) {
-  Result r = lapsph("validate no/such.json");
+  Result r = run_lapsph("validate no/such.json");
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(r.output, "lapsph: error: no/such.json: no such file\n");
 }
@@ -53,7 +54,7 @@ TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
   std::string text = slurp(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
   text.replace(text.find("\"spacing\": 0.004"), 16, "\"spacing\": -1");
   std::ofstream(dir / "bad.json") << text;
-  Result r = lapsph("run " + (dir / "bad.json").string() + " --out " + (dir / "out").string());
+  Result r = run_lapsph("run " + (dir / "bad.json").string() + " --out " + (dir / "out").string());
   EXPECT_EQ(r.code, 2);
   EXPECT_EQ(r.output, "lapsph: error: " + (dir / "bad.json").string() +
                           ": bodies[0].spacing: expected a positive particle spacing in m, found -1\n");
@@ -62,7 +63,7 @@ TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
 }
 
 TEST(Cli, ValidateDescribesWhatItWouldBuild) {
-  Result r = lapsph("validate " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
+  Result r = run_lapsph("validate " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
   ASSERT_EQ(r.code, 0) << r.output;
   for (const char* s : {"particles: 3000", "liver_block", "[off]   contact: one body and no instrument",
                         "[built] renderer: 640x480, free camera, PNG frames", "[built] constraints", "[built] elasticity: total-Lagrangian SPH",
@@ -73,7 +74,7 @@ TEST(Cli, ValidateDescribesWhatItWouldBuild) {
 // The shipped default scene is the CT liver and right kidney, with display surfaces, in contact with
 // each other and with a grasper.
 TEST(Cli, DefaultSceneIsTheCtLiverAndKidney) {
-  Result r = lapsph("validate " + kDefault);
+  Result r = run_lapsph("validate " + kDefault);
   ASSERT_EQ(r.code, 0) << r.output;
   for (const char* s : {"bodies: 2", "liver: volume file=example_seg_fast_force_split.nii.gz label=5", "(41692 voxels, 1126 mL)",
                         "kidney_right: volume file=example_seg_fast_force_split.nii.gz label=2", "(7134 voxels, 192.6 mL)",
@@ -86,17 +87,17 @@ TEST(Cli, DefaultSceneIsTheCtLiverAndKidney) {
 TEST(Cli, PrepareWritesAModelFileAndRefusesBadSources) {
   fs::path dir = fresh_dir("prepare");
   const std::string labels = std::string(LAPSPH_SOURCE_DIR) + "/assets/data/totalseg/example_seg_fast_force_split.nii.gz";
-  Result ok = lapsph("prepare " + labels + " --label 2 --particles 1000 --triangles 2000 --out " + (dir / "k.lapm").string());
+  Result ok = run_lapsph("prepare " + labels + " --label 2 --particles 1000 --triangles 2000 --out " + (dir / "k.lapm").string());
   ASSERT_EQ(ok.code, 0) << ok.output;
   EXPECT_NE(ok.output.find("organ: 7134 voxels, 192.6 mL"), std::string::npos) << "the selected organ's volume is printed\n" << ok.output;
   EXPECT_NE(ok.output.find("0 open or flipped edges"), std::string::npos) << ok.output;
   EXPECT_EQ(ok.output.find("\r"), std::string::npos) << "no progress bar when the output is not a terminal";
   EXPECT_EQ(slurp(dir / "k.lapm").rfind("LAPSPH-ORGAN\n", 0), 0u) << "a model file";
-  Result absent = lapsph("prepare " + labels + " --label 250 --particles 1000 --out " + (dir / "x.lapm").string());
+  Result absent = run_lapsph("prepare " + labels + " --label 250 --particles 1000 --out " + (dir / "x.lapm").string());
   EXPECT_EQ(absent.code, 2);
   EXPECT_NE(absent.output.find("labels present: 0, 1, 2, 3"), std::string::npos) << absent.output;
   std::ofstream(dir / "open.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n";
-  Result open = lapsph("prepare " + (dir / "open.obj").string() + " --spacing 0.0002 --out " + (dir / "o.lapm").string());
+  Result open = run_lapsph("prepare " + (dir / "open.obj").string() + " --spacing 0.0002 --out " + (dir / "o.lapm").string());
   EXPECT_EQ(open.code, 2);
   EXPECT_NE(open.output.find("not closed: 3 boundary edges"), std::string::npos) << open.output;
   // a truncated .nii.gz
@@ -105,11 +106,11 @@ TEST(Cli, PrepareWritesAModelFileAndRefusesBadSources) {
     std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     std::ofstream(dir / "cut.nii.gz", std::ios::binary) << bytes.substr(0, bytes.size() / 2);
   }
-  Result cut = lapsph("prepare " + (dir / "cut.nii.gz").string() + " --label 5 --particles 100 --out " + (dir / "c.lapm").string());
+  Result cut = run_lapsph("prepare " + (dir / "cut.nii.gz").string() + " --label 5 --particles 100 --out " + (dir / "c.lapm").string());
   EXPECT_EQ(cut.code, 2);
   EXPECT_NE(cut.output.find("cut.nii.gz"), std::string::npos) << cut.output;
   EXPECT_NE(cut.output.find("truncated"), std::string::npos) << cut.output;
-  Result usage = lapsph("prepare " + labels + " --particles 100 --out " + (dir / "u.lapm").string());
+  Result usage = run_lapsph("prepare " + labels + " --particles 100 --out " + (dir / "u.lapm").string());
   EXPECT_EQ(usage.code, 2);
   EXPECT_NE(usage.output.find("exactly one of --label N or --window LO HI"), std::string::npos) << usage.output;
   fs::remove_all(dir);
@@ -117,7 +118,7 @@ TEST(Cli, PrepareWritesAModelFileAndRefusesBadSources) {
 
 TEST(Cli, RunDefaultSceneWritesEveryOutputAndTheSummaryLast) {
   fs::path dir = fresh_dir("default");
-  Result r = lapsph("run " + kDefault + " --duration 0.04 --threads 2 --out " + (dir / "o").string());
+  Result r = run_lapsph("run " + kDefault + " --duration 0.04 --threads 2 --out " + (dir / "o").string());
   ASSERT_EQ(r.code, 0) << r.output;
   auto j = nlohmann::json::parse(slurp(dir / "o" / "summary.json"));
   EXPECT_EQ(j["status"], "completed");
@@ -133,7 +134,7 @@ TEST(Cli, RunDefaultSceneWritesEveryOutputAndTheSummaryLast) {
 
 TEST(Cli, RealtimeRunReportsItsPacing) {
   fs::path dir = fresh_dir("rt");
-  Result r = lapsph("run " + kDefault + " --duration 0.02 --realtime --out " + (dir / "o").string());
+  Result r = run_lapsph("run " + kDefault + " --duration 0.02 --realtime --out " + (dir / "o").string());
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("real time: "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("deadlines missed"), std::string::npos) << r.output;
@@ -148,7 +149,7 @@ TEST(Cli, FailedRunExitsOneWithAFailedSummaryAndNoNonFiniteNumbers) {
   std::ofstream(dir / "overflow.json") << R"({"format": "lapsph-scene", "version": 1, "simulation": {"gravity": [0, 0, -1e308]},
     "materials": {"m": {"youngs_modulus": 1e4, "poisson_ratio": 0.3, "density": 1e12}},
     "bodies": [{"name": "b", "material": "m", "spacing": 0.01, "shape": {"type": "sphere", "center": [0, 0, 0], "radius": 0.03}}]})";
-  Result r = lapsph("run " + (dir / "overflow.json").string() + " --out " + (dir / "o").string());
+  Result r = run_lapsph("run " + (dir / "overflow.json").string() + " --out " + (dir / "o").string());
   EXPECT_EQ(r.code, 1) << r.output;
   EXPECT_NE(r.output.find("non-finite"), std::string::npos) << r.output;
   auto j = nlohmann::json::parse(slurp(dir / "o" / "summary.json"));
@@ -162,7 +163,7 @@ TEST(Cli, FailedRunExitsOneWithAFailedSummaryAndNoNonFiniteNumbers) {
 TEST(Cli, UnwritableOutputFolder) {
   fs::path dir = fresh_dir("unwritable");
   std::ofstream(dir / "file") << "x";
-  Result r = lapsph("run " + kDefault + " --out " + (dir / "file" / "o").string());
+  Result r = run_lapsph("run " + kDefault + " --out " + (dir / "file" / "o").string());
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.output.find("--out: cannot create the output folder"), std::string::npos) << r.output;
   fs::remove_all(dir);
@@ -175,9 +176,9 @@ TEST(Cli, EveryShippedSceneValidatesAndRuns) {
   for (const auto& e : fs::directory_iterator(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes")) {
     if (e.path().extension() != ".json") continue;
     ++count;
-    Result v = lapsph("validate " + e.path().string());
+    Result v = run_lapsph("validate " + e.path().string());
     EXPECT_EQ(v.code, 0) << e.path() << "\n" << v.output;
-    Result r = lapsph("run " + e.path().string() + " --duration 0.01 --out " + (dir / "o").string());
+    Result r = run_lapsph("run " + e.path().string() + " --duration 0.01 --out " + (dir / "o").string());
     EXPECT_EQ(r.code, 0) << e.path() << "\n" << r.output;
   }
   EXPECT_GE(count, 2);
@@ -201,9 +202,9 @@ TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
     ASSERT_NE(end, std::string::npos) << "unterminated example";
     const fs::path scene = dir / ("example" + std::to_string(count) + ".json");
     std::ofstream(scene) << readme.substr(at, end - at);
-    Result v = lapsph("validate " + scene.string());
+    Result v = run_lapsph("validate " + scene.string());
     EXPECT_EQ(v.code, 0) << "README example " << count << ":\n" << v.output;
-    Result r = lapsph("run " + scene.string() + " --duration 0.01 --out " + (dir / "o").string());
+    Result r = run_lapsph("run " + scene.string() + " --duration 0.01 --out " + (dir / "o").string());
     EXPECT_EQ(r.code, 0) << "README example " << count << ":\n" << r.output;
     at = end + 3;
   }
@@ -227,19 +228,19 @@ TEST(Cli, GoldenImagesRenderHeadlessAndMatch) {
     const fs::path out = dir / scene;
     // mask_drag at 0.3 s, once its probe is pressed in and shows its contact points
     const bool pressed = scene == "mask_drag";
-    Result r = lapsph("run " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/" + scene + ".json --duration " + (pressed ? "0.3" : "0.1") +
+    Result r = run_lapsph("run " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/" + scene + ".json --duration " + (pressed ? "0.3" : "0.1") +
                       " --resolution 320x240 --out " + out.string());
     ASSERT_EQ(r.code, 0) << r.output;
     const fs::path last = out / (pressed ? "frame_000015.png" : "frame_000005.png");
     ASSERT_TRUE(fs::exists(last)) << scene << ": " << r.output;
     auto j = nlohmann::json::parse(slurp(out / "summary.json"));
     const std::string made_by = j["render"]["gl_renderer"].get<std::string>() + " | " + j["render"]["gl_version"].get<std::string>();
-    Result exact = lapsph("compare " + golden + "/" + scene + ".png " + last.string() + " --diff " + (out / "diff.png").string());
+    Result exact = run_lapsph("compare " + golden + "/" + scene + ".png " + last.string() + " --diff " + (out / "diff.png").string());
     std::printf("  %s (%s):\n%s", scene.c_str(), made_by.c_str(), exact.output.c_str());
     if (made_by == renderer) {
       EXPECT_NE(exact.output.find("max_abs_diff 0\n"), std::string::npos) << scene << ": the same renderer must give the same pixels";
     }
-    Result near = lapsph("compare " + golden + "/" + scene + ".png " + last.string() +
+    Result near = run_lapsph("compare " + golden + "/" + scene + ".png " + last.string() +
                          " --threshold 8 --max-fraction 0.005 --min-psnr 38 --min-ssim 0.985");
     EXPECT_EQ(near.code, 0) << scene << ":\n" << near.output;
   }
@@ -251,9 +252,9 @@ TEST(Cli, GoldenImagesRenderHeadlessAndMatch) {
   ASSERT_NE(text.find(trocar), std::string::npos);
   text.replace(text.find(trocar), trocar.size(), "\"trocar\": [-0.20, 0.021, 0.089]");
   std::ofstream(dir / "assets" / "scenes" / "moved.json") << text;
-  Result r = lapsph("run " + (dir / "assets" / "scenes" / "moved.json").string() + " --duration 0.1 --resolution 320x240 --out " + (dir / "moved").string());
+  Result r = run_lapsph("run " + (dir / "assets" / "scenes" / "moved.json").string() + " --duration 0.1 --resolution 320x240 --out " + (dir / "moved").string());
   ASSERT_EQ(r.code, 0) << r.output;
-  Result moved = lapsph("compare " + golden + "/kidney_mesh.png " + (dir / "moved" / "frame_000005.png").string() +
+  Result moved = run_lapsph("compare " + golden + "/kidney_mesh.png " + (dir / "moved" / "frame_000005.png").string() +
                         " --threshold 8 --max-fraction 0.005 --min-psnr 38 --min-ssim 0.985");
   EXPECT_EQ(moved.code, 3) << "a 1 mm camera move must fail the tolerance:\n" << moved.output;
   fs::remove_all(dir);
@@ -265,18 +266,18 @@ TEST(Cli, RenderingFailsSoftlyWithTheReason) {
   fs::path dir = fresh_dir("norender");
   const std::string scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json";
   setenv("LAPSPH_EGL_PLATFORM", "bogus", 1);
-  Result egl = lapsph("run " + scene + " --duration 0.01 --out " + (dir / "a").string());
+  Result egl = run_lapsph("run " + scene + " --duration 0.01 --out " + (dir / "a").string());
   unsetenv("LAPSPH_EGL_PLATFORM");
   EXPECT_EQ(egl.code, 0) << egl.output;
   EXPECT_NE(egl.output.find("warning: rendering is off: LAPSPH_EGL_PLATFORM: expected surfaceless or device"), std::string::npos) << egl.output;
   EXPECT_FALSE(fs::exists(dir / "a" / "frame_000000.png"));
   EXPECT_TRUE(fs::exists(dir / "a" / "summary.json"));
   setenv("LAPSPH_SHADER_DIR", (dir / "no_shaders").c_str(), 1);
-  Result shaders = lapsph("run " + scene + " --duration 0.01 --out " + (dir / "b").string());
+  Result shaders = run_lapsph("run " + scene + " --duration 0.01 --out " + (dir / "b").string());
   unsetenv("LAPSPH_SHADER_DIR");
   EXPECT_EQ(shaders.code, 0) << shaders.output;
   EXPECT_NE(shaders.output.find("organ.vert: missing shader file"), std::string::npos) << shaders.output;
-  Result bad = lapsph("run " + scene + " --resolution 0x240 --out " + (dir / "c").string());
+  Result bad = run_lapsph("run " + scene + " --resolution 0x240 --out " + (dir / "c").string());
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.output.find("--resolution: expected WIDTHxHEIGHT"), std::string::npos) << bad.output;
   fs::remove_all(dir);
@@ -287,30 +288,18 @@ TEST(Cli, RenderingFailsSoftlyWithTheReason) {
 // last whole tick, and that state equals the original run's at the same tick.
 TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
   const fs::path dir = fresh_dir("replay");
-  // a probe pressing and sweeping a small pad: cheap enough for the sanitizer run
   const std::string scene = (dir / "press.json").string();
-  std::ofstream(scene) << R"({"format": "lapsph-scene", "version": 1, "name": "press",
-    "simulation": {"duration": 0.15, "haptic_rate": 1000, "gravity": [0, 0, -9.81]},
-    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
-    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.003,
-                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.036, 0.018, 0.012]}}],
-    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.011], "size": [1, 1, 0.002]}}],
-    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": 0.001,
-                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
-                     "keyframes": [{"time": 0, "insertion": 0.093}, {"time": 0.06, "insertion": 0.097, "yaw": 0.05},
-                                   {"time": 0.15, "insertion": 0.097, "yaw": -0.05}]}],
-    "outputs": {"probes_csv": false, "particles_vtk": false, "surfaces_vtk": false}
-  })";
+  std::ofstream(scene) << lapsph::test::kPressScene;
   auto hash_of = [](const std::string& out) {
     const auto at = out.find("state hash ");
     return at == std::string::npos ? std::string("(none)") : out.substr(at + 11, 16);
   };
-  Result rec = lapsph("run " + scene + " --out " + (dir / "rec").string());
+  Result rec = run_lapsph("run " + scene + " --out " + (dir / "rec").string());
   ASSERT_EQ(rec.code, 0) << rec.output;
   const fs::path csv = dir / "rec" / "instruments.csv";
   ASSERT_TRUE(fs::exists(csv));
   EXPECT_EQ(slurp(dir / "rec" / "summary.json").find("\"ticks_in_contact\": 0,"), std::string::npos) << "the probe touched the pad";
-  Result again = lapsph("run " + scene + " --replay " + csv.string() + " --out " + (dir / "again").string());
+  Result again = run_lapsph("run " + scene + " --replay " + csv.string() + " --out " + (dir / "again").string());
   ASSERT_EQ(again.code, 0) << again.output;
   EXPECT_EQ(hash_of(again.output), hash_of(rec.output));
   // the recording's rows are identical: the replay recorded what it replayed
@@ -322,7 +311,7 @@ TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
   ASSERT_NE(moved.find(first), std::string::npos);
   moved.replace(moved.find(first), first.size(), "{\"time\": 0, \"insertion\": 0.090}");
   std::ofstream(dir / "moved.json") << moved;
-  Result elsewhere = lapsph("run " + (dir / "moved.json").string() + " --replay " + csv.string() + " --out " + (dir / "elsewhere").string());
+  Result elsewhere = run_lapsph("run " + (dir / "moved.json").string() + " --replay " + csv.string() + " --out " + (dir / "elsewhere").string());
   ASSERT_EQ(elsewhere.code, 0) << elsewhere.output;
   EXPECT_EQ(hash_of(elsewhere.output), hash_of(rec.output));
   EXPECT_EQ(slurp(dir / "elsewhere" / "instruments.csv"), slurp(csv));
@@ -333,19 +322,19 @@ TEST(Cli, ARecordedSessionReplaysBitForBitAndACutRecordingToItsLastWholeTick) {
   ASSERT_NE(row, std::string::npos);
   fs::create_directories(dir / "cut");
   std::ofstream(dir / "cut" / "instruments.csv", std::ios::binary) << text.substr(0, row + 20);
-  Result cut = lapsph("run " + scene + " --replay " + (dir / "cut" / "instruments.csv").string() + " --out " +
+  Result cut = run_lapsph("run " + scene + " --replay " + (dir / "cut" / "instruments.csv").string() + " --out " +
                       (dir / "cut_run").string());
   ASSERT_EQ(cut.code, 0) << cut.output;
   EXPECT_NE(cut.output.find("cut off; it replays up to tick 99"), std::string::npos) << cut.output;
   EXPECT_NE(cut.output.find("the recording ends at tick 99"), std::string::npos) << cut.output;
-  Result short_run = lapsph("run " + scene + " --duration 0.099 --out " + (dir / "short").string());
+  Result short_run = run_lapsph("run " + scene + " --duration 0.099 --out " + (dir / "short").string());
   ASSERT_EQ(short_run.code, 0) << short_run.output;
   EXPECT_EQ(hash_of(cut.output), hash_of(short_run.output));
   EXPECT_NE(slurp(dir / "cut_run" / "summary.json").find("\"ended_early\""), std::string::npos);
 
   // a recording of other instruments, or no recording at all, is refused by name
   std::ofstream(dir / "bad.csv") << "tick,time\n0,0\n";
-  Result bad = lapsph("run " + scene + " --replay " + (dir / "bad.csv").string() + " --out " + (dir / "bad").string());
+  Result bad = run_lapsph("run " + scene + " --replay " + (dir / "bad.csv").string() + " --out " + (dir / "bad").string());
   EXPECT_EQ(bad.code, 2) << bad.output;
   EXPECT_NE(bad.output.find("bad.csv: line 1"), std::string::npos) << bad.output;
 }
@@ -357,7 +346,7 @@ TEST(Cli, FreeCameraForReplayFromAnotherViewpoint) {
   fs::path dir = fresh_dir("free_camera");
   const std::string scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json";
   auto run = [&](const std::string& name, const std::string& camera) {
-    return lapsph("run " + scene + " --duration 0.02 --resolution 96x72 --camera " + camera + " --out " + (dir / name).string());
+    return run_lapsph("run " + scene + " --duration 0.02 --resolution 96x72 --camera " + camera + " --out " + (dir / name).string());
   };
   Result side = run("side", "0.25,0,0.05,0,0,0.05"), again = run("again", "0.25,0,0.05,0,0,0.05"), front = run("front", "0,-0.25,0.05,0,0,0.05");
   ASSERT_EQ(side.code, 0) << side.output;
@@ -371,7 +360,7 @@ TEST(Cli, FreeCameraForReplayFromAnotherViewpoint) {
   auto summary = nlohmann::json::parse(slurp(dir / "side" / "summary.json"));
   EXPECT_EQ(summary["render"]["skinning"], "cpu") << "the summary says where the surfaces were skinned";
   for (const char* bad : {"0.25,0,0.05,0,0", "0.25,0,0.05,0,0,0.05,1", "a,b,c,d,e,f", "0,0,0,0,0,0"}) {
-    Result r = lapsph("run " + scene + " --camera " + std::string(bad) + " --out " + (dir / "bad").string());
+    Result r = run_lapsph("run " + scene + " --camera " + std::string(bad) + " --out " + (dir / "bad").string());
     EXPECT_EQ(r.code, 2) << bad;
     EXPECT_NE(r.output.find("--camera: expected EX,EY,EZ,TX,TY,TZ"), std::string::npos) << r.output;
   }
@@ -381,10 +370,10 @@ TEST(Cli, FreeCameraForReplayFromAnotherViewpoint) {
 // A run clears its previous run's files from its folder, so the folder must be one of its own: an
 // empty --out and the root of the file system are refused by name (neither used to be).
 TEST(Cli, AnEmptyOrRootOutputFolderIsRefused) {
-  Result empty = lapsph("run " + kDefault + " --out ''");
+  Result empty = run_lapsph("run " + kDefault + " --out ''");
   EXPECT_EQ(empty.code, 2) << empty.output;
   EXPECT_NE(empty.output.find("--out: expected a folder, found an empty name"), std::string::npos) << empty.output;
-  Result root = lapsph("run " + kDefault + " --duration 0.001 --out /");
+  Result root = run_lapsph("run " + kDefault + " --duration 0.001 --out /");
   EXPECT_EQ(root.code, 2) << root.output;
   EXPECT_NE(root.output.find("the root of the file system"), std::string::npos) << root.output;
 }

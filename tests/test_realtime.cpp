@@ -198,18 +198,8 @@ TEST(HapticWatchdog, TicksOnTimePassUnchanged) {
 // In the loop: a tick that stalls (the device's read blocks for 150 ms) fades the force the device
 // gets, but not the simulation: the State ends on the same bits as a run at full speed.
 TEST(HapticWatchdog, InTheLoopAStallFadesTheDeviceNotTheState) {
-  const BuiltScene built = build(R"({"format": "lapsph-scene", "version": 1, "name": "press",
-    "simulation": {"duration": 0.12, "haptic_rate": 1000, "gravity": [0, 0, -9.81]},
-    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
-    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.003,
-                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.036, 0.018, 0.012]}}],
-    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.011], "size": [1, 1, 0.002]}}],
-    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": 0.001,
-                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
-                     "keyframes": [{"time": 0, "insertion": 0.093}, {"time": 0.06, "insertion": 0.097}]}],
-    "haptics": {"ramp": 0.005, "stall": 0.02, "fade": 0.01},
-    "outputs": {"probes_csv": false, "particles_vtk": false, "surfaces_vtk": false}
-  })");
+  const BuiltScene built = build(edit(edit(lapsph::test::kPressScene, "\"duration\": 0.15", "\"duration\": 0.12"), "\"outputs\":",
+                                      R"("haptics": {"ramp": 0.005, "stall": 0.02, "fade": 0.01}, "outputs":)"));
   SteadyClock clock;
   ThreadPool pool(2);
   auto run = [&](RecordingDevice& device, bool realtime) {

@@ -28,6 +28,21 @@ inline const std::string kBeamScene = R"({
   "outputs": {"frame_rate": 200, "probes_csv": true, "particles_vtk": true}
 })";
 
+// A probe through a trocar pressing a small clamped pad 2 mm deep by 0.06 s, then sweeping across it
+// (yaw): cheap enough for the sanitizer run.
+inline const std::string kPressScene = R"({"format": "lapsph-scene", "version": 1, "name": "press",
+    "simulation": {"duration": 0.15, "haptic_rate": 1000, "gravity": [0, 0, -9.81]},
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.003,
+                "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.036, 0.018, 0.012]}}],
+    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.011], "size": [1, 1, 0.002]}}],
+    "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": 0.001,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+                     "keyframes": [{"time": 0, "insertion": 0.093}, {"time": 0.06, "insertion": 0.097, "yaw": 0.05},
+                                   {"time": 0.15, "insertion": 0.097, "yaw": -0.05}]}],
+    "outputs": {"probes_csv": false, "particles_vtk": false, "surfaces_vtk": false}
+  })";
+
 // Replaces the first occurrence of `from` (which must be present) by `to`.
 inline std::string edit(std::string text, const std::string& from, const std::string& to) {
   const auto at = text.find(from);

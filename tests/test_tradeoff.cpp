@@ -56,13 +56,13 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
   const fs::path dir = fresh_dir("tradeoff");
   const std::string scene = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/default.json";
   const std::string common = " --sweep ci --threads 2 --duration 0.2 --scene " + scene;
-  Result list = lapsph("tradeoff --sweep ci --list");
+  Result list = run_lapsph("tradeoff --sweep ci --list");
   ASSERT_EQ(list.code, 0) << list.output;
   ASSERT_NE(list.output.find("0 cantilever across=4 velocity_verlet cfl=0.3"), std::string::npos) << list.output;
   ASSERT_NE(list.output.find("4 default across=0 velocity_verlet cfl=0.15 (reference)"), std::string::npos) << list.output;
   // cases 0 and 4 in one folder, 1 and 6 in another; case 6 through a job array's variable
   for (int k : {0, 4, 1}) {
-    Result r = lapsph("tradeoff --index " + std::to_string(k) + common + " --out " + (dir / (k == 1 ? "b" : "a")).string());
+    Result r = run_lapsph("tradeoff --index " + std::to_string(k) + common + " --out " + (dir / (k == 1 ? "b" : "a")).string());
     ASSERT_EQ(r.code, 0) << r.output;
   }
   const std::string array_job = "SLURM_ARRAY_TASK_ID=6 " + std::string(LAPSPH_EXE) + " tradeoff" + common + " --out " + (dir / "b").string();
@@ -71,7 +71,7 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
   EXPECT_TRUE(fs::exists(dir / "b" / "case_0006.csv")) << "$SLURM_ARRAY_TASK_ID picks the case";
   EXPECT_FALSE(fs::exists(dir / "b" / "case_0002.csv")) << "and only that case";
 
-  Result merged = lapsph("tradeoff --merge " + (dir / "a").string() + " " + (dir / "b").string() + " --out " + (dir / "m").string());
+  Result merged = run_lapsph("tradeoff --merge " + (dir / "a").string() + " " + (dir / "b").string() + " --out " + (dir / "m").string());
   ASSERT_EQ(merged.code, 0) << merged.output;
   const Table t = read_csv(dir / "m" / "tradeoff.csv");
   ASSERT_EQ(t.size(), 6u) << "two beam rows, and the probes and grasper rows of cases 4 and 6";
@@ -107,7 +107,7 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
   // all in one folder merges to the same rows, and the same errors: the errors do not depend on
   // how the sweep was spread
   for (const char* f : {"case_0001.csv", "case_0006.csv", "case_0006_probes.csv"}) fs::copy_file(dir / "b" / f, dir / "a" / f);
-  Result one = lapsph("tradeoff --merge " + (dir / "a").string() + " --out " + (dir / "one").string());
+  Result one = run_lapsph("tradeoff --merge " + (dir / "a").string() + " --out " + (dir / "one").string());
   ASSERT_EQ(one.code, 0) << one.output;
   const Table u = read_csv(dir / "one" / "tradeoff.csv");
   ASSERT_EQ(u.size(), t.size());
@@ -126,10 +126,10 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
 
   // a case file that is not one, and a case past the sweep, are refused by name
   std::ofstream(dir / "a" / "case_0009.csv") << "time,tick\n1,2\n";
-  Result bad = lapsph("tradeoff --merge " + (dir / "a").string() + " --out " + (dir / "bad").string());
+  Result bad = run_lapsph("tradeoff --merge " + (dir / "a").string() + " --out " + (dir / "bad").string());
   EXPECT_EQ(bad.code, 2);
   EXPECT_NE(bad.output.find("case_0009.csv"), std::string::npos) << bad.output;
-  Result past = lapsph("tradeoff --sweep ci --index 99 --out " + (dir / "bad").string());
+  Result past = run_lapsph("tradeoff --sweep ci --index 99 --out " + (dir / "bad").string());
   EXPECT_EQ(past.code, 2);
   EXPECT_NE(past.output.find("--index"), std::string::npos) << past.output;
   fs::remove_all(dir);

@@ -31,45 +31,6 @@ constexpr double kSmallLoad = 0.0025;   // N: d/L = 1 %
 constexpr double kElasticaAlpha = 5.0, kElasticaTipY = 0.7138;  // tip y/L of the elastica at alpha = 5
 constexpr double kBeamTick = 0.005;     // s: the beams tick at 200 Hz
 
-std::string beam_scene(const TradeoffCase& c, double load, double damping, double duration, double ramp) {
-  const double dx = kT / c.across;
-  std::ostringstream s;
-  s.precision(17);
-  s << R"({"format": "lapsph-scene", "version": 1, "name": "beam",
-    "simulation": {"duration": )" << duration << R"(, "haptic_rate": 200, "gravity": [0, 0, 0], "integrator": ")" << c.integrator
-    << R"(", "cfl": )" << c.cfl << R"(},
-    "elasticity": {"damping": )" << damping << R"(},
-    "materials": {"m": {"youngs_modulus": )" << kE << R"(, "poisson_ratio": 0.0, "density": )" << kRho << R"(}},
-    "bodies": [{"name": "beam", "material": "m", "spacing": )" << dx << R"(,
-      "shape": {"type": "box", "center": [)" << (kL - 3 * dx) / 2 << R"(, 0, 0], "size": [)" << kL + 3 * dx << ", " << kT << ", " << kT << R"(]}}],
-    "fixed": [{"region": {"type": "box", "center": [)" << -1.5 * dx << ", 0, 0], \"size\": [" << 3.2 * dx << R"(, 1, 1]}}],
-    "loads": [{"region": {"type": "box", "center": [)" << kL - 0.5 * dx << ", 0, 0], \"size\": [" << 0.9 * dx << R"(, 1, 1]},
-               "force": [0, 0, )" << -load << R"(], "ramp": )" << ramp << R"(}],
-    "outputs": {"probes_csv": false, "particles_vtk": false, "surfaces_vtk": false}})";
-  return s.str();
-}
-
-// Mean displacement of the beam's tip layer, every tick.
-class TipRecorder final : public RunObserver {
- public:
-  explicit TipRecorder(const Model& m) {
-    double xmax = -1e9;
-    for (const Vec3& X : m.rest_position) xmax = std::max(xmax, X.x());
-    for (int i = 0; i < m.particle_count(); ++i)
-      if (m.rest_position[i].x() > xmax - 1e-9) tip_.push_back(i);
-  }
-  Status on_tick(const BuiltScene& b, const State& s) override {
-    Vec3 u = Vec3::Zero();
-    for (int i : tip_) u += s.position[i] - b.model.rest_position[i];
-    z.push_back(u.z() / static_cast<double>(tip_.size()));
-    return Ok{};
-  }
-  std::vector<double> z;
-
- private:
-  std::vector<int> tip_;
-};
-
 // The default scene's probe displacements and the first instrument's contact force, every tick.
 class SceneRecorder final : public RunObserver {
  public:
@@ -136,18 +97,28 @@ Expected<BuiltScene> build_text(const std::string& text) {
   return build_scene(*scene);
 }
 
+BeamCase beam_of(const TradeoffCase& c, double load, double damping, double duration, double ramp) {
+  return {c.across, load, damping, duration, ramp, c.integrator, c.cfl, ""};
+}
+
+std::vector<double> tip_z(const BeamTipRecorder& tip) {
+  std::vector<double> z;
+  for (const Vec3& u : tip.history) z.push_back(u.z());
+  return z;
+}
+
 Expected<std::vector<TradeoffRow>> run_beam(const TradeoffCase& c, int index, int threads) {
   std::vector<TradeoffRow> rows;
   if (c.problem == "cantilever" || c.problem == "elastica") {
     const bool small = c.problem == "cantilever";
     const double P = small ? kSmallLoad : kElasticaAlpha * kE * kI / (kL * kL);
-    auto built = build_text(beam_scene(c, P, 50, 0.5, small ? 0.05 : 0.1));
+    auto built = build_text(beam_scene(beam_of(c, P, 50, 0.5, small ? 0.05 : 0.1)));
     if (!built) return built.error();
-    TipRecorder tip(built->model);
+    BeamTipRecorder tip(built->model);
     const Run r = run_scene(*built, threads, tip);
     TradeoffRow row = row_of(c, index, r, small ? "tip_deflection_m" : "tip_y_over_L");
     if (r.failure.empty()) {
-      const double d = -settled(tip.z, row.note);
+      const double d = -settled(tip_z(tip), row.note);
       row.value = small ? d : d / kL;
       row.expected = small ? P * kL * kL * kL / (3 * kE * kI) : kElasticaTipY;
       row.error = relative(row.value, row.expected);
@@ -157,14 +128,14 @@ Expected<std::vector<TradeoffRow>> run_beam(const TradeoffCase& c, int index, in
   }
   // bending_frequency: released from a step load without damping; the period is timed between
   // upward crossings of the mean, and the damping is the mean log decrement of the peaks about it
-  auto built = build_text(beam_scene(c, kSmallLoad, 0, 0.7, 0));
+  auto built = build_text(beam_scene(beam_of(c, kSmallLoad, 0, 0.7, 0)));
   if (!built) return built.error();
-  TipRecorder tip(built->model);
+  BeamTipRecorder tip(built->model);
   const Run r = run_scene(*built, threads, tip);
   TradeoffRow row = row_of(c, index, r, "first_frequency_hz");
   row.expected = 1.8751 * 1.8751 / (2 * std::numbers::pi * kL * kL) * std::sqrt(kE * kI / (kRho * kT * kT));
   if (r.failure.empty()) {
-    const std::vector<double>& z = tip.z;
+    const std::vector<double> z = tip_z(tip);
     double mean = 0;
     for (double v : z) mean += v;
     mean /= static_cast<double>(z.size());
@@ -329,6 +300,38 @@ void plot(const std::vector<TradeoffRow>& rows, const std::string& path, Status&
 }
 
 }  // namespace
+
+std::string beam_scene(const BeamCase& b) {
+  const double dx = kT / b.across;
+  std::ostringstream s;
+  s.precision(17);
+  s << R"({"format": "lapsph-scene", "version": 1, "name": "beam",
+    "simulation": {"duration": )" << b.duration << R"(, "haptic_rate": 200, "gravity": [0, 0, 0], "integrator": ")" << b.integrator
+    << R"(", "cfl": )" << b.cfl << R"(},
+    "elasticity": {"damping": )" << b.damping << b.elasticity << R"(},
+    "materials": {"m": {"youngs_modulus": )" << kE << R"(, "poisson_ratio": 0.0, "density": )" << kRho << R"(}},
+    "bodies": [{"name": "beam", "material": "m", "spacing": )" << dx << R"(,
+      "shape": {"type": "box", "center": [)" << (kL - 3 * dx) / 2 << R"(, 0, 0], "size": [)" << kL + 3 * dx << ", " << kT << ", " << kT << R"(]}}],
+    "fixed": [{"region": {"type": "box", "center": [)" << -1.5 * dx << ", 0, 0], \"size\": [" << 3.2 * dx << R"(, 1, 1]}}],
+    "loads": [{"region": {"type": "box", "center": [)" << kL - 0.5 * dx << ", 0, 0], \"size\": [" << 0.9 * dx << R"(, 1, 1]},
+               "force": [0, 0, )" << -b.load << R"(], "ramp": )" << b.ramp << R"(}],
+    "outputs": {"probes_csv": false, "particles_vtk": false, "surfaces_vtk": false}})";
+  return s.str();
+}
+
+BeamTipRecorder::BeamTipRecorder(const Model& m) {
+  double xmax = -1e9;
+  for (const Vec3& X : m.rest_position) xmax = std::max(xmax, X.x());
+  for (int i = 0; i < m.particle_count(); ++i)
+    if (m.rest_position[i].x() > xmax - 1e-9) tip_.push_back(i);
+}
+
+Status BeamTipRecorder::on_tick(const BuiltScene& b, const State& s) {
+  Vec3 u = Vec3::Zero();
+  for (int i : tip_) u += s.position[i] - b.model.rest_position[i];
+  history.push_back(u / static_cast<double>(tip_.size()));
+  return Ok{};
+}
 
 Expected<std::vector<TradeoffCase>> tradeoff_sweep(const std::string& name) {
   std::vector<TradeoffCase> cases;

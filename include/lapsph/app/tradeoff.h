@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "lapsph/app/loop.h"
 #include "lapsph/engine/error.h"
 
 namespace lapsph {
@@ -63,6 +64,31 @@ Expected<std::vector<TradeoffRow>> run_tradeoff_case(const TradeoffOptions& opti
 // Reads case_NNNN.csv files (the folders' and the files given), fills in the errors that need a
 // reference case, writes out/tradeoff.csv and out/tradeoff.png, and returns the rows by case.
 Expected<std::vector<TradeoffRow>> merge_tradeoff(const std::vector<std::string>& inputs, const std::string& out);
+
+// The beams of README Physics notes 5 (also tests/test_cantilever.cpp's): L = 0.1 m, a 1 cm square
+// section, E = 1 MPa, nu = 0, rho = 1000 kg/m^3, at 200 ticks per second without gravity; clamped
+// over 3 layers behind x = 0 (a full kernel support), the load -z over the last layer.
+struct BeamCase {
+  int across = 4;                 // particles across the thickness
+  double load = 0.0;              // N, the tip load
+  double damping = 0.0;           // 1/s, elasticity.damping
+  double duration = 0.5, ramp = 0.0;  // s
+  std::string integrator = "velocity_verlet";
+  double cfl = 0.3;
+  std::string elasticity;         // more elasticity keys, as ", \"key\": value, ..."
+};
+std::string beam_scene(const BeamCase& beam);
+
+// Mean displacement of a beam's tip layer (the particles at the largest x), every tick.
+class BeamTipRecorder final : public RunObserver {
+ public:
+  explicit BeamTipRecorder(const Model& model);
+  Status on_tick(const BuiltScene& scene, const State& state) override;
+  std::vector<Vec3> history;  // m
+
+ private:
+  std::vector<int> tip_;
+};
 
 std::string tradeoff_csv_header();
 std::string tradeoff_csv_row(const TradeoffRow& row);
