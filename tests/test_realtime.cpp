@@ -1,13 +1,15 @@
 // Real-time pacing (issue: rendering and file output must not stall the haptic tick, and the safety
 // fade runs in wall time): the output thread, the wall-clock haptic watchdog, and both in the loop.
 // Nothing here asserts how long anything took. Where a test needs an output to be slower than the
-// simulation, it sleeps far longer (50 ms a frame) than the ticks it races take.
+// simulation, the output waits until the loop has gone far enough, whatever the machine's speed.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -34,16 +36,19 @@ BuiltScene build(const std::string& text) {
   return std::move(*built);
 }
 
-// Records what it is called with, and on which thread; a frame can be made slow.
+// Records what it is called with, and on which thread. The first frame can be held until `first_frame_gate` returns true (or 60 s pass: never a hang).
 class Recorder final : public RunObserver {
  public:
-  explicit Recorder(std::chrono::milliseconds frame_cost = 0ms) : frame_cost_(frame_cost) {}
   Status on_tick(const BuiltScene&, const State& s) override {
     ticks.push_back(s.tick), tip.push_back(s.position.back()), threads.push_back(std::this_thread::get_id());
     return Ok{};
   }
   Status on_frame(const BuiltScene&, const State& s, const TickFindings&) override {
-    std::this_thread::sleep_for(frame_cost_);
+    if (first_frame_gate && frame_ticks.empty()) {
+      const auto give_up = std::chrono::steady_clock::now() + 60s;
+      while (!(gate_opened = first_frame_gate()) && std::chrono::steady_clock::now() < give_up)
+        std::this_thread::sleep_for(1ms);
+    }
     frame_ticks.push_back(s.tick), threads.push_back(std::this_thread::get_id());
     return Ok{};
   }
@@ -52,9 +57,20 @@ class Recorder final : public RunObserver {
   std::vector<Vec3> tip;
   std::vector<std::thread::id> threads;
   int releases = 0;
+  std::function<bool()> first_frame_gate;
+  bool gate_opened = false;
+};
+
+// A clock for real-time runs that never waits: sleeping moves its time forward. It counts the
+// loop's readings, one at the start and one after each tick's outputs are posted.
+class CountingClock final : public Clock {
+ public:
+  double now() override { ++readings; return t_; }
+  void sleep_until(double t) override { t_ = std::max(t_, t); }
+  std::atomic<std::int64_t> readings{0};
 
  private:
-  std::chrono::milliseconds frame_cost_;
+  double t_ = 0.0;
 };
 
 // A device that records every force it is sent, with the wall time.
@@ -91,31 +107,38 @@ class RecordingDevice final : public HapticDevice {
 TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
   // frames every 5 ticks; the beam's load is a step that it has not settled from by 0.1 s
   const BuiltScene built = build(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.08"));
-  SteadyClock clock;
   ThreadPool pool(2);
-  auto run = [&](Recorder& rec, bool on_thread) {
+  auto run = [&](Recorder& rec, bool on_thread, Clock& clock) {
     State s = initial_state(built.model);
     Scratch w = make_scratch(built.model);
-    LoopOptions o{built.config.ticks_total, false};
+    LoopOptions o{built.config.ticks_total, on_thread};  // real time (on a clock that never waits) with the thread
     o.outputs_on_thread = on_thread;
     return run_loop(built, s, w, pool, o, clock, {&rec});
   };
-  Recorder inline_rec, threaded(50ms);
-  const RunReport a = run(inline_rec, false), b = run(threaded, true);
+  SteadyClock steady;
+  CountingClock counting;
+  Recorder inline_rec, threaded;
+  // tick 0's frame is still being written when the loop has posted tick 10's: the frames of ticks
+  // 5 and 10 fell due meanwhile and are skipped, however fast or slow this machine is
+  threaded.first_frame_gate = [&] { return counting.readings.load() >= 1 + 10; };
+  const RunReport a = run(inline_rec, false, steady), b = run(threaded, true, counting);
   ASSERT_TRUE(a.completed && b.completed) << a.failure << b.failure;
+  EXPECT_TRUE(threaded.gate_opened) << "the loop went on while the output thread was busy";
   EXPECT_EQ(b.final_hash, a.final_hash) << "the outputs' thread does not touch the simulation";
   EXPECT_EQ(threaded.ticks, inline_rec.ticks) << "every tick is written, in order";
   EXPECT_EQ(threaded.tip, inline_rec.tip) << "from snapshots equal to the states the loop had";
   for (std::thread::id t : threaded.threads) EXPECT_NE(t, std::this_thread::get_id());
   EXPECT_EQ(threaded.releases, 2) << "released by the loop's thread before, and by the output thread after";
 
-  // 17 frames were due (ticks 0, 5, ..., 80); at 50 ms each they do not fit into the ~ms the ticks take
+  // 17 frames were due (ticks 0, 5, ..., 80)
   EXPECT_EQ(static_cast<std::int64_t>(inline_rec.frame_ticks.size()), 17);
   EXPECT_TRUE(b.pacing.outputs_on_thread);
-  EXPECT_GT(b.pacing.frames_dropped, 0);
+  EXPECT_GE(b.pacing.frames_dropped, 2);
   EXPECT_EQ(b.frames + b.pacing.frames_dropped, 17);
   EXPECT_EQ(static_cast<std::int64_t>(threaded.frame_ticks.size()), b.frames);
-  EXPECT_EQ(threaded.frame_ticks.front(), 0);
+  ASSERT_GE(threaded.frame_ticks.size(), 2u);
+  EXPECT_EQ(threaded.frame_ticks[0], 0);
+  EXPECT_GT(threaded.frame_ticks[1], 10) << "the frames due while tick 0's was written were skipped";
   for (std::int64_t t : threaded.frame_ticks) EXPECT_EQ(t % 5, 0) << "a written frame is one that was due";
 }
 

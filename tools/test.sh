@@ -2,14 +2,20 @@
 # README command (b): install, build, and run the whole test suite.
 #   tools/test.sh          Release build in build/, every test (slow ones included)
 #   tools/test.sh asan     the same suite under ASan + UBSan, in build-asan/, less the tests labelled slow
+#                          and the long runs listed in asan_skip below
 set -euo pipefail
 cd "$(dirname "$0")/.."
 kind="${1:-release}"
 bash tools/install-deps.sh
 bash tools/build.sh "$kind"
 if [ "$kind" = asan ]; then
+  # Long runs of code that shorter tests already take through the sanitizers, 30-50x slower under
+  # them (together about 20 of the sanitizer run's 40 core-minutes): bit-for-bit comparisons over
+  # several thread counts, the substep sweep of the split integrator, and the golden images
+  # (every scene rendered by llvmpipe). They run in the Release suite.
+  asan_skip='^(Cli\.GoldenImagesRenderHeadlessAndMatch|Split\.InstrumentForceDoesNotDependOnTheSubsteps|Split\.DeterministicAcrossThreadsAndResumable|Determinism\.(ElasticHashesAgreeAcrossThreadCounts|SameThreadCountSameHash|HashesAgreeAcrossThreadCounts))$'
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    ctest --test-dir build-asan --output-on-failure -j "$(nproc)" -LE slow
+    ctest --test-dir build-asan --output-on-failure -j "$(nproc)" -LE slow -E "$asan_skip"
 else
   ctest --test-dir build --output-on-failure -j "$(nproc)"
 fi
