@@ -10,6 +10,7 @@
 
 #include "lapsph/app/haptics.h"
 #include "lapsph/app/loop.h"
+#include "lapsph/engine/instrument.h"
 #include "lapsph/engine/step.h"
 #include "contact_fixture.h"
 
@@ -359,48 +360,107 @@ TEST(Haptics, TheDeviceGetsAFadeWhenATickFails) {
   EXPECT_LE(device.sent.size() - fail_tick, 12u) << "within the 10 ms fade";
 }
 
-// Bullet: an instrument pushed 2 mm into static environment geometry (a 4 cm cube) feels a wall
-// of haptics.environment_stiffness along the face normal; two instruments that cross touch each
-// other; contacts at an instrument's own trocar (where it passes the wall) do not count.
-TEST(RigidContact, InstrumentsTouchTheEnvironmentAndEachOther) {
+// A closed 4 cm cube of static geometry, its top face at z = 0 (mm: scaled by the scene).
+std::string wall_cube_obj() {
   const std::string cube = (std::filesystem::temp_directory_path() / "lapsph_wall_cube.obj").string();
-  {
-    std::ofstream f(cube);
-    for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 20 : -20) << " " << (c & 2 ? 20 : -20) << " " << (c & 4 ? 0 : -40) << "\n";
-    const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
-    for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
-  }
-  // the probe's ball (R = 5 mm) ends 2 mm below the cube's top face (z = 0) at insertion 0.097
-  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
-    "simulation": {"duration": 0.02, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+  std::ofstream f(cube);
+  for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 20 : -20) << " " << (c & 2 ? 20 : -20) << " " << (c & 4 ? 0 : -40) << "\n";
+  const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+  for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
+  return cube;
+}
+
+// A soft pad away from everything, the cube as a wall, and `instruments`.
+std::string wall_scene(const std::string& instruments, double duration = 0.02) {
+  return R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": )" + std::to_string(duration) + R"(, "haptic_rate": 1000, "gravity": [0, 0, 0]},
     "materials": {"tissue": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
     "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.004,
                 "shape": {"type": "box", "center": [0.2, 0, 0], "size": [0.02, 0.02, 0.02]}}],
-    "environment": [{"name": "wall", "mesh": ")" + cube + R"("}],
+    "environment": [{"name": "wall", "mesh": ")" + wall_cube_obj() + R"("}],
     "haptics": {"environment_stiffness": 400, "ramp": 0},
-    "instruments": [
+    "instruments": [)" + instruments + "]}";
+}
+
+constexpr double kDepthTolerance = 1e-8;  // m, see RigidContact.InstrumentsTouchTheEnvironmentAndEachOther
+
+// How deep a ball part (its centre and radius in the instrument frame) is below the cube's top face.
+double ball_depth(const Sim& s, std::size_t tool) {
+  const InstrumentModel& m = s.model.instruments[tool];
+  const ToolPose pose = tool_pose(m, s.state.tools[tool].controls);
+  const Vec3 centre = pose.origin + pose.rotation * m.parts[0].center;
+  return m.parts[0].radius - centre.z();
+}
+
+// Bullet: an instrument pushed 2 mm into static environment geometry (the cube) feels a wall of
+// haptics.environment_stiffness along the face normal; two instruments that cross touch each other,
+// equally and oppositely; contacts at an instrument's own trocar (where it passes the wall) do not
+// count. Bullet's margins (0.2 mm on the mesh) do not enter a sphere's depth. Bullet computes in
+// single precision: the depth is measured within 1.1e-9 m (2e-7 relative), asserted to 1e-8 m.
+TEST(RigidContact, InstrumentsTouchTheEnvironmentAndEachOther) {
+  // the probe's ball (R = 5 mm) ends 2 mm below the cube's top face (z = 0) at insertion 0.097
+  Sim s = make_sim(wall_scene(R"(
       {"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
        "keyframes": [{"time": 0, "insertion": 0.097}]},
       {"name": "a", "parts": [{"sphere": {"radius": 0.004}}], "trocar": [-0.1, 0.1, 0.05], "direction": [1, 0, 0],
        "keyframes": [{"time": 0, "insertion": 0.1}]},
       {"name": "b", "parts": [{"sphere": {"radius": 0.004}}], "trocar": [0, 0.1, 0.07], "direction": [0, 0, -1],
-       "keyframes": [{"time": 0, "insertion": 0.0165}]}]
-  })");
+       "keyframes": [{"time": 0, "insertion": 0.0165}]})"));
   ThreadPool pool(1);
   for (int k = 0; k < 20; ++k) ASSERT_TRUE(tick(s, pool));
   const ToolState& probe = s.state.tools[0];
   EXPECT_GT(probe.rigid_contacts, 0);
-  EXPECT_NEAR(probe.contact_force.z(), 400 * 0.002, 0.2 * 400 * 0.002) << "k * depth, up out of the wall";
-  EXPECT_LT(std::abs(probe.contact_force.x()) + std::abs(probe.contact_force.y()), 0.05 * probe.contact_force.z());
+  EXPECT_NEAR(probe.contact_force.z(), 400 * 0.002, 400 * kDepthTolerance) << "k * depth, up out of the wall";
+  EXPECT_LT(std::abs(probe.contact_force.x()) + std::abs(probe.contact_force.y()), 1e-3 * probe.contact_force.z());
   // balls a (centre (0, 0.1, 0.05)) and b (centre (0, 0.1, 0.0535)), 4 mm radii, overlap 4.5 mm:
   // equal and opposite wall forces, a pushed down and b up
   const ToolState &a = s.state.tools[1], &b = s.state.tools[2];
   EXPECT_GT(a.rigid_contacts, 0);
   EXPECT_GT(b.rigid_contacts, 0);
   EXPECT_LT(a.contact_force.z(), 0.0);
-  EXPECT_GT(b.contact_force.z(), 0.0);
-  EXPECT_NEAR(b.contact_force.z(), 400 * 0.0045, 0.25 * 400 * 0.0045);
-  EXPECT_LT((a.contact_force + b.contact_force).norm(), 1e-6 + 0.05 * b.contact_force.norm());
+  EXPECT_NEAR(b.contact_force.z(), 400 * 0.0045, 400 * kDepthTolerance);
+  EXPECT_EQ((a.contact_force + b.contact_force).norm(), 0.0) << "one force, applied to both";
+}
+
+// The wall force is the stiffness times the penetration now, never a sum over contact points that
+// Bullet cached in earlier ticks, and nothing about it lives outside the State: a probe that
+// presses in and slides along the wall gets k * depth at every tick, and a run resumed from a
+// State saved mid-contact (with a fresh Bullet world) repeats the uninterrupted one bit for bit.
+TEST(RigidContact, TheWallForceIsThePenetrationNowAndAResumedRunRepeatsItBitForBit) {
+  const std::string scene = wall_scene(R"(
+      {"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+       "keyframes": [{"time": 0, "insertion": 0.094}, {"time": 0.03, "insertion": 0.1, "pitch": 0.1}]})", 0.03);
+  Sim whole = make_sim(scene);
+  ThreadPool pool(1);
+  std::vector<Vec3> forces;
+  std::vector<std::int32_t> points;
+  State saved;
+  int touching = 0;
+  for (int k = 0; k < 30; ++k) {
+    ASSERT_TRUE(tick(whole, pool));
+    const double depth = ball_depth(whole, 0);
+    const Vec3 f = whole.state.tools[0].contact_force;
+    forces.push_back(f), points.push_back(whole.state.tools[0].rigid_contacts);
+    if (depth > 0.0) {
+      ++touching;
+      EXPECT_NEAR(f.z(), 400 * depth, 400 * kDepthTolerance) << "tick " << k << ": k * the depth now";
+      EXPECT_LT(f.head<2>().norm(), 1e-3 * f.z()) << "tick " << k << ": along the face normal";
+    } else {
+      EXPECT_EQ(f.norm(), 0.0) << "tick " << k << ": not touching";
+    }
+    if (k == 14) saved = whole.state;
+  }
+  EXPECT_GE(touching, 20) << "the probe touches from its 6th tick on";
+
+  Sim resumed = make_sim(scene);
+  resumed.state = saved;
+  for (int k = 15; k < 30; ++k) {
+    ASSERT_TRUE(tick(resumed, pool));
+    const Vec3 f = resumed.state.tools[0].contact_force;
+    EXPECT_TRUE(f.x() == forces[k].x() && f.y() == forces[k].y() && f.z() == forces[k].z()) << "tick " << k;
+    EXPECT_EQ(resumed.state.tools[0].rigid_contacts, points[k]) << "tick " << k;
+  }
+  EXPECT_EQ(state_hash(resumed.state), state_hash(whole.state));
 }
 
 }  // namespace

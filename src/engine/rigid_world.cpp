@@ -31,10 +31,7 @@ struct RigidWorld::Impl {
   std::vector<std::unique_ptr<btCollisionObject>> objects;
   std::vector<btCompoundShape*> tool_shape;         // (instruments)
   std::vector<btCollisionObject*> tool_object;      // (instruments)
-
-  ~Impl() {
-    for (auto& o : objects) world.removeCollisionObject(o.get());
-  }
+  std::vector<btCollisionObject*> environment_object;  // (environment meshes)
 };
 
 RigidWorld::RigidWorld(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -63,7 +60,6 @@ std::shared_ptr<RigidWorld> RigidWorld::create(const Model& model) {
     auto object = std::make_unique<btCollisionObject>();
     object->setCollisionShape(compound.get());
     object->setCollisionFlags(object->getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
-    impl->world.addCollisionObject(object.get(), btBroadphaseProxy::KinematicFilter, btBroadphaseProxy::AllFilter);
     impl->tool_shape.push_back(compound.get());
     impl->tool_object.push_back(object.get());
     impl->shapes.push_back(std::move(compound));
@@ -78,8 +74,7 @@ std::shared_ptr<RigidWorld> RigidWorld::create(const Model& model) {
     auto object = std::make_unique<btCollisionObject>();
     object->setCollisionShape(shape.get());
     object->setCollisionFlags(object->getCollisionFlags() | btCollisionObject::CF_STATIC_OBJECT);
-    impl->world.addCollisionObject(object.get(), btBroadphaseProxy::StaticFilter,
-                                   btBroadphaseProxy::AllFilter ^ btBroadphaseProxy::StaticFilter);
+    impl->environment_object.push_back(object.get());
     impl->meshes.push_back(std::move(mesh));
     impl->shapes.push_back(std::move(shape));
     impl->objects.push_back(std::move(object));
@@ -87,6 +82,44 @@ std::shared_ptr<RigidWorld> RigidWorld::create(const Model& model) {
   return std::shared_ptr<RigidWorld>(new RigidWorld(std::move(impl)));
 }
 
+namespace {
+
+// The deepest penetration that one contactPairTest reports between an instrument and another
+// object, and how many points penetrate. Points within an instrument's trocar clearance (where its
+// shaft passes the abdominal wall) do not count. Bullet gives each point's normal on its second
+// object, pointing towards the first.
+struct DeepestPoint final : btCollisionWorld::ContactResultCallback {
+  DeepestPoint(const btCollisionObject* tool, const Vec3& trocar, const Vec3* other_trocar)
+      : tool_(tool), trocar_(trocar), other_trocar_(other_trocar) {}
+  btScalar addSingleResult(btManifoldPoint& p, const btCollisionObjectWrapper* a, int, int,
+                           const btCollisionObjectWrapper*, int, int) override {
+    const double d = -p.getDistance();
+    if (d <= 0.0) return 0;
+    const bool tool_is_a = a->getCollisionObject() == tool_;
+    const Vec3 on_tool = eig(tool_is_a ? p.getPositionWorldOnA() : p.getPositionWorldOnB());
+    const Vec3 on_other = eig(tool_is_a ? p.getPositionWorldOnB() : p.getPositionWorldOnA());
+    if ((on_tool - trocar_).norm() < kTrocarClearance) return 0;
+    if (other_trocar_ && (on_other - *other_trocar_).norm() < kTrocarClearance) return 0;
+    ++points;
+    if (d > depth) depth = d, normal = (tool_is_a ? 1.0 : -1.0) * eig(p.m_normalWorldOnB);  // out of the other object
+    return 0;
+  }
+  int points = 0;
+  double depth = 0.0;
+  Vec3 normal = Vec3::Zero();
+
+ private:
+  const btCollisionObject* tool_;
+  Vec3 trocar_;
+  const Vec3* other_trocar_;
+};
+
+}  // namespace
+
+// Every pair is queried afresh (contactPairTest builds and frees its own collision algorithm), in
+// a fixed order: nothing is cached between calls, so the forces are a function of the poses alone
+// and a run resumed from a saved State repeats them bit for bit. Each pair pushes the instrument
+// out of the other object with the stiffness times its deepest current penetration.
 void RigidWorld::collide(const Model& model, const std::vector<ToolPose>& poses, RigidContacts& out) {
   Impl& w = *impl_;
   const std::size_t tools = model.instruments.size();
@@ -100,28 +133,21 @@ void RigidWorld::collide(const Model& model, const std::vector<ToolPose>& poses,
     w.tool_shape[t]->recalculateLocalAabb();
     w.tool_object[t]->setWorldTransform(transform(poses[t].rotation, poses[t].origin));
   }
-  w.world.performDiscreteCollisionDetection();
   const double k = model.contact.environment_stiffness;
-  auto tool_index = [&](const btCollisionObject* o) -> int {
-    for (std::size_t t = 0; t < tools; ++t)
-      if (w.tool_object[t] == o) return static_cast<int>(t);
-    return -1;
+  // the force on instrument t out of `other`, and the points counted for both
+  auto push_out = [&](std::size_t t, btCollisionObject* other, const Vec3* other_trocar, std::int32_t* other_points) {
+    DeepestPoint deepest(w.tool_object[t], model.instruments[t].trocar, other_trocar);
+    w.world.contactPairTest(w.tool_object[t], other, deepest);
+    out.points[t] += deepest.points;
+    if (other_points) *other_points += deepest.points;
+    return Vec3(k * deepest.depth * deepest.normal);
   };
-  for (int m = 0; m < w.dispatcher.getNumManifolds(); ++m) {
-    const btPersistentManifold* manifold = w.dispatcher.getManifoldByIndexInternal(m);
-    const int a = tool_index(manifold->getBody0()), b = tool_index(manifold->getBody1());
-    for (int c = 0; c < manifold->getNumContacts(); ++c) {
-      const btManifoldPoint& p = manifold->getContactPoint(c);
-      const double depth = -p.getDistance();
-      if (depth <= 0.0) continue;
-      const Vec3 normal_on_b = eig(p.m_normalWorldOnB);  // points from B towards A
-      const Vec3 at = eig(p.getPositionWorldOnA());
-      for (const auto& [t, sign] : {std::pair{a, 1.0}, std::pair{b, -1.0}}) {
-        if (t < 0) continue;
-        if ((at - model.instruments[static_cast<std::size_t>(t)].trocar).norm() < kTrocarClearance) continue;
-        out.force[static_cast<std::size_t>(t)] += sign * k * depth * normal_on_b;
-        ++out.points[static_cast<std::size_t>(t)];
-      }
+  for (std::size_t t = 0; t < tools; ++t) {
+    for (btCollisionObject* env : w.environment_object) out.force[t] += push_out(t, env, nullptr, nullptr);
+    for (std::size_t u = t + 1; u < tools; ++u) {  // instrument against instrument: equal and opposite
+      const Vec3 f = push_out(t, w.tool_object[u], &model.instruments[u].trocar, &out.points[u]);
+      out.force[t] += f;
+      out.force[u] -= f;
     }
   }
 }

@@ -24,7 +24,9 @@ class RigidWorld {
   RigidWorld& operator=(const RigidWorld&) = delete;
 
   // Places the instruments at `poses` and finds their contacts with each other and with the
-  // environment. Contacts within 15 mm of an instrument's own trocar (where it passes the wall) are
+  // environment. Each pair pushes apart with the stiffness times its deepest penetration now;
+  // nothing is cached between calls, so the result depends on the poses alone (a resumed run
+  // repeats it). Contacts within 15 mm of an instrument's trocar (where it passes the wall) are
   // not counted.
   void collide(const Model& model, const std::vector<ToolPose>& poses, RigidContacts& out);
 
