@@ -19,8 +19,8 @@ namespace {
 
 // A slab 1 cm thick, 4 x 4 cm, free, of 20 kPa tissue (a stiff organ: at 5 kPa the impact inverts
 // the particles under the tool, a limit of the elasticity, not of contact), and a sphere-tipped tool (R = 5 mm) driven down through its
-// plane at 0.5 m/s for 3 cm. After every tick no particle may be inside the tool or have passed
-// it (above its centre, within its shadow). `elastic` false makes the slab loose particles, where
+// plane at 0.5 m/s for 3 cm. After every tick no particle (its centre, with its contact radius
+// r) may be inside the tool or have passed it (above its centre, within its shadow). `elastic` false makes the slab loose particles, where
 // only the instrument's travel bound stops tunnelling: at 100 Hz the tool moves 5 mm a tick,
 // 2.5 particle diameters.
 std::string slab_scene(bool elastic, double rate) {
@@ -38,21 +38,26 @@ std::string slab_scene(bool elastic, double rate) {
   return buf;
 }
 
+// An organ particle of radius r is pushed onto the tool's tangent plane plus r, and that plane lies
+// outside the sphere: no particle centre comes closer than R + r, to rounding. The closest one
+// rests on the tool (within 5 % of r): the contact really held the slab.
 void push_through(bool elastic, double rate) {
   Sim s = make_sim(slab_scene(elastic, rate));
   ThreadPool pool(2);
-  const double R = 0.005;
-  double deepest = 0.0;
+  const double R = 0.005, r = s.model.contact.radius[0];
+  ASSERT_EQ(r, 0.001) << "half the slab's spacing";
+  double closest_gap = 1.0;  // m, the least |x - c| - (R + r) over the run
   for (std::int64_t k = 0; k < s.config.ticks_total; ++k) {
     if (!tick(s, pool)) return;
     const Vec3 c = tool_pose(s.model.instruments[0], s.state.tools[0].controls).origin;
     for (std::int32_t i = 0; i < s.model.particle_count(); ++i) {
       const Vec3 d = s.state.position[i] - c;
-      deepest = std::max(deepest, R - d.norm());
-      ASSERT_GE(d.norm(), R) << "tick " << s.state.tick << ": particle " << i << " is inside the tool";
+      closest_gap = std::min(closest_gap, d.norm() - (R + r));
+      ASSERT_GE(d.norm(), R + r - 1e-12) << "tick " << s.state.tick << ": particle " << i << " is inside the tool";
       ASSERT_FALSE(d.z() > 0.0 && d.head<2>().norm() < 0.5 * R) << "tick " << s.state.tick << ": particle " << i << " passed the tool";
     }
   }
+  EXPECT_LT(closest_gap, 0.05 * r) << "particles rested on the tool";
   // the tool did push the slab: its front reached the far face and the slab moved along
   double z_mean = 0.0;
   for (const Vec3& x : s.state.position) z_mean += x.z();
@@ -132,6 +137,10 @@ TEST(ContactInput, BadInstrumentsAreRefusedByField) {
   EXPECT_NE(force.find("expected a positive"), std::string::npos) << force;
   const std::string negative = build_error(edit(kGrasperScene, "\"max_force\": 3.3", "\"max_force\": -1"));
   EXPECT_NE(negative.find("haptics.max_force"), std::string::npos) << negative;
+
+  const std::string holding = build_error(edit(kGrasperScene, "\"spacing\": 0.0015,", "\"spacing\": 0.0015, \"holding_force\": 0,"));
+  EXPECT_NE(holding.find("instruments[0].holding_force"), std::string::npos) << holding;
+  EXPECT_NE(holding.find("expected a positive"), std::string::npos) << holding;
 }
 
 TEST(Trocar, TheShaftAlwaysPassesThroughThePort) {
@@ -293,6 +302,76 @@ TEST(Grasp, ClosingGraspsAndOpeningReleases) {
   // at 0.22 + 0.08 (50 - 35) / 25 = 0.268 s
   EXPECT_NEAR(closed_at, 0.096, 0.0015);
   EXPECT_NEAR(released_at, 0.268, 0.0015);
+}
+
+// Slip: a 4 cm strip of the flap's tissue, held at its far end, is grasped at its near edge and
+// pulled along its length by retracting the grasper 1 cm (0.05 m/s: a tenth of a percent of the
+// shear wave speed, so quasi-static). The grasp holds while the pull is below the instrument's
+// holding_force and the tissue slips out once it passes it. The pull is measured independently of
+// the grasp, from the strip's momentum balance: what the jaws apply is what the clamped end takes
+// (the internal forces on the clamped particles), plus the mass-proportional damping's drag
+// (c sum m v), plus the rate of change of the strip's momentum. At the last tick held it is within
+// 3 % of the holding force. After the slip the closed jaws do not take hold again.
+TEST(Grasp, APullPastTheHoldingForceSlipsOutOfTheJaws) {
+  const double holding = 0.08;  // N
+  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.36, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"damping": 50, "hourglass": 0.05},
+    "materials": {"liver": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.45, "density": 1060}},
+    "bodies": [{"name": "strip", "material": "liver", "spacing": 0.0025,
+                "shape": {"type": "box", "center": [0.01, 0, 0], "size": [0.04, 0.015, 0.006]}}],
+    "fixed": [{"body": "strip", "region": {"type": "box", "center": [-0.007, 0, 0], "size": [0.006, 1, 1]}}],
+    "instruments": [{"name": "grasper", "spacing": 0.0015, "holding_force": )" + std::to_string(holding) + R"(,
+      "parts": [{"mesh": "../assets/data/lapgym/instrument_shaft.stl"},
+                {"mesh": "../assets/data/lapgym/forceps_jaw_left.stl", "jaw": "left"},
+                {"mesh": "../assets/data/lapgym/forceps_jaw_right.stl", "jaw": "right"}],
+      "trocar": [0.15, 0, 0], "direction": [-1, 0, 0], "up": [0, 0, 1], "grasp_below_deg": 45,
+      "keyframes": [{"time": 0.0, "insertion": 0.08, "jaw_deg": 60},
+                    {"time": 0.06, "insertion": 0.112, "jaw_deg": 60},
+                    {"time": 0.12, "insertion": 0.112, "jaw_deg": 35},
+                    {"time": 0.14, "insertion": 0.112, "jaw_deg": 35},
+                    {"time": 0.34, "insertion": 0.102, "jaw_deg": 35}]}]
+  })");
+  ThreadPool pool(2);
+  std::vector<std::int32_t> clamped;
+  for (std::int32_t i = 0; i < s.model.particle_count(); ++i)
+    if (s.model.inverse_mass[i] == 0.0) clamped.push_back(i);
+  ASSERT_FALSE(clamped.empty());
+  const double damping = 50.0;  // 1/s, the scene's
+  auto momentum = [&] {
+    Vec3 p = Vec3::Zero();
+    for (std::int32_t i = 0; i < s.model.particle_count(); ++i) p += s.model.mass[i] * s.state.velocity[i];
+    return p;
+  };
+  Vec3 p_before = momentum();
+  auto pull = [&] {  // N, the force on the strip from outside it other than the clamp's
+    Vec3 f = (momentum() - p_before) / s.model.tick_dt + damping * momentum();
+    for (std::int32_t i : clamped) f += s.scratch.force[i];
+    return f.norm();
+  };
+  double pull_held = -1.0, slipped_at = -1.0;
+  std::size_t most = 0;
+  while (s.state.tick < s.config.ticks_total) {
+    if (!tick(s, pool)) return;
+    const double t = state_time(s.model, s.state);
+    most = std::max(most, s.state.grasped.size());
+    if (!s.state.grasped.empty()) pull_held = pull();
+    p_before = momentum();
+    if (slipped_at < 0.0 && most > 0 && s.state.grasped.empty()) slipped_at = t;
+    if (slipped_at < 0.0) {
+      EXPECT_EQ(s.state.tools[0].grasp_losses, 0) << "t = " << t;
+    }
+  }
+  std::printf("grasped %zu; slipped at t = %.3f s; the pull at the last tick held %.4f N (holding force %.3f N)\n",
+              most, slipped_at, pull_held, holding);
+  ASSERT_GT(most, 8u) << "the jaws took hold";
+  ASSERT_GT(slipped_at, 0.15) << "the grasp held while the pull was small";
+  EXPECT_LT(slipped_at, 0.34) << "and slipped before the retraction ended";
+  // the issue's bar is 10 %; measured 1.1 % low, which is about one tick's rise of the pull (the
+  // tick held is the last below the holding force)
+  EXPECT_NEAR(pull_held / holding, 1.0, 0.03) << "the slip force";
+  EXPECT_EQ(s.state.tools[0].grasp_losses, 1);
+  EXPECT_TRUE(s.state.grasped.empty()) << "closed jaws do not take hold again by themselves";
 }
 
 // The safety filter, tick by tick (README Physics notes 6): clamp, rate limit, ramp-in, fade.

@@ -34,6 +34,7 @@ Status InstrumentCsvWriter::write_rows(const Model& model, const State& state) {
     std::int32_t held = 0;
     for (const GraspedParticle& g : state.grasped) held += g.tool == static_cast<std::int32_t>(t) ? 1 : 0;
     st.most_grasped = std::max(st.most_grasped, held);
+    st.grasp_losses = now.grasp_losses;
     if (previous_.size() == model.instruments.size()) {
       const ToolState& before = previous_[t];
       const double dt = model.tick_dt, ticks = static_cast<double>(std::max<std::int64_t>(1, state.tick));

@@ -120,7 +120,7 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
            ", \"ticks_clamped\": " + std::to_string(t.ticks_clamped) + ", \"peak_contact_force\": " + number(t.peak_contact_force) +
            ", \"peak_haptic_force\": " + number(t.peak_haptic_force) + ", \"contact_roughness\": " + number(t.contact_roughness) +
            ", \"haptic_roughness\": " + number(t.haptic_roughness) + ", \"path_length\": " + number(t.path_length) +
-           ", \"most_grasped\": " + std::to_string(t.most_grasped) + ", \"rigid_contact_ticks\": " + std::to_string(t.rigid_contact_ticks) + "}";
+           ", \"most_grasped\": " + std::to_string(t.most_grasped) + ", \"grasp_losses\": " + std::to_string(t.grasp_losses) + ", \"rigid_contact_ticks\": " + std::to_string(t.rigid_contact_ticks) + "}";
     }
     s += "\n  ],\n";
     s += "  \"haptic_limits\": {\"max_force\": " + number(config.haptics.max_force) + ", \"max_rate\": " + number(config.haptics.max_rate) +

@@ -234,6 +234,7 @@ void begin_contact_tick(const Model& m, Scratch& scratch) {
   const std::size_t n = m.rest_position.size();
   if (w.mask.size() != n) w.held.assign(n, 0), w.mask.assign(n, {}), w.part_mask.assign(n, {});
   w.tool_impulse.assign(m.instruments.size(), Vec3::Zero());
+  w.grasp_impulse.assign(m.instruments.size(), Vec3::Zero());
   w.tool_contacts.assign(m.instruments.size(), 0);
   w.pairs_tested = w.organ_pairs = 0;
 }

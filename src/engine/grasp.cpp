@@ -1,7 +1,9 @@
 // Stage: grasping (paper Sec. 4). Jaws that close past InstrumentModel::grasp_below hold the organ
 // particles in the wedge between them and those touching them; held particles follow the
 // instrument frame exactly, substep by substep, until the jaws open kReleaseHysteresis past the
-// threshold. There is no slip.
+// threshold, or until holding them takes more than InstrumentModel::holding_force: then the
+// tissue slips out of the jaws (ToolState::grasp_losses counts it), and it takes opening and
+// closing them again to take hold.
 #include <algorithm>
 #include <cmath>
 
@@ -22,7 +24,9 @@ void follow_grasps(const Model& m, const Controls& c, State& s, double f0, doubl
     const ToolPose p1 = tool_pose(tool, blend(s.tools[g.tool].controls, c.tool_end[g.tool], f1));
     const Vec3 x1 = p1.origin + p1.rotation * g.local;
     const Vec3 v = (x1 - (p0.origin + p0.rotation * g.local)) / dt;
-    w.tool_impulse[g.tool] += m.mass[g.particle] * (v - s.velocity[g.particle]);
+    const Vec3 impulse = m.mass[g.particle] * (v - s.velocity[g.particle]);
+    w.tool_impulse[g.tool] += impulse;
+    w.grasp_impulse[g.tool] += impulse;
     s.position[g.particle] = x1;
     s.velocity[g.particle] = v;
   }
@@ -39,6 +43,13 @@ void update_grasps(const Model& m, const Controls& c, State& s, Scratch& scratch
     const double jaw0 = s.tools[t].controls.jaw, jaw1 = c.tool_end[t].jaw;
     if (holding && jaw1 > tool.grasp_below + kReleaseHysteresis) {
       std::erase_if(s.grasped, [&](const GraspedParticle& g) { return g.tool == tool_id; });
+      continue;
+    }
+    // slip: the force with which the jaws held the tissue over this tick (the grasped particles'
+    // impulse over the tick) exceeded what the grasp can hold
+    if (holding && w.grasp_impulse[t].norm() > tool.holding_force * m.tick_dt) {
+      std::erase_if(s.grasped, [&](const GraspedParticle& g) { return g.tool == tool_id; });
+      ++s.tools[t].grasp_losses;
       continue;
     }
     if (holding || !(jaw1 <= tool.grasp_below && jaw0 > tool.grasp_below)) continue;

@@ -37,6 +37,7 @@ std::uint64_t state_hash(const State& state) {
     h.mix(&t.gain, sizeof t.gain);
     h.mix(&t.contacts, sizeof t.contacts);
     h.mix(&t.rigid_contacts, sizeof t.rigid_contacts);
+    h.mix(&t.grasp_losses, sizeof t.grasp_losses);
   }
   for (const GraspedParticle& g : state.grasped) {
     h.mix(&g.tool, sizeof g.tool);

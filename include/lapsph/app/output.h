@@ -105,6 +105,7 @@ struct InstrumentStats {
   double haptic_roughness = 0.0;       // N/s, the same for the device force
   double path_length = 0.0;            // m, travelled by the instrument's origin
   std::int32_t most_grasped = 0;       // organ particles held at once
+  std::int32_t grasp_losses = 0;       // grasps that slipped out of the jaws
   std::int64_t rigid_contact_ticks = 0;  // ticks touching another instrument or the environment
 };
 

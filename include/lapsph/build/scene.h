@@ -163,6 +163,9 @@ struct InstrumentDesc {
   double jaw_min = 0.0, jaw_max = M_PI / 3.0;  // rad, the jaw opening's range (0..60 degrees)
   double grasp_below = M_PI / 18.0;     // rad (10 degrees): jaws closing below this hold the tissue between them
   double friction = 0.3;                // Coulomb coefficient, instrument on tissue
+  // N: a grasp holds the tissue until the jaws must pull on it harder than this; then it slips out.
+  // 5 N is the pull at which Heijnsdijk et al. (2004) held pig bowel in laparoscopic graspers.
+  double holding_force = 5.0;
   std::vector<ToolKeyframe> keyframes;
   std::string json_path;
 };

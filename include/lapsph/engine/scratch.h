@@ -55,6 +55,7 @@ struct ContactScratch {
   std::vector<std::uint8_t> held;             // (n) 1 while grasped
   std::vector<Vec3> body_lo, body_hi;         // (bodies) the box around each body's surface particles, this substep
   std::vector<Vec3> tool_impulse;             // (instruments) N s the organs received from each, this tick
+  std::vector<Vec3> grasp_impulse;            // (instruments) the part of it the grasped particles received
   std::vector<std::int32_t> tool_contacts;    // (instruments) most organ particles touched in one substep
   std::vector<Vec3> contact_points;           // organ particles touching an instrument in the last substep
   std::vector<std::pair<std::int32_t, std::int32_t>> jaw_contacts;  // (instrument, particle) touching a jaw, last substep

@@ -18,6 +18,7 @@ struct ToolState {
   double gain = 1.0;                     // output gain: 1, falling to 0 after a failed tick
   std::int32_t contacts = 0;             // organ particles it touched in the last tick
   std::int32_t rigid_contacts = 0;       // Bullet contact points with other instruments or the environment
+  std::int32_t grasp_losses = 0;         // grasps that slipped (pulled past holding_force), this run
 };
 
 // An organ particle held between an instrument's jaws: it follows the instrument frame.

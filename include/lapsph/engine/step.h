@@ -44,11 +44,13 @@ void resolve_contacts(const Model& model, const Controls& controls, double f0, d
                       Scratch& scratch);
 // Grasping (src/engine/grasp.cpp). Each substep, grasped particles follow their instrument's frame
 // from fraction f0 to f1 of the tick; the impulse that moves them is the instrument's.
-// (model, controls, state.grasped) => (state.position, state.velocity, scratch.contact.tool_impulse)
+// (model, controls, state.grasped) => (state.position, state.velocity, scratch.contact.tool_impulse
+// and grasp_impulse)
 void follow_grasps(const Model& model, const Controls& controls, State& state, double f0, double f1, double dt,
                    ContactScratch& scratch);
 // After a tick: jaws that closed past grasp_below hold the tissue between them; jaws that opened
-// let it go. (model, controls, scratch.contact) => (state.grasped)
+// let it go, and so do jaws that held it with more than holding_force over the tick (a slip).
+// (model, controls, scratch.contact) => (state.grasped, state.tools[].grasp_losses)
 void update_grasps(const Model& model, const Controls& controls, State& state, Scratch& scratch);
 // The farthest any instrument particle moves over the tick, m (bounds the substep: no tunnelling).
 double tool_travel(const Model& model, const Controls& controls, const State& state);
