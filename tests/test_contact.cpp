@@ -244,6 +244,8 @@ TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
   Sim s = make_sim(kFlapScene);
   ThreadPool pool(2);
   std::vector<GraspedParticle> held;
+  std::vector<Vec3> x_grasp;  // where the grasped particles were, and the jaws' pose, when the jaws took hold
+  ToolPose pose_grasp;
   double z_grasp = 0.0, edge_z0 = 0.0;
   std::vector<std::int32_t> edge;  // free particles of the edge beside the jaws (4 mm and more off the axis)
   for (std::int32_t i = 0; i < s.model.particle_count(); ++i) {
@@ -256,14 +258,24 @@ TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
     const double t = state_time(s.model, s.state);
     if (held.empty() && !s.state.grasped.empty()) {
       held = s.state.grasped;
-      for (const GraspedParticle& g : held) z_grasp += s.state.position[g.particle].z() / static_cast<double>(held.size());
+      pose_grasp = tool_pose(s.model.instruments[0], s.state.tools[0].controls);
+      for (const GraspedParticle& g : held) {
+        x_grasp.push_back(s.state.position[g.particle]);
+        z_grasp += s.state.position[g.particle].z() / static_cast<double>(held.size());
+      }
     }
     if (t > 0.125 && t <= 0.30) {
       ASSERT_FALSE(held.empty()) << "the closed jaws hold tissue";
       ASSERT_EQ(s.state.grasped.size(), held.size()) << "tick " << s.state.tick << ": a particle escaped the grasp";
+      // the held tissue moves rigidly with the jaws from where it was taken: x = T(t) T(grasp)^-1 x(grasp),
+      // from the positions then, not from the grasp's own record (to rounding: 1e-12 m at 0.1 m)
       const ToolPose pose = tool_pose(s.model.instruments[0], s.state.tools[0].controls);
-      for (const GraspedParticle& g : s.state.grasped)
-        ASSERT_LT((s.state.position[g.particle] - (pose.origin + pose.rotation * g.local)).norm(), 1e-12);
+      const Mat3 turn = pose.rotation * pose_grasp.rotation.transpose();
+      for (std::size_t k = 0; k < held.size(); ++k) {
+        ASSERT_EQ(s.state.grasped[k].particle, held[k].particle);
+        const Vec3 expected = pose.origin + turn * (x_grasp[k] - pose_grasp.origin);
+        ASSERT_LT((s.state.position[held[k].particle] - expected).norm(), 1e-12) << "tick " << s.state.tick;
+      }
       ASSERT_LE(s.state.tools[0].haptic_force.norm(), s.config.haptics.max_force + 1e-12);
     }
     if (std::abs(t - 0.30) < 5e-4) {
@@ -273,7 +285,8 @@ TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
       std::printf("grasped %zu particles; lifted %.2f mm; the edge beside the jaws rose %.2f mm\n", held.size(), 1e3 * (z - z_grasp),
                   1e3 * (edge_z - edge_z0));
       EXPECT_NEAR(z - z_grasp, 0.02, 0.002) << "the jaws lift the grasp 2 cm";
-      EXPECT_GT(edge_z - edge_z0, 0.008) << "the tissue beside the jaws comes up with them";
+      // the flap is narrow (1.5 cm): beside the jaws it comes up nearly as far as they do (measured 0.98)
+      EXPECT_GT((edge_z - edge_z0) / (z - z_grasp), 0.9) << "the tissue beside the jaws comes up with them";
     }
   }
   EXPECT_GE(held.size(), 8u);
