@@ -94,17 +94,20 @@ TEST(Extremes, YoungsModulusFrom100PaTo10MPa) {
   for (double E : {1e2, 1e3, 1e4, 1e5, 1e6, 1e7}) {
     Outcome o = attempt(cube(hookean(E, 0.45)));
     expect_stable_or_clear(o, "E = " + std::to_string(static_cast<long long>(E)) + " Pa");
-    if (E >= 1e4) {
-      EXPECT_TRUE(o.report.completed) << E;
-    }
+    // every one runs: a softer material only has slower waves (1 substep a tick at 100 Pa), a
+    // stiffer one more substeps (65 at 10 MPa)
+    EXPECT_FALSE(o.refused) << o.message;
+    EXPECT_TRUE(o.report.completed) << E << ": " << o.message;
   }
 }
 
-// Released from 50 % uniaxial compression (an affine initial state): every law either springs back
-// or stops cleanly. Measured at the default CFL 0.3, undamped: all three stop (St.Venant-Kirchhoff
-// softens in compression and inverts; the paper's tensor has eta < 0 for tr E < -0.276; the
-// hyperelastic law's violent spring-back outruns the stiffness estimate). The energy-consistent law
-// springs back at CFL 0.1, which the last case checks.
+// Released from 50 % uniaxial compression (an affine initial state). None of the three laws is
+// inversion-robust, so at the default CFL 0.3, undamped, the right outcome for each is a clean stop
+// that names the tick, the particle and the broken deformation gradient, never a refusal (the scene
+// is valid) and never a non-finite output: St.Venant-Kirchhoff softens in compression and inverts;
+// the paper's tensor has eta < 0 for tr E < -0.276 and inverts; the hyperelastic law's violent
+// spring-back outruns the stiffness estimate. The energy-consistent law springs back at CFL 0.1,
+// which the last case checks.
 TEST(Extremes, HalfCompression) {
   for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
                                R"({"model": "organ_paper", "preset": "liver"})", R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
@@ -115,6 +118,13 @@ TEST(Extremes, HalfCompression) {
     expect_stable_or_clear(o, std::string("50 % compression ") + (std::string(material).find("organ_paper") != std::string::npos ? "paper liver"
                                                                  : std::string(material).find("hyperelastic") != std::string::npos ? "hyperelastic liver"
                                                                                                                                      : "hookean"));
+    EXPECT_FALSE(o.refused) << o.message;
+    EXPECT_FALSE(o.report.completed) << material;
+    EXPECT_FALSE(o.report.failure_is_bad_input) << o.message;
+    EXPECT_NE(o.message.find("particle "), std::string::npos) << o.message;
+    EXPECT_TRUE(o.message.find("an inverted deformation gradient") != std::string::npos ||
+                o.message.find("a non-finite deformation gradient") != std::string::npos)
+        << o.message;
   }
   Outcome gentle = attempt(cube(R"({"model": "organ_hyperelastic", "preset": "liver"})", R"(, "gravity": [0, 0, 0], "cfl": 0.1)"),
                            [](Model& m, State& s) {

@@ -126,15 +126,33 @@ TEST(Materials, PaperLawHasNoEnergy) {
   EXPECT_TRUE(std::isnan(strain_energy_density(organ(MaterialModel::kOrganPaper, kLiverPreset), kGeneralF, StrainMeasure::kGreen)));
 }
 
-TEST(Materials, StiffnessRisesWithCompressionForThePaperLaw) {
-  // README Physics notes 4: c_p = 17.4 m/s at rest for the liver; the tensor stiffens with tr E
+// README Physics notes 4: for the paper's tensor, S = eta(t) t I + 2 mu E with t = tr E, the
+// p-wave modulus of the tangent dS/dE is M(t) = eta(t) + eta'(t) t + 2 mu
+// = 4 l1 l3^2 exp(2 l3 t) (1 + 2 l3 t): 17.4 m/s at rest for the liver, stiffening with dilation
+// and softening with compression (to zero at t = -1 / (2 l3) = -0.0745). The wave modulus that
+// second_piola_stress reports sets the stable step, so it must cover M(t): exact at rest, above it
+// everywhere, and close above it in dilation (measured 8.5 % over at t = 0.05, 14 % at 0.1).
+TEST(Materials, PaperLawStiffensWithDilationAndTheStepEstimateCoversItsTangent) {
   const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
-  double rest = 0, stretched = 0;
-  second_piola_stress(law, Mat3::Identity(), StrainMeasure::kGreen, &rest);
-  second_piola_stress(law, Mat3::Identity() * std::sqrt(1 + 2 * 0.1 / 3), StrainMeasure::kGreen, &stretched);  // tr E = 0.1
-  std::printf("  liver p-wave speed: %.2f m/s at rest, %.1f m/s at tr E = 0.1\n", std::sqrt(rest / 1060), std::sqrt(stretched / 1060));
-  EXPECT_NEAR(std::sqrt(rest / 1060), 17.4, 0.05);
-  EXPECT_GT(std::sqrt(stretched / 1060), 34.0);
+  const double l1 = kLiverPreset.lambda1, l3 = kLiverPreset.lambda3, rho = 1060;
+  auto estimate = [&](double t) {  // at a uniform dilation with tr E = t
+    double M = 0;
+    second_piola_stress(law, Mat3::Identity() * std::sqrt(1 + 2 * t / 3), StrainMeasure::kGreen, &M);
+    return M;
+  };
+  auto tangent = [&](double t) { return 4 * l1 * l3 * l3 * std::exp(2 * l3 * t) * (1 + 2 * l3 * t); };
+  EXPECT_NEAR(std::sqrt(estimate(0) / rho), 17.4, 0.05);
+  EXPECT_NEAR(estimate(0), tangent(0), 1e-9 * tangent(0)) << "exact at rest";
+  for (double t : {-0.05, -0.02, 0.05, 0.1}) {
+    std::printf("  liver p-wave speed at tr E = %+.2f: %.2f m/s, the step's estimate %.2f m/s\n", t, std::sqrt(tangent(t) / rho),
+                std::sqrt(estimate(t) / rho));
+    EXPECT_GE(estimate(t), tangent(t)) << "tr E = " << t << ": the step estimate covers the tangent";
+    if (t > 0) {
+      EXPECT_LT(estimate(t), 1.2 * tangent(t)) << "tr E = " << t << ": and is not far above it";
+    }
+  }
+  EXPECT_GT(tangent(0.1), 8 * tangent(0)) << "dilation stiffens";
+  EXPECT_LT(tangent(-0.05), 0.2 * tangent(0)) << "compression softens";
 }
 
 TEST(MaterialChecks, KidneyAsPrintedIsRejected) {
