@@ -60,3 +60,5 @@ endforeach()
 add_dependencies(test_cli lapsph)
 add_dependencies(test_tradeoff lapsph)
 target_link_libraries(test_volume PRIVATE ZLIB::ZLIB)
+
+add_subdirectory(fuzz)

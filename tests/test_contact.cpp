@@ -317,6 +317,94 @@ TEST(Grasp, ClosingGraspsAndOpeningReleases) {
   EXPECT_NEAR(released_at, 0.268, 0.0015);
 }
 
+// The organ-organ rest rule: organs that overlap at rest (their surface layers closer than r_i +
+// r_j, as segmented neighbours do) keep their rest distances, and only closer than that is contact.
+// Two blocks whose facing layers are 3 mm apart (r_i + r_j = 4 mm): at rest nothing moves and no
+// pair is in contact; pushed together at 5 cm/s, no pair across them ends a tick closer than its
+// rest distance (measured: never, to 4 digits; asserted within 0.1 %).
+TEST(Contact, OrgansThatOverlapAtRestKeepTheirRestDistance) {
+  auto scene = [](double speed) {
+    return R"({"format": "lapsph-scene", "version": 1,
+      "simulation": {"duration": 0.1, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+      "elasticity": {"damping": 5},
+      "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
+      "bodies": [{"name": "a", "material": "m", "spacing": 0.004, "shape": {"type": "box", "center": [-0.01, 0, 0], "size": [0.02, 0.012, 0.012]}},
+                 {"name": "b", "material": "m", "spacing": 0.004, "velocity": [)" + std::to_string(-speed) + R"(, 0, 0],
+                  "shape": {"type": "box", "center": [0.009, 0, 0], "size": [0.02, 0.012, 0.012]}}],
+      "fixed": [{"body": "a", "region": {"type": "box", "center": [-0.018, 0, 0], "size": [0.003, 1, 1]}}]})";
+  };
+  ThreadPool pool(1);
+  Sim rest = make_sim(scene(0.0));
+  const std::int32_t first_b = rest.model.bodies[1].first;
+  std::vector<std::pair<std::int32_t, std::int32_t>> facing;  // surface pairs across the bodies closer than r_i + r_j at rest
+  for (std::int32_t i = 0; i < first_b; ++i)
+    for (std::int32_t j = first_b; j < rest.model.particle_count(); ++j)
+      if ((rest.model.rest_position[i] - rest.model.rest_position[j]).norm() < 0.004 - 1e-12) facing.emplace_back(i, j);
+  ASSERT_GE(facing.size(), 9u) << "the facing layers overlap at rest";
+  for (int k = 0; k < 20; ++k) {
+    ASSERT_TRUE(tick(rest, pool));
+    ASSERT_EQ(rest.scratch.contact.organ_pairs, 0) << "tick " << k << ": no contact at rest";
+  }
+  for (std::int32_t i = 0; i < rest.model.particle_count(); ++i)
+    ASSERT_EQ(rest.state.position[i], rest.model.rest_position[i]) << "particle " << i << " moved";
+
+  Sim pushed = make_sim(scene(0.05));
+  double closest = 1.0;  // the least distance / rest distance over the facing pairs
+  std::int64_t touching = 0;
+  while (pushed.state.tick < pushed.config.ticks_total && tick(pushed, pool)) {
+    touching += pushed.scratch.contact.organ_pairs > 0 ? 1 : 0;
+    for (const auto& [i, j] : facing)
+      closest = std::min(closest, (pushed.state.position[i] - pushed.state.position[j]).norm() /
+                                      (pushed.model.rest_position[i] - pushed.model.rest_position[j]).norm());
+  }
+  std::printf("  pushed together: %lld ticks in contact, closest facing pair at %.4f of its rest distance\n",
+              static_cast<long long>(touching), closest);
+  EXPECT_GT(touching, 10) << "they met";
+  EXPECT_GT(closest, 0.999);
+}
+
+// Friction (the paper's ref. [9]): a loose particle (r = 5 mm) lands on a flat paddle moving at
+// v = (0.1, 0, -0.2) m/s. The inelastic impulse takes the normal velocity and, with Coulomb friction
+// mu, at most mu |v_n| of the tangential: it slides on at 0.1 - 0.2 mu (0.04 m/s at mu = 0.3), at
+// 0.1 without friction, and stops when mu |v_n| exceeds 0.1 (mu = 0.6). The paddle's top face is
+// flat, so its surface particles' normals are exactly +z.
+TEST(Contact, FrictionTakesAtMostMuTimesTheNormalImpulse) {
+  const std::string paddle = (std::filesystem::temp_directory_path() / "lapsph_paddle.obj").string();
+  {
+    std::ofstream f(paddle);  // instrument frame, mm: x, y within 50, z (along the shaft) 0 to 10
+    for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 50 : -50) << " " << (c & 2 ? 50 : -50) << " " << (c & 4 ? 10 : 0) << "\n";
+    const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+    for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
+  }
+  auto slide = [&](double mu) {
+    Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+      "simulation": {"duration": 0.03, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+      "elasticity": {"enabled": false},
+      "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
+      "bodies": [{"name": "bead", "material": "m", "spacing": 0.01, "velocity": [0.1, 0, -0.2],
+                  "shape": {"type": "box", "center": [0, 0, 0.007], "size": [0.01, 0.01, 0.01]}}],
+      "contact": {"pressure_mask": false},
+      "instruments": [{"name": "paddle", "parts": [{"mesh": ")" + paddle + R"("}], "spacing": 0.002, "friction": )" +
+                     std::to_string(mu) + R"(, "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+                       "keyframes": [{"time": 0, "insertion": 0.1}]}]})");
+    EXPECT_EQ(s.model.particle_count(), 1);
+    ThreadPool pool(1);
+    double landed = -1.0;
+    while (s.state.tick < s.config.ticks_total && tick(s, pool))
+      if (landed < 0.0 && s.state.tools[0].contacts > 0) landed = state_time(s.model, s.state);
+    EXPECT_NEAR(landed, 0.01, 1e-3) << "it falls 2 mm at 0.2 m/s onto the face (r = 5 mm above it)";
+    EXPECT_NEAR(s.state.position[0].z(), 0.005, 1e-12) << "resting on the face";
+    return s.state.velocity[0];
+  };
+  for (double mu : {0.0, 0.3, 0.6}) {
+    const Vec3 v = slide(mu);
+    std::printf("  mu = %.1f: slides on at (%.6f, %.6f, %.6f) m/s\n", mu, v.x(), v.y(), v.z());
+    EXPECT_NEAR(v.x(), std::max(0.0, 0.1 - 0.2 * mu), 1e-12) << "mu = " << mu;
+    EXPECT_NEAR(v.y(), 0.0, 1e-12);
+    EXPECT_NEAR(v.z(), 0.0, 1e-12) << "the normal velocity is taken whole (inelastic)";
+  }
+}
+
 // Slip: a 4 cm strip of the flap's tissue, held at its far end, is grasped at its near edge and
 // pulled along its length by retracting the grasper 1 cm (0.05 m/s: a tenth of a percent of the
 // shear wave speed, so quasi-static). The grasp holds while the pull is below the instrument's

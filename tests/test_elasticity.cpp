@@ -2,6 +2,8 @@
 // rank-deficient guard, and the zero-energy mode that hourglass control suppresses.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include <Eigen/Geometry>
 
 #include "elastic_fixture.h"
@@ -149,6 +151,48 @@ TEST(PatchTest, LoneAndPairedParticlesStayFinite) {
   EXPECT_GT(w2.force[1].x() * -1, 0.0) << "pulls back";
   EXPECT_NEAR(w2.force[0].x(), -w2.force[1].x(), 1e-15) << "equal and opposite";
   EXPECT_NEAR(w2.deformation[0](1, 1), 1.0, 1e-15);
+}
+
+// XSPH (paper Sec. 3.1, ref. [4]): the drift moves each particle with v^_i = v_i + eps sum_j V_j
+// W(|X_i - X_j|) (v_j - v_i). Checked against that sum over every pair within the support, from the
+// kernel and the volumes (not the stored V_j W_ij): a random velocity field moves by dt v^ to
+// rounding, a uniform one is left alone, and the smoothing lowers the field's spread about its mean.
+TEST(Xsph, TheDriftMovesWithTheKernelSmoothedVelocity) {
+  Block b = make_block(5, 4, 3, 0.01, kSoft, R"({"xsph": 0.5})");
+  const Model& m = b.model;
+  const double eps = 0.5, dt = 1e-3;
+  const std::int32_t n = m.particle_count();
+  ASSERT_EQ(m.elastic.settings.xsph, eps);
+  const Kernel& k = m.elastic.kernel[0];
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-0.1, 0.1);
+  State s = still_at(m.rest_position);
+  for (Vec3& v : s.velocity) v = Vec3(u(rng), u(rng), u(rng));
+  Scratch w = make_scratch(m);
+  ThreadPool pool(2);
+  const State before = s;
+  drift(m, dt, s, w, pool);
+  double spread = 0.0, spread_smoothed = 0.0;
+  Vec3 mean = Vec3::Zero();
+  for (const Vec3& v : before.velocity) mean += v / n;
+  for (std::int32_t i = 0; i < n; ++i) {
+    Vec3 smoothed = before.velocity[i];
+    for (std::int32_t j = 0; j < n; ++j) {
+      const double r = (m.rest_position[i] - m.rest_position[j]).norm();
+      if (j != i && r < k.h) smoothed += eps * m.elastic.volume[j] * k.value(r) * (before.velocity[j] - before.velocity[i]);
+    }
+    ASSERT_LT((s.position[i] - (before.position[i] + dt * smoothed)).norm(), 1e-15) << "particle " << i;
+    spread += (before.velocity[i] - mean).squaredNorm();
+    spread_smoothed += (smoothed - mean).squaredNorm();
+  }
+  std::printf("  XSPH eps = 0.5: velocity spread about the mean x%.3f\n", std::sqrt(spread_smoothed / spread));
+  EXPECT_LT(spread_smoothed, 0.8 * spread) << "the smoothing smooths";
+
+  State uniform = still_at(m.rest_position);
+  for (Vec3& v : uniform.velocity) v = Vec3(0.01, -0.02, 0.03);
+  drift(m, dt, uniform, w, pool);
+  for (std::int32_t i = 0; i < n; ++i)
+    ASSERT_LT((uniform.position[i] - (m.rest_position[i] + dt * Vec3(0.01, -0.02, 0.03))).norm(), 1e-18) << "particle " << i;
 }
 
 // The checkerboard u_i = d (-1)^(i+j+k) e_z has grad u = 0 wherever the neighbourhood is symmetric,

@@ -70,7 +70,9 @@ TEST(EnergyConsistency, ElasticForceIsMinusTheEnergyGradient) {
       }
     }
     std::printf("  %s: max |f + dE/dx| / max |f| = %.2e\n", material, worst / scale);
-    EXPECT_LT(worst, 1e-5 * scale);
+    // measured 1.2e-9 (hookean) and 2.8e-10: the central difference's rounding floor, eps |E| / e;
+    // a missing or wrong term is off by far more
+    EXPECT_LT(worst, 3e-9 * scale);
   }
 }
 

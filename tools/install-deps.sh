@@ -9,6 +9,8 @@ packages=(
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libepoxy-dev
   libgtest-dev libbenchmark-dev
 )
+# tools/test.sh asan: the sanitizer build is clang's, with libFuzzer for the fuzz harnesses
+if [ "${1:-release}" = asan ]; then packages+=(clang libclang-rt-14-dev); fi
 
 missing=()
 for p in "${packages[@]}"; do

@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 kind="${1:-release}"
-bash tools/install-deps.sh
+bash tools/install-deps.sh "$kind"
 bash tools/build.sh "$kind"
 if [ "$kind" = asan ]; then
   # Long runs of code that shorter tests already take through the sanitizers, 30-50x slower under

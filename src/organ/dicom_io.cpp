@@ -1,6 +1,7 @@
 // DICOM series (paper Sec. 2: organs "segmented from CT"). GDCM is used here and nowhere else; it
 // decodes every transfer syntax the Debian build supports, JPEG 2000 (OpenJPEG) and JPEG-LS (CharLS)
-// included.
+// included. It decodes in a process of its own (run_isolated): GDCM asserts on some damaged headers,
+// and that must not take lapsph down.
 #include <gdcmDirectory.h>
 #include <gdcmImage.h>
 #include <gdcmAnonymizer.h>
@@ -17,6 +18,7 @@
 #include <map>
 #include <sstream>
 
+#include "lapsph/organ/isolate.h"
 #include "lapsph/organ/volume.h"
 
 namespace lapsph {
@@ -36,11 +38,8 @@ struct Slice {
   Vec3 position;              // LPS, mm
 };
 
-}  // namespace
-
-Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid) {
-  std::error_code ec;
-  if (!std::filesystem::is_directory(folder, ec)) return bad_input(folder, "", "no such folder");
+// GDCM's part, run in the child process
+Expected<Volume> decode_dicom_series(const std::string& folder, const std::string& series_uid) {
   gdcm::Directory dir;
   dir.Load(folder, false);
   std::vector<std::string> files = dir.GetFilenames();
@@ -169,6 +168,34 @@ Expected<Volume> read_dicom_series(const std::string& folder, const std::string&
   v.origin = to_ras * slices[order.front()].position * 1e-3;
   v.values.reserve(static_cast<std::size_t>(v.count()));
   for (std::size_t k : order) v.values.insert(v.values.end(), pixels[k].begin(), pixels[k].end());
+  return v;
+}
+
+}  // namespace
+
+Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(folder, ec)) return bad_input(folder, "", "no such folder");
+  std::uint64_t bytes = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(folder, ec))
+    if (std::error_code e; entry.is_regular_file(e)) bytes += entry.file_size(e);
+  Decoded sent = run_isolated(folder, "GDCM", decode_time_limit(bytes), [&]() -> Decoded {
+    auto volume = decode_dicom_series(folder, series_uid);
+    if (!volume) return volume.error();
+    ByteWriter w;
+    w.put_string(volume->file);
+    w.put(volume->dims);
+    w.put(volume->linear);
+    w.put(volume->origin);
+    w.put_vector(volume->values);
+    return w.bytes;
+  });
+  if (!sent) return sent.error();
+  Volume v;
+  ByteReader r(*sent);
+  if (!r.get_string(v.file) || !r.get(v.dims) || !r.get(v.linear) || !r.get(v.origin) || !r.get_vector(v.values) || !r.done() ||
+      v.values.size() != static_cast<std::size_t>(v.count()))
+    return internal_error(folder, "the series did not come back whole from the GDCM decoder");
   return v;
 }
 

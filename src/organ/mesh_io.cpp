@@ -1,14 +1,17 @@
 // Surface meshes from files (STL, OBJ, PLY, glTF, ... via assimp). assimp is used here and nowhere
 // else. Organs and instruments may come from closed meshes: the vertices are welded by position,
-// and a mesh with holes is refused with its count of boundary edges.
+// and a mesh with holes is refused with its count of boundary edges. assimp runs in a process of its
+// own (run_isolated): on some hostile files it aborts or loops, and that must not take lapsph down.
 #include <assimp/postprocess.h>
 #include <assimp/scene.h>
 
 #include <assimp/Importer.hpp>
+#include <cmath>
 #include <filesystem>
 #include <map>
 #include <sstream>
 
+#include "lapsph/organ/isolate.h"
 #include "lapsph/organ/mesh.h"
 
 namespace lapsph {
@@ -25,38 +28,73 @@ MeshEdges count_edges(const TriangleMesh& mesh) {
   return c;
 }
 
-Expected<TriangleMesh> read_mesh(const std::string& path, double scale) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
+namespace {
+
+// What assimp read: every mesh's vertices (as assimp holds them, in float) and its triangles, by
+// index into all the vertices.
+struct Imported {
+  std::vector<std::array<float, 3>> vertices;
+  std::vector<std::array<std::uint32_t, 3>> triangles;
+};
+
+// assimp's part, run in the child process: only the import and a copy of what it made
+Expected<std::string> import_with_assimp(const std::string& path) {
   Assimp::Importer importer;
   // vertices are welded below by position alone: per-face normals (STL) would keep assimp's apart
   importer.SetPropertyInteger(AI_CONFIG_PP_RVC_FLAGS, aiComponent_NORMALS | aiComponent_TEXCOORDS | aiComponent_COLORS |
                                                           aiComponent_TANGENTS_AND_BITANGENTS);
   const aiScene* scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_RemoveComponent | aiProcess_PreTransformVertices);
   if (!scene || !scene->mRootNode) return bad_input(path, "", std::string("not a readable mesh: ") + importer.GetErrorString());
-  TriangleMesh out;
-  std::map<std::array<float, 3>, std::int32_t> welded;
-  std::size_t skipped = 0;
+  Imported out;
   for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
     const aiMesh* mesh = scene->mMeshes[m];
-    std::vector<std::int32_t> index(mesh->mNumVertices);
-    for (unsigned v = 0; v < mesh->mNumVertices; ++v) {
-      const aiVector3D& p = mesh->mVertices[v];
-      auto [it, fresh] = welded.try_emplace({p.x, p.y, p.z}, static_cast<std::int32_t>(out.vertices.size()));
-      if (fresh) out.vertices.push_back(scale * Vec3(p.x, p.y, p.z));
-      index[v] = it->second;
-    }
+    const auto first = static_cast<std::uint32_t>(out.vertices.size());
+    for (unsigned v = 0; v < mesh->mNumVertices; ++v) out.vertices.push_back({mesh->mVertices[v].x, mesh->mVertices[v].y, mesh->mVertices[v].z});
     for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
       const aiFace& face = mesh->mFaces[f];
-      if (face.mNumIndices != 3) { ++skipped; continue; }  // points and lines
-      const std::array<std::int32_t, 3> t{index[face.mIndices[0]], index[face.mIndices[1]], index[face.mIndices[2]]};
-      if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) { ++skipped; continue; }  // collapsed by welding
-      out.triangles.push_back(t);
+      if (face.mNumIndices != 3) continue;  // points and lines
+      if (face.mIndices[0] >= mesh->mNumVertices || face.mIndices[1] >= mesh->mNumVertices || face.mIndices[2] >= mesh->mNumVertices)
+        return bad_input(path, "", "a face refers to a vertex the mesh does not have");
+      out.triangles.push_back({first + face.mIndices[0], first + face.mIndices[1], first + face.mIndices[2]});
     }
   }
+  ByteWriter w;
+  w.put_vector(out.vertices);
+  w.put_vector(out.triangles);
+  return w.bytes;
+}
+
+}  // namespace
+
+Expected<TriangleMesh> read_mesh(const std::string& path, double scale) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
+  const std::uint64_t bytes = std::filesystem::file_size(path, ec);
+  Decoded sent = run_isolated(path, "assimp", decode_time_limit(ec ? 0 : bytes), [&] { return import_with_assimp(path); });
+  if (!sent) return sent.error();
+  Imported in;
+  ByteReader r(*sent);
+  if (!r.get_vector(in.vertices) || !r.get_vector(in.triangles) || !r.done())
+    return internal_error(path, "the mesh did not come back whole from the assimp decoder");
+  // weld by position, and drop the triangles that welding collapses
+  TriangleMesh out;
+  std::map<std::array<float, 3>, std::int32_t> welded;
+  std::vector<std::int32_t> index(in.vertices.size());
+  for (std::size_t v = 0; v < in.vertices.size(); ++v) {
+    const auto& p = in.vertices[v];
+    if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2])) return bad_input(path, "", "the mesh has non-finite vertices");
+    auto [it, fresh] = welded.try_emplace(p, static_cast<std::int32_t>(out.vertices.size()));
+    if (fresh) out.vertices.push_back(scale * Vec3(p[0], p[1], p[2]));
+    index[v] = it->second;
+  }
+  for (const auto& f : in.triangles) {
+    if (f[0] >= index.size() || f[1] >= index.size() || f[2] >= index.size())
+      return internal_error(path, "the assimp decoder sent a face with a vertex it did not send");
+    const std::array<std::int32_t, 3> t{index[f[0]], index[f[1]], index[f[2]]};
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) continue;  // collapsed by welding
+    out.triangles.push_back(t);
+  }
   if (out.triangles.empty()) return bad_input(path, "", "the mesh has no triangles");
-  if (!out.vertices.front().allFinite()) return bad_input(path, "", "the mesh has non-finite vertices");
-  (void)skipped;
   return out;
 }
 

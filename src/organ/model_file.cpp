@@ -63,7 +63,7 @@ class Reader {
   bool get_array(std::vector<T>& out, std::uint64_t count, const char* section) {
     if (count > (b_.size() - at_) / sizeof(T)) return fail(section, "truncated: it counts more entries than the file holds");
     out.resize(count);
-    std::memcpy(out.data(), b_.data() + at_, count * sizeof(T));
+    if (count > 0) std::memcpy(out.data(), b_.data() + at_, count * sizeof(T));  // an empty vector's data() may be null
     at_ += count * sizeof(T);
     return true;
   }
