@@ -8,7 +8,8 @@ endif()
 option(LAPSPH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(LAPSPH_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(LAPSPH_BUILD_BENCH "Build the Google Benchmark programs" ON)
-# clang only: coverage instrumentation everywhere, and the harnesses of tests/fuzz linked with libFuzzer
+# clang only: coverage instrumentation of the readers (src/organ, src/app) and the harnesses of
+# tests/fuzz linked with libFuzzer; the physics is left uninstrumented, so the sanitizer tests run fast
 option(LAPSPH_FUZZ "Build the fuzz harnesses with libFuzzer (clang)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
@@ -33,7 +34,6 @@ if(LAPSPH_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "LAPSPH_FUZZ needs clang (CXX=clang++): libFuzzer is part of it")
   endif()
-  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 # The dependency set is settled here, before every library is used (see README, "Dependencies").

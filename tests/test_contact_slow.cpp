@@ -12,6 +12,7 @@
 
 #include "contact_fixture.h"
 #include "lapsph/app/haptics.h"
+#include "lapsph/engine/rigid.h"
 #include "lapsph/render/image.h"
 
 #include <cstdlib>
@@ -149,6 +150,38 @@ TEST(Haptics, SixtySecondsOfScriptedMotionStayFiniteAndClamped) {
   std::printf("peak contact force %.2f N, peak device force %.2f N\n", peak_raw, peak_out);
   EXPECT_GT(peak_raw, limit) << "the motion pushes harder than the device may render";
   EXPECT_NEAR(peak_out, limit, 1e-9) << "so the clamp engaged";
+}
+
+// The shipped default scene run whole (0.3 s): past 0.1 s the grasper presses the CT liver and the
+// strained tissue needs far more substeps than at rest. It completes, every state stays finite, the
+// instrument really pushes, and the step guard adapted (measured: 9 substeps at the first tick, 15
+// at most under the grasper; peak force 0.27 N).
+TEST(DefaultScene, RunsWholeWhileTheGrasperPressesTheLiver) {
+  auto scene = load_scene(LAPSPH_SOURCE_DIR "/assets/scenes/default.json");
+  ASSERT_TRUE(scene) << scene.error().what();
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built) << built.error().what();
+  State s = initial_state(built->model);
+  Scratch w = make_scratch(built->model);
+  ThreadPool pool(2);
+  auto rigid = RigidWorld::create(built->model);
+  int first_substeps = 0, most_substeps = 0;
+  double peak_force = 0.0;
+  while (s.tick < built->config.ticks_total) {
+    const Controls c = scripted_controls(built->model, state_time(built->model, s));
+    step_tick(built->model, c, s, w, pool, rigid.get());
+    ASSERT_FALSE(w.failure.failed) << w.failure.message;
+    if (s.tick == 1) first_substeps = w.substeps_last_tick;
+    most_substeps = std::max(most_substeps, w.substeps_last_tick);
+    for (const ToolState& t : s.tools) peak_force = std::max(peak_force, t.contact_force.norm());
+    for (std::size_t i = 0; i < s.position.size(); ++i)
+      ASSERT_TRUE(s.position[i].allFinite() && s.velocity[i].allFinite()) << "tick " << s.tick << ", particle " << i;
+  }
+  std::printf("default scene: %d substeps at the first tick, %d at most; peak instrument force %.3f N\n", first_substeps, most_substeps,
+              peak_force);
+  EXPECT_EQ(s.tick, 300);
+  EXPECT_GT(peak_force, 0.05) << "the grasper pressed the liver";
+  EXPECT_GT(most_substeps, 1.4 * first_substeps) << "the strained liver needs a shorter step, and got it";
 }
 
 }  // namespace

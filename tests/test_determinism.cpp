@@ -56,6 +56,7 @@ TEST(Determinism, ElasticHashesAgreeAcrossThreadCounts) {
   EXPECT_EQ(one, run_hash(1, 10, kElasticBeam));
   EXPECT_EQ(one, run_hash(2, 10, kElasticBeam));
   EXPECT_EQ(one, run_hash(3, 10, kElasticBeam));
+  EXPECT_EQ(one, run_hash(5, 10, kElasticBeam)) << "more threads than this machine's cores: 512 particles each";
 }
 
 // Chunks are claimed by whichever thread is free, but they are the same chunks every time for the

@@ -3,10 +3,15 @@
 //
 // Data: tests/data/openhelp/Kidney_right.stl (OpenHELP phantom via sofa_env, MIT; LICENSE.md beside it).
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <iterator>
 
 #include <filesystem>
 #include <fstream>
 
+#include "lapsph/organ/isolate.h"
 #include "lapsph/organ/mesh.h"
 #include "lapsph/organ/volume.h"
 
@@ -119,4 +124,48 @@ TEST(Mesh, VoxelisedMeshesKeepTheirVolume) {
     EXPECT_NEAR(m->volume_m3, enclosed, 0.02 * enclosed);
     EXPECT_NEAR(sampled, enclosed, 0.02 * enclosed);
   }
+}
+
+// Third-party decoders run in a child process (src/organ/isolate.cpp): a crash, an abort or a hang
+// there is an error naming the file, and lapsph goes on; results and errors come back whole.
+TEST(Isolate, ADecoderThatCrashesOrHangsIsAnErrorNamingTheFile) {
+  auto value = run_isolated("a.stl", "assimp", 10, [] { return Decoded(std::string("bytes\0back", 10)); });
+  ASSERT_TRUE(value) << value.error().what();
+  EXPECT_EQ(*value, std::string("bytes\0back", 10));
+
+  auto refused = run_isolated("a.stl", "assimp", 10, []() -> Decoded { return bad_input("a.stl", "header", "not a mesh"); });
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().kind, ErrorKind::kBadInput);
+  EXPECT_EQ(refused.error().what(), "a.stl: header: not a mesh");
+
+  auto aborted = run_isolated("b.stl", "assimp", 10, []() -> Decoded { std::abort(); });
+  ASSERT_FALSE(aborted);
+  EXPECT_EQ(aborted.error().kind, ErrorKind::kBadInput);
+  EXPECT_NE(aborted.error().what().find("b.stl: could not be decoded: assimp crashed on it (signal 6, SIGABRT)"), std::string::npos)
+      << aborted.error().what();
+
+  auto hung = run_isolated("c.dcm", "GDCM", 0.3, []() -> Decoded { for (;;) ::pause(); });
+  ASSERT_FALSE(hung);
+  EXPECT_NE(hung.error().what().find("c.dcm: could not be decoded: GDCM did not finish within 0.3 s"), std::string::npos)
+      << hung.error().what();
+}
+
+// Inputs that made assimp abort (in its post-processing) and loop, found by tests/fuzz: refused by name.
+TEST(Isolate, MeshesThatBreakAssimpAreRefused) {
+  ::setenv("LAPSPH_DECODE_TIMEOUT", "2", 1);
+  for (const char* found : {"found_assimp_abort", "found_assimp_hang"}) {
+    const std::string in = LAPSPH_SOURCE_DIR "/tests/fuzz/corpus/mesh/" + std::string(found);
+    std::ifstream f(in, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    ASSERT_GT(bytes.size(), 1u);
+    const char* ext[] = {".stl", ".obj", ".ply", ".off"};
+    const std::string path = (std::filesystem::temp_directory_path() / (std::string("lapsph_") + found + ext[static_cast<unsigned char>(bytes[0]) % 4])).string();
+    std::ofstream(path, std::ios::binary) << bytes.substr(1);
+    auto mesh = read_mesh(path, 1e-3);
+    ASSERT_FALSE(mesh) << found;
+    EXPECT_EQ(mesh.error().kind, ErrorKind::kBadInput) << mesh.error().what();
+    EXPECT_EQ(mesh.error().file, path);
+    std::printf("  %s: %s\n", found, mesh.error().what().c_str());
+  }
+  ::unsetenv("LAPSPH_DECODE_TIMEOUT");
 }

@@ -6,6 +6,9 @@ add_library(lapsph_app STATIC
   output_summary.cpp output_vtk.cpp progress.cpp report.cpp scene_json.cpp session.cpp)
 target_include_directories(lapsph_app PUBLIC ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(lapsph_app PUBLIC lapsph_render lapsph_build PRIVATE nlohmann_json::nlohmann_json)
+if(LAPSPH_FUZZ)
+  target_compile_options(lapsph_app PRIVATE -fsanitize=fuzzer-no-link)  # coverage for tests/fuzz
+endif()
 
 add_executable(lapsph main.cpp)
 target_link_libraries(lapsph PRIVATE lapsph_app)
