@@ -415,24 +415,20 @@ TEST(Contact, FrictionTakesAtMostMuTimesTheNormalImpulse) {
 // 3 % of the holding force. After the slip the closed jaws do not take hold again.
 TEST(Grasp, APullPastTheHoldingForceSlipsOutOfTheJaws) {
   const double holding = 0.08;  // N
-  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
-    "simulation": {"duration": 0.36, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": 50, "hourglass": 0.05},
-    "materials": {"liver": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.45, "density": 1060}},
-    "bodies": [{"name": "strip", "material": "liver", "spacing": 0.0025,
+  // the flap scene's grasper and tissue, on a strip 4 cm long, pulled back along the shaft
+  std::string text = edit(kFlapScene, "\"duration\": 0.30", "\"duration\": 0.36");
+  text = edit(text, R"("name": "liver", "material": "liver", "spacing": 0.0025,
+                "shape": {"type": "box", "center": [-0.03, 0, 0], "size": [0.12, 0.015, 0.006]}}],
+    "fixed": [{"body": "liver", "region": {"type": "box", "center": [-0.088, 0, 0], "size": [0.006, 1, 1]}}],)",
+              R"("name": "liver", "material": "liver", "spacing": 0.0025,
                 "shape": {"type": "box", "center": [0.01, 0, 0], "size": [0.04, 0.015, 0.006]}}],
-    "fixed": [{"body": "strip", "region": {"type": "box", "center": [-0.007, 0, 0], "size": [0.006, 1, 1]}}],
-    "instruments": [{"name": "grasper", "spacing": 0.0015, "holding_force": )" + std::to_string(holding) + R"(,
-      "parts": [{"mesh": "../assets/data/lapgym/instrument_shaft.stl"},
-                {"mesh": "../assets/data/lapgym/forceps_jaw_left.stl", "jaw": "left"},
-                {"mesh": "../assets/data/lapgym/forceps_jaw_right.stl", "jaw": "right"}],
-      "trocar": [0.15, 0, 0], "direction": [-1, 0, 0], "up": [0, 0, 1], "grasp_below_deg": 45,
-      "keyframes": [{"time": 0.0, "insertion": 0.08, "jaw_deg": 60},
-                    {"time": 0.06, "insertion": 0.112, "jaw_deg": 60},
-                    {"time": 0.12, "insertion": 0.112, "jaw_deg": 35},
-                    {"time": 0.14, "insertion": 0.112, "jaw_deg": 35},
-                    {"time": 0.34, "insertion": 0.102, "jaw_deg": 35}]}]
-  })");
+    "fixed": [{"body": "liver", "region": {"type": "box", "center": [-0.007, 0, 0], "size": [0.006, 1, 1]}}],)");
+  text = edit(text, "\"spacing\": 0.0015,", "\"spacing\": 0.0015, \"holding_force\": " + std::to_string(holding) + ",");
+  text = edit(text, R"({"time": 0.24, "insertion": 0.112, "jaw_deg": 35, "pitch": 0.165},
+                    {"time": 0.30, "insertion": 0.112, "jaw_deg": 35, "pitch": 0.165})",
+              R"({"time": 0.14, "insertion": 0.112, "jaw_deg": 35},
+                    {"time": 0.34, "insertion": 0.102, "jaw_deg": 35})");
+  Sim s = make_sim(text);
   ThreadPool pool(2);
   std::vector<std::int32_t> clamped;
   for (std::int32_t i = 0; i < s.model.particle_count(); ++i)
