@@ -184,5 +184,87 @@ TEST(DefaultScene, RunsWholeWhileTheGrasperPressesTheLiver) {
   EXPECT_GT(most_substeps, 1.4 * first_substeps) << "the strained liver needs a shorter step, and got it";
 }
 
+
+// The CT liver (TotalSegmentator label 5, the default scene's 3,000 particles, its cut face held)
+// grasped at the inferior tip of the right lobe and lifted 2 cm, with each of the paper's organ
+// laws and the default inversion clamp (README Physics notes 8). The grasper comes in from the
+// front with its jaws open 60 degrees, closes them to 35 on the tip (grasping at 45), pitches about
+// the trocar and holds. The jaws squeeze and shear the tip far enough that the laws as written fail:
+// with "inversion_clamp": 0 the paper law inverts a particle (tick 42) and the hyperelastic one
+// collapses a particle to det F = 2e-6 (tick 61); the test checks the first. With the clamp, the
+// run completes, after every tick no particle is inverted, the grasp holds to the end, the held
+// tissue rises 2 cm (within 3 mm) with the jaws, and the liver away from the jaws (over 6 cm from
+// the grasp) moves less than 0.4 of that, about 1.5x the most measured (3.2 mm with the paper law,
+// 5.5 mm with the stiffer hyperelastic one). Lifting
+// the stiff tip takes up to 22 N, so the holding force is raised to 50 N: the tissue is tested
+// here, not the slip (at the default 5 N the hyperelastic tip slips out, as it should).
+std::string ct_liver_grasp_scene(const char* law, const char* elasticity) {
+  std::string text = R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.30, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": ELASTICITY,
+    "materials": {"liver": {"model": "LAW", "preset": "liver"}},
+    "bodies": [{"name": "liver", "material": "liver", "particles": 3000,
+                "volume": {"file": "../assets/data/totalseg/example_seg_fast_force_split.nii.gz", "label": 5}}],
+    "fixed": [{"body": "liver", "region": {"type": "box", "center": [0.034, 0.178, 0.4288], "size": [0.3, 0.3, 0.02]}}],
+    "instruments": [{"name": "grasper", "spacing": 0.0015,
+      "parts": [{"mesh": "../assets/data/lapgym/instrument_shaft.stl"},
+                {"mesh": "../assets/data/lapgym/forceps_jaw_left.stl", "jaw": "left"},
+                {"mesh": "../assets/data/lapgym/forceps_jaw_right.stl", "jaw": "right"}],
+      "trocar": [0.125, 0.35, 0.313], "direction": [0, -1, 0], "up": [0, 0, 1], "grasp_below_deg": 45, "holding_force": 50,
+      "keyframes": [{"time": 0.0, "insertion": 0.10, "jaw_deg": 60},
+                    {"time": 0.06, "insertion": 0.134, "jaw_deg": 60},
+                    {"time": 0.12, "insertion": 0.134, "jaw_deg": 35},
+                    {"time": 0.24, "insertion": 0.134, "jaw_deg": 35, "pitch": 0.138},
+                    {"time": 0.30, "insertion": 0.134, "jaw_deg": 35, "pitch": 0.138}]}]
+  })";
+  text.replace(text.find("ELASTICITY"), 10, elasticity);
+  text.replace(text.find("LAW"), 3, law);
+  return text;
+}
+
+void grasp_and_lift_the_ct_liver(const char* law) {
+  Sim s = make_sim(ct_liver_grasp_scene(law, R"({"damping": 5})"));
+  ThreadPool pool(2);
+  std::vector<GraspedParticle> held;
+  Vec3 grasp_centre = Vec3::Zero();
+  double min_det = 1.0;
+  while (s.state.tick < s.config.ticks_total) {
+    ASSERT_TRUE(tick(s, pool)) << law;
+    for (const Mat3& F : s.scratch.deformation) min_det = std::min(min_det, F.determinant());
+    ASSERT_GT(min_det, 0.0) << law << ", tick " << s.state.tick << ": a particle inverted";
+    if (held.empty() && !s.state.grasped.empty()) {
+      held = s.state.grasped;
+      for (const GraspedParticle& g : held) grasp_centre += s.state.position[g.particle] / static_cast<double>(held.size());
+    }
+    if (state_time(s.model, s.state) > 0.125) {
+      ASSERT_EQ(s.state.grasped.size(), held.size()) << law << ": the grasp holds";
+    }
+  }
+  ASSERT_FALSE(held.empty()) << law << ": the closed jaws took hold of the tip";
+  double z = 0.0, far_moved = 0.0;
+  for (const GraspedParticle& g : s.state.grasped) z += s.state.position[g.particle].z() / static_cast<double>(held.size());
+  for (std::int32_t i = 0; i < s.model.particle_count(); ++i)
+    if ((s.model.rest_position[i] - grasp_centre).norm() > 0.06)
+      far_moved = std::max(far_moved, (s.state.position[i] - s.model.rest_position[i]).norm());
+  const double lift = z - grasp_centre.z();
+  std::printf("%s: %zu particles grasped, lifted %.2f mm; smallest det F %.3f; %lld mid-tick resplits; far tissue moved %.3f mm\n", law,
+              held.size(), 1e3 * lift, min_det, static_cast<long long>(s.scratch.mid_tick_resplits), 1e3 * far_moved);
+  EXPECT_NEAR(lift, 0.02, 0.003) << law << ": the jaws lift the tip 2 cm";
+  EXPECT_LT(far_moved, 0.4 * lift) << law << ": the liver away from the jaws stays nearly where it was";
+}
+
+TEST(Grasp, TheCtLiverTipWithThePaperLawAsWrittenInverts) {
+  Sim s = make_sim(ct_liver_grasp_scene("organ_paper", R"({"damping": 5, "inversion_clamp": 0})"));
+  ThreadPool pool(2);
+  while (s.state.tick < s.config.ticks_total && !s.scratch.failure.failed)
+    step_tick(s.model, scripted_controls(s.model, state_time(s.model, s.state)), s.state, s.scratch, pool, s.rigid.get());
+  ASSERT_TRUE(s.scratch.failure.failed) << "the grasp inverts a particle of the paper law as written";
+  EXPECT_NE(s.scratch.failure.message.find("an inverted deformation gradient"), std::string::npos) << s.scratch.failure.message;
+  EXPECT_FALSE(s.scratch.failure.bad_input);
+}
+
+TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithThePaperLawClamped) { grasp_and_lift_the_ct_liver("organ_paper"); }
+TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) { grasp_and_lift_the_ct_liver("organ_hyperelastic"); }
+
 }  // namespace
 }  // namespace lapsph::test

@@ -3,6 +3,7 @@
 // detection within one tick.
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <sstream>
 
 #include "elastic_fixture.h"
@@ -44,6 +45,7 @@ struct Outcome {
   std::string message;
   RunReport report;
   bool finite = true;
+  double min_det_f = 0.0;  // smallest det F of the last force pass
 };
 
 Outcome attempt(const std::string& text, const std::function<void(Model&, State&)>& tweak = {}) {
@@ -62,6 +64,8 @@ Outcome attempt(const std::string& text, const std::function<void(Model&, State&
   o.report = run_loop(*built, s, w, pool, {built->config.ticks_total, false}, clock, {&check});
   o.finite = check.finite;  // what the outputs saw; the loop stops before a non-finite state is written
   o.message = o.report.failure;
+  o.min_det_f = std::numeric_limits<double>::infinity();
+  for (const Mat3& F : w.deformation) o.min_det_f = std::min(o.min_det_f, F.determinant());
   return o;
 }
 
@@ -101,37 +105,41 @@ TEST(Extremes, YoungsModulusFrom100PaTo10MPa) {
   }
 }
 
-// Released from 50 % uniaxial compression (an affine initial state). None of the three laws is
-// inversion-robust, so at the default CFL 0.3, undamped, the right outcome for each is a clean stop
-// that names the tick, the particle and the broken deformation gradient, never a refusal (the scene
-// is valid) and never a non-finite output: St.Venant-Kirchhoff softens in compression and inverts;
-// the paper's tensor has eta < 0 for tr E < -0.276 and inverts; the hyperelastic law's violent
-// spring-back outruns the stiffness estimate. The energy-consistent law springs back at CFL 0.1,
-// which the last case checks.
+// Released from 50 % uniaxial compression (an affine initial state), undamped, at the default CFL
+// 0.3. With the laws as written (inversion_clamp 0), St.Venant-Kirchhoff softens in compression and
+// the paper's tensor has eta < 0 for tr E < -0.276: both invert, and the right outcome is a clean
+// stop that names the tick, the particle and the broken deformation gradient, never a refusal (the
+// scene is valid) and never a non-finite output. The hyperelastic law does not invert, but its
+// spring-back stiffens it 20-fold within a tick: the mid-tick step check splits those ticks and it
+// completes (with that check removed it stopped on a non-finite F). With the default clamp
+// (Irving et al. 2004) every law springs back and completes with no particle left inverted.
 TEST(Extremes, HalfCompression) {
+  auto squeeze = [](Model& m, State& s) {
+    // about the clamped base layer (z = -0.025), so the clamp agrees with the affine state
+    for (int i = 0; i < m.particle_count(); ++i) s.position[i].z() = 0.5 * (m.rest_position[i].z() + 0.025) - 0.025;
+  };
   for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
                                R"({"model": "organ_paper", "preset": "liver"})", R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
-    Outcome o = attempt(cube(material, R"(, "gravity": [0, 0, 0])"), [](Model& m, State& s) {
-      // about the clamped base layer (z = -0.025), so the clamp agrees with the affine state
-      for (int i = 0; i < m.particle_count(); ++i) s.position[i].z() = 0.5 * (m.rest_position[i].z() + 0.025) - 0.025;
-    });
-    expect_stable_or_clear(o, std::string("50 % compression ") + (std::string(material).find("organ_paper") != std::string::npos ? "paper liver"
-                                                                 : std::string(material).find("hyperelastic") != std::string::npos ? "hyperelastic liver"
-                                                                                                                                     : "hookean"));
+    const bool hyperelastic = std::string(material).find("hyperelastic") != std::string::npos;
+    const std::string label = std::string("50 % compression ") + (std::string(material).find("organ_paper") != std::string::npos ? "paper liver"
+                                                                 : hyperelastic ? "hyperelastic liver" : "hookean");
+    Outcome o = attempt(cube(material, R"(, "gravity": [0, 0, 0])", R"({"inversion_clamp": 0})"), squeeze);
+    expect_stable_or_clear(o, label + ", unclamped");
     EXPECT_FALSE(o.refused) << o.message;
-    EXPECT_FALSE(o.report.completed) << material;
-    EXPECT_FALSE(o.report.failure_is_bad_input) << o.message;
-    EXPECT_NE(o.message.find("particle "), std::string::npos) << o.message;
-    EXPECT_TRUE(o.message.find("an inverted deformation gradient") != std::string::npos ||
-                o.message.find("a non-finite deformation gradient") != std::string::npos)
-        << o.message;
+    if (hyperelastic) {
+      EXPECT_TRUE(o.report.completed) << o.message;
+      EXPECT_GT(o.report.mid_tick_resplits, 0) << "the spring-back stiffened it mid-tick";
+    } else {
+      EXPECT_FALSE(o.report.completed) << material;
+      EXPECT_FALSE(o.report.failure_is_bad_input) << o.message;
+      EXPECT_NE(o.message.find("particle "), std::string::npos) << o.message;
+      EXPECT_NE(o.message.find("an inverted deformation gradient"), std::string::npos) << o.message;
+    }
+    Outcome robust = attempt(cube(material, R"(, "gravity": [0, 0, 0])"), squeeze);
+    expect_stable_or_clear(robust, label + ", clamped");
+    EXPECT_TRUE(robust.report.completed) << robust.message;
+    EXPECT_GT(robust.min_det_f, 0.0) << label << ": no particle is left inverted";
   }
-  Outcome gentle = attempt(cube(R"({"model": "organ_hyperelastic", "preset": "liver"})", R"(, "gravity": [0, 0, 0], "cfl": 0.1)"),
-                           [](Model& m, State& s) {
-                             for (int i = 0; i < m.particle_count(); ++i) s.position[i].z() = 0.5 * (m.rest_position[i].z() + 0.025) - 0.025;
-                           });
-  expect_stable_or_clear(gentle, "50 % hyperelastic, cfl 0.1");
-  EXPECT_TRUE(gentle.report.completed) << gentle.message;
 }
 
 // The guard: at 0.9x the stable limit a fixed step runs; at 2x it is refused with the field named,

@@ -165,3 +165,69 @@ TEST(MaterialChecks, KidneyAsPrintedIsRejected) {
   EXPECT_FALSE(check_material(organ(MaterialModel::kOrganPaper, kLiverPreset)).has_value());
 }
 
+
+namespace {
+
+// F = R1 diag(s) R2^T with two fixed rotations, so the principal directions are not the axes.
+Mat3 rotated_stretch(const Vec3& s) {
+  const Mat3 R1 = Eigen::AngleAxisd(0.7, Vec3(1, 2, 3).normalized()).toRotationMatrix();
+  const Mat3 R2 = Eigen::AngleAxisd(-0.4, Vec3(-2, 1, 0.5).normalized()).toRotationMatrix();
+  return R1 * s.asDiagonal() * R2.transpose();
+}
+
+}  // namespace
+
+// Irving et al. 2004: above the clamp nothing changes; below it the law is
+// evaluated at the clamped stretches in the same principal frame, and the extra stress is the rest
+// p-wave modulus times the stretch past the clamp, along u_k v_k^T.
+TEST(InversionClamp, LeavesModerateStrainAloneAndClampsTheSmallestStretchInItsFrame) {
+  const MaterialLaw law = organ(MaterialModel::kOrganHyperelastic, kLiverPreset);
+  const Mat3 mild = rotated_stretch(Vec3(1.5, 1.2, 0.65));
+  EXPECT_FALSE(clamp_deformation(mild, 0.6, law.rest_wave_modulus()).clamped);
+  const Mat3 as_written = mild * second_piola_stress(law, mild, StrainMeasure::kGreen);
+  // the same arithmetic; 1e-14 leaves room for the compiler fusing multiply-adds differently here
+  EXPECT_LT((first_piola_stress(law, mild, StrainMeasure::kGreen, 0.6) - as_written).norm(), 1e-14 * as_written.norm());
+  const double M = law.rest_wave_modulus();
+  const Mat3 u3v3 = rotated_stretch(Vec3(0, 0, 1));  // u_3 v_3^T
+  for (double s3 : {0.55, 0.0, -0.4}) {
+    const Mat3 F = rotated_stretch(Vec3(1.1, 0.9, s3));
+    const ClampedDeformation c = clamp_deformation(F, 0.6, M);
+    ASSERT_TRUE(c.clamped) << s3;
+    // to rounding of the 3x3 SVD: 1e-12 of entries of order 1
+    EXPECT_LT((c.F - rotated_stretch(Vec3(1.1, 0.9, 0.6))).norm(), 1e-12) << s3;
+    EXPECT_LT((c.extra_piola - M * (s3 - 0.6) * u3v3).norm(), 1e-12 * M) << s3;
+  }
+}
+
+// What makes a law inversion-robust: squeezed along one principal direction, the stress there
+// pushes back (compressive) however far, through det F = 0 and past it, and below the clamp harder
+// the further it goes, for every law. The laws themselves need not be monotonic above the clamp
+// (the paper's uniaxial stress t exp(2 l3 t) turns back below a stretch of 0.92). The stress is
+// continuous at the clamp. Squeezed equally in all directions to 0.5, the paper's tensor as
+// written pulls inwards (eta < 0 for tr E < -0.276); clamped, it pushes back.
+TEST(InversionClamp, TheCompressedDirectionPushesBackThroughInversionForEveryLaw) {
+  struct Case { const char* name; MaterialLaw law; };
+  const Case cases[] = {{"hookean", hookean(5000, 0.45)},
+                        {"organ_paper", organ(MaterialModel::kOrganPaper, kLiverPreset)},
+                        {"organ_hyperelastic", organ(MaterialModel::kOrganHyperelastic, kLiverPreset)}};
+  const Mat3 u3v3 = rotated_stretch(Vec3(0, 0, 1));
+  auto normal_stress = [&](const MaterialLaw& law, const Vec3& s, double clamp) {
+    return (u3v3.transpose() * first_piola_stress(law, rotated_stretch(s), StrainMeasure::kGreen, clamp)).trace();
+  };
+  for (const Case& c : cases) {
+    double previous = 0.0;
+    for (int percent = 99; percent >= -50; --percent) {
+      const double s3 = 0.01 * percent;
+      const double p = normal_stress(c.law, Vec3(1, 1, s3), 0.6);
+      ASSERT_LT(p, 0.0) << c.name << " at stretch " << s3 << ": compression pushes back";
+      if (percent < 60) {
+        ASSERT_LT(p, previous) << c.name << " at stretch " << s3 << ": below the clamp, harder the further";
+      }
+      previous = p;
+    }
+    const double below = normal_stress(c.law, Vec3(1, 1, 0.6 - 1e-9), 0.6), above = normal_stress(c.law, Vec3(1, 1, 0.6 + 1e-9), 0.6);
+    EXPECT_NEAR(below, above, 1e-6 * std::abs(above)) << c.name << ": continuous at the clamp";
+  }
+  EXPECT_GT(normal_stress(cases[1].law, Vec3(0.5, 0.5, 0.5), 0.0), 0.0) << "the paper law as written pulls in";
+  EXPECT_LT(normal_stress(cases[1].law, Vec3(0.5, 0.5, 0.5), 0.6), 0.0) << "clamped, it pushes back";
+}

@@ -169,6 +169,7 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
   r.final_hash = state_hash(state);
   r.min_stable_dt = scratch.min_stable_dt;
   r.max_substeps = scratch.max_substeps;
+  r.mid_tick_resplits = scratch.mid_tick_resplits;
   r.implicit_iterations = scratch.volume.iterations_total;
   r.implicit_max_iterations = scratch.volume.max_iterations;
   r.implicit_unconverged = scratch.volume.unconverged;

@@ -69,6 +69,7 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
   s += "  \"rest_stable_dt\": " + number(config.rest_stable_dt) + ",\n";
   s += "  \"min_stable_dt\": " + number(r.min_stable_dt) + ",\n";
   s += "  \"max_substeps_per_tick\": " + std::to_string(r.max_substeps) + ",\n";
+  s += "  \"mid_tick_resplits\": " + std::to_string(r.mid_tick_resplits) + ",\n";
   if (model.integrator == IntegratorKind::kSplit)
     s += "  \"implicit_solve\": {\"iterations\": " + std::to_string(r.implicit_iterations) +
          ", \"max_per_substep\": " + std::to_string(r.implicit_max_iterations) +

@@ -297,6 +297,9 @@ ElasticityDesc read_elasticity(const std::string& file, const json* j) {
   d.xsph = o.non_negative("xsph", "smoothing factor", d.xsph);
   if (d.xsph > 1.0) fail(file, o.at("xsph"), "expected an XSPH factor in [0, 1], found " + fmt(d.xsph));
   d.damping = o.non_negative("damping", "damping rate in 1/s", d.damping);
+  d.inversion_clamp = o.non_negative("inversion_clamp", "smallest principal stretch", d.inversion_clamp);
+  if (d.inversion_clamp > 0.9)
+    fail(file, o.at("inversion_clamp"), "expected a principal stretch in [0, 0.9] (0: the laws as written, inversion stops the run), found " + fmt(d.inversion_clamp));
   o.done();
   return d;
 }
@@ -346,6 +349,13 @@ OrganRecipe read_organ(Obj& b, const std::string& directory) {
     };
     src.opening = radius("opening");
     src.closing = radius("closing");
+    if (const json* crop = v.get("crop")) {
+      Obj c(file, *crop, v.at("crop"));
+      const Vec3 centre = c.vec3("center"), size = c.vec3("size");
+      if (!(size.array() > 0.0).all()) fail(file, c.at("size"), "expected a positive size in m on every axis");
+      c.done();
+      src.crop = OrganSource::Box{centre - 0.5 * size, centre + 0.5 * size};
+    }
   } else {
     src.mesh_scale = v.positive("scale", "scale from the file's units to m", 1e-3);
     src.voxel = v.non_negative("voxel", "voxel edge in m", 0.0);

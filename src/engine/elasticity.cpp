@@ -6,6 +6,7 @@
 // AVX register), so a pair's 3x3 work is three multiply-adds, and each loop keeps two independent
 // sums (even and odd pairs) so that consecutive adds do not wait on each other.
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 
 #include "lapsph/engine/elastic.h"
@@ -72,23 +73,31 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
     for (std::int64_t i = begin; i < end; ++i) {
       const Mat3 F = Mat3::Identity() + displacement_gradient(e, w.displacement, i) * e.correction[i];
       const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
+      // near or past inversion: the law at the clamped stretches plus the linear continuation
       double modulus = 0.0;
-      Mat3 S;
+      Mat3 P;
       if (split) {
         const SplitStress sp = split_stress(law, F, measure);
-        S = sp.rest;
-        modulus = sp.rest_wave_modulus;
+        const Mat3 gradient = volume_measure_gradient(volume_measure(law), F);
+        const ClampedDeformation clamped = clamp_deformation(F, e.settings.inversion_clamp, law.rest_wave_modulus());
+        if (!clamped.clamped) {
+          P = F * sp.rest;
+          modulus = sp.rest_wave_modulus;
+        } else {  // the explicit part is what the implicit pressure leaves of the clamped stress
+          P = clamped.F * second_piola_stress(law, clamped.F, measure, &modulus) + clamped.extra_piola - sp.pressure * gradient;
+          modulus = std::max(modulus, law.rest_wave_modulus());
+        }
         w.volume.pressure[i] = sp.pressure;
         w.volume.tangent[i] = sp.tangent;
-        w.volume.gradient[i] = padded(volume_measure_gradient(volume_measure(law), F) * e.correction[i]);
+        w.volume.gradient[i] = padded(gradient * e.correction[i]);
       } else {
-        S = second_piola_stress(law, F, measure, &modulus);
+        P = first_piola_stress(law, F, measure, e.settings.inversion_clamp, &modulus);
       }
-      const Mat3 P = F * S;
       w.deformation[i] = F;
       w.piola_b[i] = padded(P * e.correction[i]);
       w.wave_modulus[i] = modulus;
-      w.bad[i] = !(P.allFinite() && F.determinant() > 0.0 && strain(F, StrainMeasure::kGreen).norm() < kAbsurdStrain);
+      const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
+      w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && strain(F, StrainMeasure::kGreen).norm() < kAbsurdStrain);
     }
   }, ThreadPool::kHeavyGrain);
 

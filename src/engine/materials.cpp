@@ -2,6 +2,7 @@
 #include "lapsph/engine/materials.h"
 
 #include <Eigen/LU>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -142,6 +143,38 @@ double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasur
     }
   }
   return 0.0;
+}
+
+ClampedDeformation clamp_deformation(const Mat3& F, double clamp, double rest_wave_modulus) {
+  ClampedDeformation out;
+  if (!(clamp > 0.0) || !F.allFinite()) return out;
+  // cheap exit: s3 >= det F / (s1 s2) >= 2 det F / |F|^2, since s1 s2 <= (s1^2 + s2^2) / 2 <= |F|^2 / 2
+  const double det = F.determinant();
+  if (det > 0.0 && 2.0 * det >= clamp * F.squaredNorm()) return out;
+  Eigen::JacobiSVD<Mat3> svd(F, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Mat3 U = svd.matrixU(), V = svd.matrixV();
+  Vec3 s = svd.singularValues();  // descending, non-negative
+  // rotations only: a reflection goes into the smallest stretch's sign (Irving et al. 2004, sec. 5)
+  if (U.determinant() < 0.0) U.col(2) = -U.col(2), s[2] = -s[2];
+  if (V.determinant() < 0.0) V.col(2) = -V.col(2), s[2] = -s[2];
+  if (s.minCoeff() >= clamp) return out;
+  out.clamped = true;
+  Vec3 sc = s;
+  for (int k = 0; k < 3; ++k) {
+    if (s[k] >= clamp) continue;
+    sc[k] = clamp;
+    out.extra_piola += rest_wave_modulus * (s[k] - clamp) * U.col(k) * V.col(k).transpose();
+  }
+  out.F = U * sc.asDiagonal() * V.transpose();
+  return out;
+}
+
+Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double inversion_clamp, double* wave_modulus) {
+  const ClampedDeformation c = clamp_deformation(F, inversion_clamp, law.rest_wave_modulus());
+  if (!c.clamped) return F * second_piola_stress(law, F, measure, wave_modulus);
+  const Mat3 P = c.F * second_piola_stress(law, c.F, measure, wave_modulus) + c.extra_piola;
+  if (wave_modulus) *wave_modulus = std::max(*wave_modulus, law.rest_wave_modulus());
+  return P;
 }
 
 VolumeMeasure volume_measure(const MaterialLaw& law) {

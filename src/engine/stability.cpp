@@ -16,15 +16,20 @@ double stability_scale(const Model& m, std::int32_t body) {
 
 }  // namespace
 
-double stable_substep(const Model& m, const Scratch& w) {
+double stable_substep(const Model& m, const Scratch& w, std::int32_t* stiffest_particle) {
   double dt = std::numeric_limits<double>::infinity();
+  if (stiffest_particle) *stiffest_particle = -1;
   if (!m.elastic.enabled) return dt;
   for (std::int32_t i = 0; i < m.particle_count(); ++i) {
     if (m.elastic.neighbor_begin[i + 1] == m.elastic.neighbor_begin[i]) continue;  // no elastic neighbour
     const BodyModel& b = m.bodies[static_cast<std::size_t>(m.body_of[i])];
     const double rho = m.mass[i] / m.volume[i];
     const double c = std::sqrt(std::max(w.wave_modulus[i], 0.0) / rho);
-    if (c > 0.0) dt = std::min(dt, m.cfl * stability_scale(m, m.body_of[i]) * b.spacing / c);
+    const double limit = m.cfl * stability_scale(m, m.body_of[i]) * b.spacing / c;
+    if (c > 0.0 && limit < dt) {
+      dt = limit;
+      if (stiffest_particle) *stiffest_particle = i;
+    }
   }
   return dt;
 }

@@ -10,12 +10,15 @@
 //                        drift(dt)  constraints  contact  forces
 //     RK2 (midpoint):    from (x0, v0): kick+drift(dt/2), constraints, forces at the midpoint,
 //                        then kick+drift(dt) from (x0, v0), constraints, contact, forces
+//   after each force pass inside the tick: if the stiffness rose past what dt can take, the rest of
+//   the tick is split into shorter substeps
 //   grasps (jaws closing or opening), instruments to the tick's end controls, their reaction forces
 //   check (after the first and the last force pass): the first particle whose F is non-finite,
 //   inverted or absurdly strained stops the run
 //
 // Every force depends only on the State and the tick's Controls, so a State saved at a tick
 // boundary resumes bit for bit.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -59,10 +62,10 @@ void constraints(const Model& m, State& s, Scratch& w, ThreadPool& pool) {
   apply_constraints(m, s, pool);
 }
 
-void contact(const Model& m, const Controls& c, int k, int n, double dt, State& s, Scratch& w) {
+void contact(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& w) {
   if (!m.contact.enabled) return;
   StageTimer t(w, StageId::kContact);
-  resolve_contacts(m, c, static_cast<double>(k) / n, static_cast<double>(k + 1) / n, dt, s, w);
+  resolve_contacts(m, c, f0, f1, dt, s, w);
 }
 
 std::string num(double v) { return format_number(v, 3); }
@@ -130,6 +133,46 @@ bool check_deformation(const Model& m, const State& s, Scratch& w) {
   return true;
 }
 
+
+// The substeps of a tick: substeps first..n-1 divide the fraction [start, 1] of the tick equally.
+// Without a resplit (first = 0, start = 0) the fractions are k / n, bit for bit.
+struct TickSegments {
+  int n = 1;
+  int first = 0;
+  double start = 0.0;
+  double fraction(int k) const {
+    if (k >= n) return 1.0;
+    return start + (1.0 - start) * (static_cast<double>(k - first) / (n - first));
+  }
+  double dt(const Model& m) const { return (1.0 - start) * m.tick_dt / (n - first); }
+};
+
+// After substep k's force pass: if the stiffness now needs a step shorter than dt by more than the
+// CFL's margin allows (dt past the raw limit, or past twice the CFL limit), the rest of the tick is
+// split into substeps that fit it. False (and a failure) when that would take too many.
+bool resplit_tick(const Model& m, const State& s, Scratch& w, int k, double dt, TickSegments& seg) {
+  if (!m.elastic.enabled) return true;
+  std::int32_t stiffest = -1;
+  const double limit = stable_substep(m, w, &stiffest);
+  if (!std::isfinite(limit)) return true;
+  w.min_stable_dt = w.min_stable_dt > 0.0 ? std::min(w.min_stable_dt, limit) : limit;
+  const double margin = std::clamp(1.0 / m.cfl, 1.0, 2.0);
+  if (dt <= margin * limit) return true;
+  const double start = seg.fraction(k + 1);
+  const double needed = std::ceil((1.0 - start) * m.tick_dt / limit - 1e-9);
+  if (k + 1 + needed > kMaxSubstepsPerTick) {
+    const Mat3& F = w.deformation[static_cast<std::size_t>(stiffest)];
+    fail(w, false, stiffest,
+         "tick " + std::to_string(s.tick) + ": particle " + std::to_string(stiffest) + " stiffened mid-tick (det F = " + num(F.determinant()) +
+             ", Green strain of norm " + num(strain(F, StrainMeasure::kGreen).norm()) + ") to a stable step of " + num(limit) +
+             " s, which needs more than " + std::to_string(kMaxSubstepsPerTick) +
+             " substeps: the simulation blew up; reduce simulation.cfl or max_substep, or add elasticity.damping");
+    return false;
+  }
+  seg.first = k + 1, seg.start = start, seg.n = k + 1 + static_cast<int>(needed);
+  ++w.mid_tick_resplits;
+  return true;
+}
 }  // namespace
 
 const char* stage_name(StageId id) {
@@ -190,29 +233,41 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
   if (!choose_substeps(m, s, w, n)) return;
   if (!bound_tool_travel(m, c, s, w, n)) return;
   begin_contact_tick(m, w);
-  const double dt = m.tick_dt / n;
-  for (int k = 0; k < n; ++k) {
+  // The tick is one segment of n equal substeps, until a force pass finds the stiffness risen past
+  // what the step can take (a grasp, a release, tissue stiffening under the jaws): then what is
+  // left of the tick becomes a new segment of shorter substeps (resplit_tick).
+  TickSegments seg{n};
+  for (int k = 0; k < seg.n; ++k) {
+    const double dt = seg.dt(m);
+    const double f0 = seg.fraction(k), f1 = seg.fraction(k + 1);
     switch (m.integrator) {
       case IntegratorKind::kVelocityVerlet:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, 0.5 * dt, s, pool); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
-        contact(m, c, k, n, dt, s, w);
+        contact(m, c, f0, f1, dt, s, w);
         forces(m, c, s, w, pool);
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, 0.5 * dt, s, pool); }
+        if (k + 1 < seg.n && !resplit_tick(m, s, w, k, dt, seg)) return;
         break;
       case IntegratorKind::kSymplecticEuler:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
-        contact(m, c, k, n, dt, s, w);
-        if (k + 1 < n) forces(m, c, s, w, pool);
+        contact(m, c, f0, f1, dt, s, w);
+        if (k + 1 < seg.n) {
+          forces(m, c, s, w, pool);
+          if (!resplit_tick(m, s, w, k, dt, seg)) return;
+        }
         break;
       case IntegratorKind::kSplit:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); }
         { StageTimer t(w, StageId::kVolumeSolve); solve_volumetric(m, dt, s, w, pool); }
         { StageTimer t(w, StageId::kIntegrate); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
-        contact(m, c, k, n, dt, s, w);
-        if (k + 1 < n) prepare_volumetric(m, s, w), forces(m, c, s, w, pool);
+        contact(m, c, f0, f1, dt, s, w);
+        if (k + 1 < seg.n) {
+          prepare_volumetric(m, s, w), forces(m, c, s, w, pool);
+          if (!resplit_tick(m, s, w, k, dt, seg)) return;
+        }
         break;
       case IntegratorKind::kRK2:
         {
@@ -232,13 +287,16 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
           kick(m, w, dt, s, pool);         // v0 + dt a(x_mid)
         }
         constraints(m, s, w, pool);
-        contact(m, c, k, n, dt, s, w);
-        if (k + 1 < n) forces(m, c, s, w, pool);
+        contact(m, c, f0, f1, dt, s, w);
+        if (k + 1 < seg.n) {
+          forces(m, c, s, w, pool);
+          if (!resplit_tick(m, s, w, k, dt, seg)) return;
+        }
         break;
     }
   }
-  w.substeps_last_tick = n;
-  w.max_substeps = std::max(w.max_substeps, n);
+  w.substeps_last_tick = seg.n;
+  w.max_substeps = std::max(w.max_substeps, seg.n);
   if (!m.instruments.empty()) {
     StageTimer t(w, StageId::kHaptics);
     update_grasps(m, c, s, w);

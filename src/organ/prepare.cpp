@@ -37,6 +37,9 @@ std::string OrganRecipe::describe() const {
       s << " seed=[" << num(o.window->seed.x()) << "," << num(o.window->seed.y()) << "," << num(o.window->seed.z()) << "]";
   }
   if (o.opening || o.closing) s << " opening=" << o.opening << " closing=" << o.closing;
+  if (o.crop)
+    s << " crop=[" << num(o.crop->lo.x()) << "," << num(o.crop->lo.y()) << "," << num(o.crop->lo.z()) << "," << num(o.crop->hi.x()) << ","
+      << num(o.crop->hi.y()) << "," << num(o.crop->hi.z()) << "]";
   if (o.kind == OrganSource::kMesh) s << " scale=" << num(o.mesh_scale) << " voxel=" << num(o.voxel);
   s << (particles ? " particles=" + std::to_string(particles) : " spacing=" + num(spacing));
   s << " near_surface=" << (near_surface ? "true" : "false") << " smoothing=" << smoothing << " blur_voxels=" << num(blur_voxels) << " triangles=" << triangles
@@ -113,6 +116,19 @@ Expected<PreparedOrgan> prepare_organ(const OrganRecipe& r, const std::string& s
   if (!mask) return mask.error();
   if (o.opening || o.closing)
     if (Status s = clean_mask(*mask, o.opening, o.closing, scene_file, at); !s) return s.error();
+  if (o.crop) {
+    const Volume& v = *mask->volume;
+    for (std::int64_t k = 0; k < v.dims[2]; ++k)
+      for (std::int64_t j = 0; j < v.dims[1]; ++j)
+        for (std::int64_t i = 0; i < v.dims[0]; ++i) {
+          const std::int64_t n = v.index(i, j, k);
+          if (!mask->inside[static_cast<std::size_t>(n)]) continue;
+          const Vec3 p = v.position(static_cast<double>(i), static_cast<double>(j), static_cast<double>(k));
+          if ((p.array() < o.crop->lo.array()).any() || (p.array() > o.crop->hi.array()).any()) mask->inside[static_cast<std::size_t>(n)] = 0;
+        }
+    update_mask_measures(*mask);
+    if (mask->voxels == 0) return bad_input(scene_file, at + ".crop", "the crop box holds none of the organ's voxels");
+  }
   out.organ_voxels = mask->voxels;
   out.organ_volume = mask->volume_m3;
 

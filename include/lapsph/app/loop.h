@@ -67,6 +67,7 @@ struct RunReport {
   std::int64_t substeps = 0;
   double min_stable_dt = 0.0;         // s, smallest CFL limit met (0 without elasticity)
   int max_substeps = 0;               // most substeps one tick needed
+  std::int64_t mid_tick_resplits = 0;  // ticks whose substeps were shortened when the stiffness rose mid-tick
   std::int64_t implicit_iterations = 0;  // split integrator: CG iterations over the run
   int implicit_max_iterations = 0;       // ... most in one substep
   std::int64_t implicit_unconverged = 0; // ... substeps that stopped at simulation.implicit_max_iterations

@@ -64,7 +64,7 @@ double elastic_energy(const Model& model, const Scratch& scratch);
 // Stable substep from the current stiffness: dt = cfl * min_i scale_b spacing_i / c_p,i with
 // c_p = sqrt(wave_modulus / rho) and scale_b the body's Model::stability_scale (1 unless
 // measured). Infinity when no particle is elastic.
-double stable_substep(const Model& model, const Scratch& scratch);
+double stable_substep(const Model& model, const Scratch& scratch, std::int32_t* stiffest_particle = nullptr);
 
 // The CFL limit at rest, from each material's rest p-wave modulus.
 double rest_stable_substep(const Model& model);

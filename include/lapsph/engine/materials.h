@@ -84,6 +84,25 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
 // NaN for organ_paper, which is not hyperelastic.
 double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasure measure);
 
+// Inversion-robust evaluation (Irving, Teran and Fedkiw 2004, "Invertible finite elements"). Write
+// F = U diag(s) V^T with U, V rotations, so that s3 < 0 when F is inverted. Where every s_k is at
+// least `clamp`, nothing changes. Otherwise the law is evaluated at Fc = U diag(max(s_k, clamp)) V^T,
+// a deformation it is well defined at, and each clamped direction gets the extra first Piola stress
+// M (s_k - clamp) u_k v_k^T, the linear continuation with the rest p-wave modulus M: it pushes the
+// particle back out of compression, through det F = 0 and past it, for any law, whatever its
+// tangent does in deep compression (the paper's eta turns negative there).
+struct ClampedDeformation {
+  bool clamped = false;  // false: F is used as it is, and the rest is unset
+  Mat3 F = Mat3::Identity();       // Fc
+  Mat3 extra_piola = Mat3::Zero();  // sum over clamped k of M (s_k - clamp) u_k v_k^T, Pa
+};
+ClampedDeformation clamp_deformation(const Mat3& F, double clamp, double rest_wave_modulus);
+
+// First Piola stress P = F S at F, through the clamp above when `inversion_clamp` > 0. The wave
+// modulus of a clamped F is at least the rest p-wave modulus (the continuation's slope).
+Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double inversion_clamp,
+                        double* wave_modulus = nullptr);
+
 // The split integrator's view of a law (README Physics notes 7): the stiff volumetric part is a
 // scalar function of one volume measure t of F, P_vol = pressure * dt/dF, integrated implicitly;
 // the rest of the stress is integrated explicitly and sets the step.

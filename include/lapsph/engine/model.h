@@ -39,6 +39,12 @@ struct ElasticityDesc {
   double hourglass = 0.0;        // zero-energy mode penalty (Ganzenmueller 2015), dimensionless
   double xsph = 0.0;             // XSPH velocity smoothing epsilon in [0, 1]
   double damping = 0.0;          // mass-proportional damping rate c, 1/s: f = -c m v
+  // Inversion-robust stress (Irving et al. 2004; README Physics notes): the law is evaluated at F
+  // with its principal stretches clamped to at least this value, and below it the stress goes on
+  // linearly with the body's rest p-wave modulus, through det F = 0 and past it. 0.6 lies above
+  // 1/sqrt(3), where St.Venant-Kirchhoff's uniaxial stress turns back. 0: the laws as written, and
+  // an inverted particle stops the run.
+  double inversion_clamp = 0.6;
 };
 
 struct BodyModel {

@@ -96,6 +96,7 @@ struct Scratch {
   double stable_dt_last_tick = 0.0;  // s
   double min_stable_dt = 0.0;        // s, smallest CFL limit seen in the run
   int max_substeps = 0;
+  std::int64_t mid_tick_resplits = 0;  // ticks whose substeps were shortened after a force pass
   ContactScratch contact;
   VolumeSolveScratch volume;
   TickFailure failure;

@@ -28,6 +28,12 @@ struct OrganSource {
   int opening = 0, closing = 0;           // morphological clean-up radii, voxels
   double mesh_scale = 1e-3;               // mesh units -> m (files in mm)
   double voxel = 0.0;                     // mesh voxelisation edge, m (0: a quarter of the spacing)
+  // Keep only the voxels whose centres lie in this box (patient frame, m): the part of an organ a
+  // scene needs, e.g. a lobe's tip at a fine spacing. Unset: the whole organ.
+  struct Box {
+    Vec3 lo = Vec3::Zero(), hi = Vec3::Zero();
+  };
+  std::optional<Box> crop;
 };
 
 // Everything that determines a prepared organ.
