@@ -295,3 +295,33 @@ TEST(Progress, DrawsOnATerminalAndStaysQuietOtherwise) {
   EXPECT_NE(drawn.find(" 50% sampling"), std::string::npos) << drawn;
   EXPECT_EQ(drawn.back(), '\r') << "the bar clears its line when done";
 }
+
+// A crop keeps the organ's voxels whose centres lie in the box: every particle lies in the box (to
+// half a lattice cell, where a particle stands, plus half a 3 mm voxel), the volume is the kept voxels', the recipe (and so the cache key)
+// names the box, and a box that misses the organ is refused, naming the field.
+TEST(Prepare, CropKeepsOnlyTheBoxAndChangesTheCacheKey) {
+  OrganRecipe whole = liver_recipe(0, 0);
+  whole.particles = 0, whole.spacing = 0.005;
+  OrganRecipe tip = whole;
+  const Vec3 lo(0.095, 0.14, 0.295), hi(0.15, 0.23, 0.35);
+  tip.source.crop = OrganSource::Box{lo, hi};
+  auto full = prepare_organ(whole, "s.json", "bodies[0]");
+  auto cut = prepare_organ(tip, "s.json", "bodies[0]");
+  ASSERT_TRUE(full && cut) << (full ? cut.error().what() : full.error().what());
+  std::printf("  crop: %lld of %lld voxels, %zu particles\n", static_cast<long long>(cut->organ_voxels), static_cast<long long>(full->organ_voxels),
+              cut->points.size());
+  EXPECT_GT(cut->organ_voxels, 1000) << "the tip is in the box";
+  EXPECT_LT(cut->organ_voxels, full->organ_voxels / 5) << "and the rest of the liver is not";
+  EXPECT_EQ(cut->organ_volume, static_cast<double>(cut->organ_voxels) * 27e-9);
+  for (const Vec3& p : cut->points) {
+    const double slack = 0.5 * whole.spacing + 0.0015;
+    ASSERT_TRUE((p.array() >= lo.array() - slack).all() && (p.array() <= hi.array() + slack).all()) << p.transpose();
+  }
+  EXPECT_NE(tip.describe(), whole.describe());
+  EXPECT_NE(tip.describe().find("crop="), std::string::npos);
+  OrganRecipe miss = whole;
+  miss.source.crop = OrganSource::Box{Vec3(1, 1, 1), Vec3(1.1, 1.1, 1.1)};
+  auto none = prepare_organ(miss, "s.json", "bodies[0]");
+  ASSERT_FALSE(none);
+  EXPECT_EQ(none.error().path, "bodies[0].volume.crop") << none.error().what();
+}

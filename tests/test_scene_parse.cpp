@@ -265,3 +265,25 @@ TEST(MaterialChecks, SceneNamesTheParameterAndTheModulus) {
   EXPECT_EQ(t.error().path, "materials.soft.lambda2");
   EXPECT_NE(t.error().message.find("-6000 Pa"), std::string::npos) << t.error().message;
 }
+
+// The volume's crop box and the inversion clamp: read as given, with their defaults, and bounded.
+TEST(SceneParse, CropBoxAndInversionClamp) {
+  const std::string scene = R"({"format": "lapsph-scene", "version": 1,
+    "elasticity": {"inversion_clamp": 0.5},
+    "materials": {"m": {"youngs_modulus": 1e4, "poisson_ratio": 0.3, "density": 1000}},
+    "bodies": [{"name": "liver", "material": "m", "particles": 500,
+                "volume": {"file": "ct.nii.gz", "label": 5, "crop": {"center": [0.1, 0.2, 0.3], "size": [0.02, 0.04, 0.06]}}}]})";
+  auto s = parse_scene(scene, "scenes/ok.json");
+  ASSERT_TRUE(s) << s.error().what();
+  EXPECT_EQ(s->elasticity.inversion_clamp, 0.5);
+  ASSERT_TRUE(s->bodies[0].organ && s->bodies[0].organ->source.crop);
+  EXPECT_LT((s->bodies[0].organ->source.crop->lo - Vec3(0.09, 0.18, 0.27)).norm(), 1e-15);
+  EXPECT_LT((s->bodies[0].organ->source.crop->hi - Vec3(0.11, 0.22, 0.33)).norm(), 1e-15);
+  auto defaults = parse_scene(edit(edit(scene, R"("inversion_clamp": 0.5)", ""), R"(, "crop": {"center": [0.1, 0.2, 0.3], "size": [0.02, 0.04, 0.06]})", ""),
+                              "scenes/ok.json");
+  ASSERT_TRUE(defaults) << defaults.error().what();
+  EXPECT_EQ(defaults->elasticity.inversion_clamp, 0.6);
+  EXPECT_FALSE(defaults->bodies[0].organ->source.crop);
+  expect_error(edit(scene, "0.5}", "0.95}"), "elasticity.inversion_clamp", "in [0, 0.9]");
+  expect_error(edit(scene, "[0.02, 0.04, 0.06]", "[0.02, 0, 0.06]"), "bodies[0].volume.crop.size", "positive size");
+}
