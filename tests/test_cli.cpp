@@ -5,7 +5,9 @@
 #include <unistd.h>
 
 #include <array>
+#include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -20,6 +22,11 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::string kDefault = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/default.json";
+
+std::string slurp_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
 
 }  // namespace
 
@@ -376,4 +383,95 @@ TEST(Cli, AnEmptyOrRootOutputFolderIsRefused) {
   Result root = run_lapsph("run " + kDefault + " --duration 0.001 --out /");
   EXPECT_EQ(root.code, 2) << root.output;
   EXPECT_NE(root.output.find("the root of the file system"), std::string::npos) << root.output;
+}
+
+// Every reader refuses a lying header with exit 2, naming the file and the field, whatever the
+// claimed size, inside a small address space: the executable runs under `ulimit -v` set to what it
+// needs to start and refuse a missing file (its libraries map most of that), plus 100 MB. A reader
+// that sized a buffer from the header would die of it (std::bad_alloc is an internal error, exit
+// 1). The claims: NIfTI 32767^3 voxels, NIfTI 1000^3 in a 362-byte file, NRRD and MetaImage sizes
+// of 2^32 x 2^32, a NRRD whose data file is /dev/zero, a binary STL of 2^31 triangles in 84
+// bytes, and a DICOM slice of 65535 x 65535 pixels (decoded by GDCM in a child, which inherits
+// the limit). The seconds each refusal took are printed, not asserted (the machines are shared).
+// Not under AddressSanitizer, whose shadow memory needs terabytes of address space.
+#if defined(__SANITIZE_ADDRESS__)
+#define LAPSPH_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LAPSPH_TEST_ASAN 1
+#endif
+#endif
+TEST(Cli, LyingHeadersAreRefusedInASmallAddressSpace) {
+#ifdef LAPSPH_TEST_ASAN
+  GTEST_SKIP() << "AddressSanitizer reserves terabytes of address space";
+#endif
+  fs::path dir = fresh_dir("lying");
+  auto under_limit = [&](long kb, const std::string& args) {
+    return lapsph_command("ulimit -v " + std::to_string(kb) + "; " + std::string(LAPSPH_EXE) + " " + args);
+  };
+  const std::string out = " --out " + (dir / "x.lapm").string();
+  // the smallest address space (to 8 MB) in which the executable starts and refuses a missing file
+  long lo = 0, hi = 4L << 20;  // KB
+  ASSERT_EQ(under_limit(hi, "prepare " + (dir / "absent.nii").string() + " --label 1 --particles 100" + out).code, 2);
+  while (hi - lo > 8192) {
+    const long mid = (lo + hi) / 2;
+    (under_limit(mid, "prepare " + (dir / "absent.nii").string() + " --label 1 --particles 100" + out).code == 2 ? hi : lo) = mid;
+  }
+  const long limit = hi + 100 * 1024;
+  std::printf("  the executable needs %ld MB of address space to start; the limit is %ld MB\n", hi / 1024, limit / 1024);
+
+  auto put = [](std::string& h, std::size_t at, auto value) { std::memcpy(h.data() + at, &value, sizeof value); };
+  auto nifti1 = [&](std::int16_t n) {
+    std::string h(352, '\0');
+    put(h, 0, std::int32_t{348});
+    put(h, 40, std::int16_t{3}), put(h, 42, n), put(h, 44, n), put(h, 46, n), put(h, 48, std::int16_t{1}), put(h, 50, std::int16_t{1});
+    put(h, 70, std::int16_t{2}), put(h, 72, std::int16_t{8});
+    for (int k = 0; k < 4; ++k) put(h, 76 + 4 * k, 1.0f);
+    put(h, 108, 352.0f);
+    std::memcpy(h.data() + 344, "n+1", 4);
+    return h;
+  };
+  std::ofstream(dir / "huge.nii", std::ios::binary) << nifti1(32767);
+  std::ofstream(dir / "short.nii", std::ios::binary) << nifti1(1000) + std::string(10, '\1');
+  std::ofstream(dir / "sizes.nhdr", std::ios::binary) << "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4294967296 4294967296 1\nencoding: raw\nspacings: 1 1 1\n\n";
+  std::ofstream(dir / "zero.nhdr", std::ios::binary) << "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 4 4\nencoding: raw\nspacings: 1 1 1\ndata file: /dev/zero\n\n";
+  std::ofstream(dir / "sizes.mhd", std::ios::binary)
+      << "ObjectType = Image\nNDims = 3\nDimSize = 4294967296 4294967296 1\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n";
+  {
+    std::string stl(84, '\0');
+    put(stl, 80, std::uint32_t{1u << 31});
+    std::ofstream(dir / "huge.stl", std::ios::binary) << stl;
+  }
+  {
+    const fs::path slices = fs::path(LAPSPH_SOURCE_DIR) / "tests/data/totalseg-ct-dicom/slices";
+    std::string slice = slurp_bytes(fs::directory_iterator(slices)->path());
+    for (const char* tag : {"\x28\x00\x10\x00US\x02\x00", "\x28\x00\x11\x00US\x02\x00"}) {  // Rows, Columns (explicit VR)
+      const std::size_t at = slice.find(std::string(tag, 8));
+      ASSERT_NE(at, std::string::npos);
+      put(slice, at + 8, std::uint16_t{65535});
+    }
+    fs::create_directories(dir / "dicom");
+    std::ofstream(dir / "dicom" / "slice.dcm", std::ios::binary) << slice;
+  }
+  struct Case { std::string file, args, field; };
+  const Case cases[] = {{"huge.nii", " --label 1 --particles 100", "dim"},
+                        {"short.nii", " --label 1 --particles 100", "dim"},
+                        {"sizes.nhdr", " --label 1 --particles 100", "sizes"},
+                        {"zero.nhdr", " --label 1 --particles 100", "data file"},
+                        {"sizes.mhd", " --label 1 --particles 100", "DimSize"},
+                        {"huge.stl", " --particles 100", "triangle count"},
+                        {"dicom", " --label 1 --particles 100", "Rows/Columns"}};
+  for (const Case& c : cases) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const Result r = under_limit(limit, "prepare " + (dir / c.file).string() + c.args + out);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("  %-10s exit %d in %.2f s: %s", c.file.c_str(), r.code, seconds, r.output.c_str());
+    EXPECT_EQ(r.code, 2) << c.file << ": " << r.output;
+    EXPECT_NE(r.output.find(c.file), std::string::npos) << "names the file: " << r.output;
+    if (!c.field.empty()) {
+      EXPECT_NE(r.output.find(c.field + ":"), std::string::npos) << "names the field: " << r.output;
+    }
+    EXPECT_EQ(r.output.find("internal error"), std::string::npos) << r.output;
+  }
+  fs::remove_all(dir);
 }

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 
 #include "lapsph/organ/volume.h"
 
@@ -176,6 +177,71 @@ TEST(Dicom, AGapInTheSeriesAndAnEmptyFolderAreRefused) {
   auto none = read_volume(empty.string());
   ASSERT_FALSE(none);
   EXPECT_NE(none.error().what().find("no DICOM files"), std::string::npos) << none.error().what();
+}
+
+namespace {
+
+std::string file_bytes(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// The series copied into `name`, with slice 1 replaced by `edit` of its bytes.
+fs::path series_with_slice_one(const std::string& name, const std::function<void(std::string&)>& edit) {
+  const fs::path dir = scratch_dir(name);
+  const auto files = slice_files();
+  for (const fs::path& f : files) fs::copy_file(f, dir / f.filename());
+  std::string bytes = file_bytes(files[1]);
+  edit(bytes);
+  std::ofstream(dir / files[1].filename(), std::ios::binary | std::ios::trunc) << bytes;
+  return dir;
+}
+
+// Replaces a decimal-string element's value (explicit VR: tag, "DS", 16-bit length) in place,
+// padded with spaces to its length.
+void set_decimal(std::string& bytes, const char tag[4], const std::string& value) {
+  const std::size_t at = bytes.find(std::string(tag, 4) + "DS");
+  ASSERT_NE(at, std::string::npos);
+  const std::size_t length = static_cast<unsigned char>(bytes[at + 6]) | static_cast<std::size_t>(static_cast<unsigned char>(bytes[at + 7])) << 8;
+  ASSERT_LE(value.size(), length);
+  bytes.replace(at + 8, length, value + std::string(length - value.size(), ' '));
+}
+
+}  // namespace
+
+// A damaged series is refused, naming the slice and the field, never read with a guessed value:
+// GDCM's accessors return 1 mm for a zero PixelSpacing, unit vectors for a degenerate orientation
+// and ignore a zero or NaN RescaleSlope; and a slice cut short or zeroed is no longer DICOM to
+// GDCM's scanner, which skipped it, so the series shrank by a slice without a word.
+TEST(Dicom, DamagedSlicesAreRefusedByName) {
+  const auto files = slice_files();
+  const std::string slice = files[1].filename().string();
+  struct Case { std::string name; std::function<void(std::string&)> edit; std::string field, reason; };
+  const Case cases[] = {
+      {"spacing", [](std::string& b) { set_decimal(b, "\x28\x00\x30\x00", "0\\0"); }, "PixelSpacing", "expected two positive spacings"},
+      {"spacing_nan", [](std::string& b) { set_decimal(b, "\x28\x00\x30\x00", "nan\\1"); }, "PixelSpacing", "expected two positive spacings"},
+      {"orientation", [](std::string& b) { set_decimal(b, "\x20\x00\x37\x00", "0\\0\\0\\0\\0\\0"); }, "ImageOrientationPatient", "orthogonal unit vectors"},
+      {"slope", [](std::string& b) { set_decimal(b, "\x28\x00\x53\x10", "0"); }, "RescaleSlope", "not zero"},
+      {"position", [](std::string& b) { set_decimal(b, "\x20\x00\x32\x00", "nan\\0\\0"); }, "ImagePositionPatient", "three finite numbers"},
+      {"cut", [](std::string& b) { b.resize(132); }, "", "cut off after the DICOM preamble"},
+      {"cut_meta", [](std::string& b) { b.resize(180); }, "", "cut off inside its file meta information"},
+      {"zeroed", [](std::string& b) { b.assign(b.size(), '\0'); }, "", "not a readable DICOM file"},
+  };
+  for (const Case& c : cases) {
+    const fs::path dir = series_with_slice_one("damaged_" + c.name, c.edit);
+    auto v = read_volume(dir.string());
+    ASSERT_FALSE(v) << c.name << ": the damaged series was read";
+    EXPECT_EQ(v.error().kind, ErrorKind::kBadInput) << c.name;
+    EXPECT_NE(v.error().file.find(slice), std::string::npos) << c.name << ": names the slice: " << v.error().what();
+    EXPECT_EQ(v.error().path, c.field) << c.name << ": " << v.error().what();
+    EXPECT_NE(v.error().message.find(c.reason), std::string::npos) << c.name << ": " << v.error().what();
+    fs::remove_all(dir);
+  }
+  // files that are not slices may sit beside them
+  const fs::path notes = series_with_slice_one("notes", [](std::string&) {});
+  std::ofstream(notes / "README.txt") << "exported by hand";
+  EXPECT_TRUE(read_volume(notes.string())) << "a note beside the slices is not a damaged slice";
+  fs::remove_all(notes);
 }
 
 // MetaImage: ITK's LPS geometry. A file written by hand with a known TransformMatrix and Offset

@@ -7,14 +7,20 @@
 #include <gdcmAnonymizer.h>
 #include <gdcmImageChangeTransferSyntax.h>
 #include <gdcmImageReader.h>
+#include <gdcmByteValue.h>
+#include <gdcmDataSet.h>
 #include <gdcmImageWriter.h>
 #include <gdcmScanner.h>
 #include <gdcmTag.h>
+#include <gdcmTrace.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <sstream>
 
@@ -38,8 +44,62 @@ struct Slice {
   Vec3 position;              // LPS, mm
 };
 
+
+// A decimal-string (DS) element's numbers, read from the file itself: GDCM's image accessors put
+// defaults (1 mm spacing, unit vectors, slope 1) in place of a missing or unreadable element, and a
+// CT whose geometry was guessed must not pass as measured. Empty when absent or not all numbers.
+std::vector<double> decimal_values(const gdcm::DataSet& ds, const gdcm::Tag& tag) {
+  if (!ds.FindDataElement(tag)) return {};
+  const gdcm::ByteValue* bv = ds.GetDataElement(tag).GetByteValue();
+  if (!bv || bv->GetLength() == 0 || bv->GetLength() > 1024) return {};
+  const std::string text(bv->GetPointer(), bv->GetLength());
+  std::vector<double> out;
+  std::size_t at = 0;
+  while (at <= text.size()) {
+    const std::size_t end = std::min(text.find('\\', at), text.size());
+    std::string item = text.substr(at, end - at);
+    while (!item.empty() && (std::isspace(static_cast<unsigned char>(item.back())) || item.back() == '\0')) item.pop_back();
+    std::size_t lead = 0;
+    while (lead < item.size() && std::isspace(static_cast<unsigned char>(item[lead]))) ++lead;
+    item = item.substr(lead);
+    char* stop = nullptr;
+    const double x = std::strtod(item.c_str(), &stop);
+    if (item.empty() || *stop != '\0') return {};
+    out.push_back(x);
+    at = end + 1;
+  }
+  return out;
+}
+
+bool all_finite(const std::vector<double>& v) {
+  return std::all_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+}
+
+std::string numbers(const std::vector<double>& v) {
+  std::ostringstream s;
+  s.precision(6);
+  for (std::size_t i = 0; i < v.size(); ++i) s << (i ? "\\" : "") << v[i];
+  return s.str();
+}
+
+// Files a DICOM folder may hold beside its slices; any other file that is not DICOM is taken for
+// a damaged slice.
+bool is_companion_file(const std::string& path) {
+  const std::filesystem::path p(path);
+  std::string ext = p.extension().string(), name = p.filename().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  static const char* const kinds[] = {".md", ".txt", ".json", ".xml", ".html", ".pdf", ".csv", ".jpg", ".jpeg", ".png", ".nii", ".gz", ".zip"};
+  return name == "DICOMDIR" || name.rfind('.', 0) == 0 || std::find(std::begin(kinds), std::end(kinds), ext) != std::end(kinds);
+}
+
+constexpr std::int64_t kMaxSlicePixels = std::int64_t{1} << 26;  // 8192 x 8192: CT slices are 512 x 512
+constexpr std::int64_t kMaxVoxels = std::int64_t{1} << 30;       // as for every volume reader
+
 // GDCM's part, run in the child process
 Expected<Volume> decode_dicom_series(const std::string& folder, const std::string& series_uid) {
+  // GDCM's warnings go to stderr, several lines each; what matters comes back as one error
+  gdcm::Trace::WarningOff();
+  gdcm::Trace::DebugOff();
   gdcm::Directory dir;
   dir.Load(folder, false);
   std::vector<std::string> files = dir.GetFilenames();
@@ -52,13 +112,21 @@ Expected<Volume> decode_dicom_series(const std::string& folder, const std::strin
   if (!scanner.Scan(files)) return bad_input(folder, "", "the folder could not be scanned for DICOM files");
   std::map<std::string, std::vector<std::string>> series;  // UID -> files
   std::map<std::string, std::string> described;
+  std::vector<std::string> damaged;
   for (const std::string& f : files) {
-    if (!scanner.IsKey(f.c_str())) continue;  // not DICOM
+    if (!scanner.IsKey(f.c_str())) {  // not DICOM
+      if (!is_companion_file(f)) damaged.push_back(f);
+      continue;
+    }
     const std::string uid = clean(scanner.GetValue(f.c_str(), kSeriesUid));
     series[uid].push_back(f);
     described[uid] = clean(scanner.GetValue(f.c_str(), kModality)) + " \"" + clean(scanner.GetValue(f.c_str(), kSeriesDescription)) + "\"";
   }
   if (series.empty()) return bad_input(folder, "", "no DICOM files in the folder (" + std::to_string(files.size()) + " other files)");
+  if (!damaged.empty())
+    return bad_input(damaged.front(), "",
+                     "is not a readable DICOM file, beside " + std::to_string(files.size() - damaged.size()) +
+                         " that are: a damaged or cut-off slice would leave a gap in the series; replace it, or move files that are not slices out of the folder");
   std::string chosen = series_uid;
   if (chosen.empty()) {
     if (series.size() > 1) {
@@ -95,10 +163,43 @@ Expected<Volume> decode_dicom_series(const std::string& folder, const std::strin
     const gdcm::PixelFormat format = image.GetPixelFormat();
     if (format.GetSamplesPerPixel() != 1) return bad_input(f, "SamplesPerPixel", "expected 1 (a greyscale CT)");
     const std::int64_t cols = image.GetDimension(0), rows = image.GetDimension(1);
-    const double* dc = image.GetDirectionCosines();
+    // the header's claims, checked before anything of their size is decoded
+    if (cols < 1 || rows < 1 || cols * rows > kMaxSlicePixels)
+      return bad_input(f, "Rows/Columns", "the header claims " + std::to_string(rows) + " x " + std::to_string(cols) + " pixels, outside 1 to 8192 x 8192");
+    if (static_cast<std::int64_t>(list.size()) * cols * rows > kMaxVoxels)
+      return bad_input(f, "Rows/Columns", "the series claims " + std::to_string(list.size()) + " slices of " + std::to_string(rows) + " x " +
+                                              std::to_string(cols) + " pixels, more than the limit of 2^30 voxels");
+    {
+      std::error_code ec;
+      const std::uintmax_t file_bytes = std::filesystem::file_size(f, ec);
+      const std::int64_t claimed = cols * rows * std::max<std::int64_t>(1, format.GetBitsAllocated() / 8);
+      if (!image.GetTransferSyntax().IsEncapsulated() && !ec && static_cast<std::uintmax_t>(claimed) > file_bytes)
+        return bad_input(f, "Rows/Columns", "the header claims " + std::to_string(rows) + " x " + std::to_string(cols) + " pixels of " +
+                                                std::to_string(format.GetBitsAllocated()) + " bits (" + std::to_string(claimed) +
+                                                " bytes), but the file holds " + std::to_string(file_bytes) + " bytes");
+    }
+    const gdcm::DataSet& ds = reader.GetFile().GetDataSet();
+    const std::vector<double> pixel_spacing = decimal_values(ds, gdcm::Tag(0x0028, 0x0030));
+    if (pixel_spacing.size() != 2 || !all_finite(pixel_spacing) || !(pixel_spacing[0] > 0 && pixel_spacing[1] > 0))
+      return bad_input(f, "PixelSpacing", pixel_spacing.empty() ? "missing or not two numbers: the pixel size is unknown"
+                                                                : "expected two positive spacings in mm, found " + numbers(pixel_spacing));
+    const std::vector<double> orientation = decimal_values(ds, gdcm::Tag(0x0020, 0x0037));
+    if (orientation.size() != 6 || !all_finite(orientation))
+      return bad_input(f, "ImageOrientationPatient", "missing or not six numbers: the slice's orientation is unknown");
+    const Vec3 r(orientation[0], orientation[1], orientation[2]), c(orientation[3], orientation[4], orientation[5]);
+    const std::vector<double> position = decimal_values(ds, gdcm::Tag(0x0020, 0x0032));
+    if (position.size() != 3 || !all_finite(position))
+      return bad_input(f, "ImagePositionPatient", "missing or not three finite numbers: the slice's position is unknown");
+    for (const auto& [tag, name] : {std::pair{gdcm::Tag(0x0028, 0x1053), "RescaleSlope"}, std::pair{gdcm::Tag(0x0028, 0x1052), "RescaleIntercept"}}) {
+      if (!ds.FindDataElement(tag)) continue;  // absent: slope 1, intercept 0
+      const std::vector<double> x = decimal_values(ds, tag);
+      const bool slope = tag.GetElement() == 0x1053;
+      if (x.size() != 1 || !std::isfinite(x[0]) || (slope && (x[0] == 0.0 || std::abs(x[0]) > 1e6)) || (!slope && std::abs(x[0]) > 1e7))
+        return bad_input(f, name, std::string("expected a finite number") + (slope ? ", not zero, of magnitude up to 1e6" : " of magnitude up to 1e7") +
+                                      ", found " + (x.empty() ? std::string("none") : numbers(x)));
+    }
     const double* origin = image.GetOrigin();
     const double* spacing = image.GetSpacing();
-    const Vec3 r(dc[0], dc[1], dc[2]), c(dc[3], dc[4], dc[5]);
     if (!(spacing[0] > 0 && spacing[1] > 0) || !std::isfinite(spacing[0] + spacing[1]))
       return bad_input(f, "PixelSpacing", "expected positive spacings, found " + std::to_string(spacing[1]) + "\\" + std::to_string(spacing[0]));
     if (std::abs(r.norm() - 1) > 1e-3 || std::abs(c.norm() - 1) > 1e-3 || std::abs(r.dot(c)) > 1e-3)
@@ -171,14 +272,50 @@ Expected<Volume> decode_dicom_series(const std::string& folder, const std::strin
   return v;
 }
 
+// A DICOM file (preamble, "DICM", then the file meta group 0002 in explicit VR little endian) cut
+// off before its meta group ends. GDCM asserts on some of these, which names no file, so they are
+// found here, in lapsph's own process, first. Empty when the framing is whole or the file is not
+// Part 10 (left to GDCM).
+std::string cut_part10_framing(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(132, '\0');
+  if (!in.read(head.data(), 132) || head.compare(128, 4, "DICM") != 0) return {};
+  std::uint64_t offset = 132;
+  for (int element = 0; element < 64; ++element) {
+    unsigned char e[12];
+    if (!in.read(reinterpret_cast<char*>(e), 8))
+      return element == 0 ? "cut off after the DICOM preamble (" + std::to_string(offset) + " bytes)"
+                          : "cut off inside its file meta information (at byte " + std::to_string(offset) + ")";
+    const unsigned group = e[0] | e[1] << 8u;
+    if (group != 0x0002) return {};  // the meta group ended whole
+    const std::string vr(reinterpret_cast<char*>(e) + 4, 2);
+    std::uint64_t length = e[6] | e[7] << 8u, header = 8;
+    if (vr == "OB" || vr == "OW" || vr == "OF" || vr == "SQ" || vr == "UT" || vr == "UN") {
+      if (!in.read(reinterpret_cast<char*>(e) + 8, 4)) return "cut off inside its file meta information (at byte " + std::to_string(offset) + ")";
+      length = e[8] | e[9] << 8u | e[10] << 16u | static_cast<std::uint64_t>(e[11]) << 24u;
+      header = 12;
+    }
+    if (length == 0xffffffffu) return {};
+    offset += header + length;
+    in.seekg(static_cast<std::streamoff>(offset));
+    if (in.peek() == std::char_traits<char>::eof()) return "cut off inside its file meta information (at byte " + std::to_string(offset) + ")";
+  }
+  return {};
+}
+
 }  // namespace
 
 Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid) {
   std::error_code ec;
   if (!std::filesystem::is_directory(folder, ec)) return bad_input(folder, "", "no such folder");
   std::uint64_t bytes = 0;
-  for (const auto& entry : std::filesystem::directory_iterator(folder, ec))
-    if (std::error_code e; entry.is_regular_file(e)) bytes += entry.file_size(e);
+  for (const auto& entry : std::filesystem::directory_iterator(folder, ec)) {
+    std::error_code e;
+    if (!entry.is_regular_file(e)) continue;
+    bytes += entry.file_size(e);
+    if (const std::string cut = cut_part10_framing(entry.path().string()); !cut.empty())
+      return bad_input(entry.path().string(), "", cut + ": a damaged slice would leave a gap in the series; replace it");
+  }
   Decoded sent = run_isolated(folder, "GDCM", decode_time_limit(bytes), [&]() -> Decoded {
     auto volume = decode_dicom_series(folder, series_uid);
     if (!volume) return volume.error();

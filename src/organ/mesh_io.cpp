@@ -6,9 +6,14 @@
 #include <assimp/scene.h>
 
 #include <assimp/Importer.hpp>
+#include <cctype>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "lapsph/organ/isolate.h"
@@ -64,12 +69,32 @@ Expected<std::string> import_with_assimp(const std::string& path) {
   return w.bytes;
 }
 
+// A binary STL says how many triangles it holds (a uint32 after its 80-byte header), and each
+// takes 50 bytes: a count the file does not hold is refused by name, before any decoder sizes a
+// buffer from it. A file that starts "solid" and does not match is ASCII, left to assimp.
+std::optional<Error> check_binary_stl(const std::string& path, std::uint64_t bytes) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (ext != ".stl" || bytes < 84) return std::nullopt;
+  std::ifstream in(path, std::ios::binary);
+  char head[84];
+  if (!in.read(head, sizeof head)) return std::nullopt;
+  std::uint32_t count = 0;
+  std::memcpy(&count, head + 80, sizeof count);
+  const std::uint64_t claimed = 84 + 50 * std::uint64_t{count};
+  if (claimed == bytes || std::memcmp(head, "solid", 5) == 0) return std::nullopt;
+  return bad_input(path, "triangle count",
+                   "the binary STL header claims " + std::to_string(count) + " triangles (" + std::to_string(claimed) + " bytes), but the file holds " +
+                       std::to_string(bytes) + " bytes");
+}
+
 }  // namespace
 
 Expected<TriangleMesh> read_mesh(const std::string& path, double scale) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
   const std::uint64_t bytes = std::filesystem::file_size(path, ec);
+  if (std::optional<Error> lie = ec ? std::nullopt : check_binary_stl(path, bytes)) return *lie;
   Decoded sent = run_isolated(path, "assimp", decode_time_limit(ec ? 0 : bytes), [&] { return import_with_assimp(path); });
   if (!sent) return sent.error();
   Imported in;

@@ -148,8 +148,10 @@ Status parse_sizes(const std::string& path, const char* key, const std::string& 
   if (n.size() != 3) return bad_input(path, key, "expected 3 sizes, found \"" + text.substr(0, 80) + "\"");
   for (int k = 0; k < 3; ++k) {
     if (!(n[k] >= 1) || n[k] != std::floor(n[k])) return bad_input(path, key, "expected positive whole sizes, found \"" + text.substr(0, 80) + "\"");
-    // above the limit, the cast could overflow: clamp, and let check_dims refuse it
-    v.dims[k] = n[k] > static_cast<double>(kMaxVolumeVoxels) ? kMaxVolumeVoxels + 1 : static_cast<std::int64_t>(n[k]);
+    // above the limit the cast could overflow: refuse it here, with the sizes as written
+    if (n[k] > static_cast<double>(kMaxVolumeVoxels))
+      return bad_input(path, key, "the header claims sizes \"" + text.substr(0, 80) + "\", more than the limit of 2^30 voxels (4 GiB of voxel values)");
+    v.dims[k] = static_cast<std::int64_t>(n[k]);
   }
   return check_dims(path, key, v.dims);
 }
