@@ -69,6 +69,7 @@ TEST(Cli, BadSceneNamesFileFieldAndReasonOnOneLine) {
   fs::remove_all(dir);
 }
 
+// Regression guard: the lines `validate` prints, pinned as they are (what a user reads).
 TEST(Cli, ValidateDescribesWhatItWouldBuild) {
   Result r = run_lapsph("validate " + std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/fig3_block.json");
   ASSERT_EQ(r.code, 0) << r.output;
@@ -79,7 +80,8 @@ TEST(Cli, ValidateDescribesWhatItWouldBuild) {
 }
 
 // The shipped default scene is the CT liver and right kidney, with display surfaces, in contact with
-// each other and with a grasper.
+// each other and with a grasper. Regression guard: the voxel counts and volumes are pinned from a
+// run, as printed by `validate` (the label map's own counts are checked in test_prepare.cpp).
 TEST(Cli, DefaultSceneIsTheCtLiverAndKidney) {
   Result r = run_lapsph("validate " + kDefault);
   ASSERT_EQ(r.code, 0) << r.output;
@@ -219,6 +221,7 @@ TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
   fs::remove_all(root);
 }
 
+// Regression guard (a snapshot of this renderer's output, not an independent reference).
 // Image regression: each golden in tests/golden/ is re-rendered headless (the last frame of 0.1 s at
 // 320x240, as tools/refresh-goldens.sh made it) and compared: exact when the renderer is the one
 // that made the goldens (RENDERER.txt), and within tolerance always. The tolerance (PSNR >= 38 dB,

@@ -1,4 +1,5 @@
 // Outputs read back: the VTK series (structure that ParaView needs), probes.csv, summary.json.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,6 +10,7 @@
 #include <sstream>
 
 #include "lapsph/app/output.h"
+#include "lapsph/organ/prepare.h"
 #include "test_scenes.h"
 
 namespace fs = std::filesystem;
@@ -184,5 +186,32 @@ TEST(OutputDir, UnwritableFolderIsBadInput) {
   ASSERT_FALSE(st.ok());
   EXPECT_EQ(st.error().kind, ErrorKind::kBadInput);
   EXPECT_EQ(st.error().path, "--out");
+  fs::remove_all(dir);
+}
+
+// A full disk is said to be one: /dev/full fails every write with ENOSPC, as a full file system
+// does. Every output (summary, VTK, PNG frames, model files) writes through write_file_atomically
+// and this loop, which on a failure leaves no partial file behind.
+TEST(OutputFiles, AFullDiskIsReportedAsOne) {
+  const int fd = ::open("/dev/full", O_WRONLY | O_CLOEXEC);
+  if (fd < 0) GTEST_SKIP() << "no /dev/full here";
+  const Status st = write_all("out/frame_000001.png", fd, std::string(4096, 'x'));
+  ::close(fd);
+  ASSERT_FALSE(st.ok());
+  EXPECT_EQ(st.error().file, "out/frame_000001.png");
+  EXPECT_NE(st.error().message.find("the disk is full (4096 of 4096 bytes left to write)"), std::string::npos) << st.error().what();
+  const fs::path dir = fresh_dir("atomic");
+  fs::create_directories(dir);
+  ASSERT_TRUE(write_file_atomically((dir / "a.txt").string(), "whole").ok());
+  std::ifstream in(dir / "a.txt");
+  std::string text;
+  in >> text;
+  EXPECT_EQ(text, "whole");
+  std::size_t files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.is_regular_file() ? 1 : 0;
+  EXPECT_EQ(files, 1u) << "no temporary left beside it";
+  const Status missing = write_file_atomically((dir / "no" / "b.txt").string(), "x");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.error().message.find("No such file or directory"), std::string::npos) << missing.error().what();
   fs::remove_all(dir);
 }

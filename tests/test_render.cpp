@@ -33,6 +33,7 @@ Expected<BuiltScene> build(const std::string& scene_file, int width, int height,
 
 }  // namespace
 
+// Determinism of the renderer: the same frame twice, bit for bit (a property, not a snapshot).
 TEST(Render, HeadlessContextDrawsTheDefaultSceneDeterministically) {
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);  // llvmpipe's SIMD width, pinned as for the goldens
   auto m = build(kSceneDir + "/default.json", 160, 120);

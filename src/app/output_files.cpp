@@ -35,19 +35,4 @@ Status prepare_output_dir(const std::string& dir) {
   return Ok{};
 }
 
-Status write_file_atomically(const std::string& path, const std::string& contents) {
-  const std::string tmp = unique_partial_name(path);
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return internal_error(path, "cannot open for writing");
-    out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
-    out.flush();
-    if (!out) return internal_error(path, "write failed (disk full?)");
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) return internal_error(path, "cannot move into place: " + ec.message());
-  return Ok{};
-}
-
 }  // namespace lapsph

@@ -10,9 +10,11 @@
 //   u64 FNV-1a checksum of every byte before it
 // A reader checks each count against the bytes left, every index against its range, and the
 // checksum, so a truncated or corrupt file is refused by section instead of read as garbage.
+#include <fcntl.h>
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
@@ -110,16 +112,42 @@ Status write_prepared(const std::string& path, const PreparedOrgan& o) {
   h.mix(w.bytes);
   w.put(h.value);
   // written whole to a temporary name, then renamed: a reader never sees half a file
-  const std::string tmp = unique_partial_name(path);
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) return bad_input(path, "", "cannot be written (is the folder there and writable?)");
-    f.write(w.bytes.data(), static_cast<std::streamsize>(w.bytes.size()));
-    if (!f) return internal_error(path, "writing failed (disk full?)");
+  return write_file_atomically(path, w.bytes);
+}
+
+Status write_all(const std::string& path, int fd, const std::string& bytes) {
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ::ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int err = n < 0 ? errno : ENOSPC;
+      if (err == ENOSPC || err == EDQUOT)
+        return bad_input(path, "", "cannot be written: the disk is full (" + std::to_string(bytes.size() - done) + " of " + std::to_string(bytes.size()) +
+                                       " bytes left to write); free some space or choose another folder");
+      return bad_input(path, "", std::string("cannot be written: ") + std::strerror(err));
+    }
+    done += static_cast<std::size_t>(n);
   }
+  return Ok{};
+}
+
+Status write_file_atomically(const std::string& path, const std::string& bytes) {
+  const std::string tmp = unique_partial_name(path);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return bad_input(path, "", std::string("cannot be written: ") + std::strerror(errno) + " (is the folder there and writable?)");
+  Status written = write_all(path, fd, bytes);
+  if (::close(fd) != 0 && written) written = bad_input(path, "", std::string("cannot be written: ") + std::strerror(errno));
   std::error_code ec;
+  if (!written) {
+    std::filesystem::remove(tmp, ec);
+    return written;
+  }
   std::filesystem::rename(tmp, path, ec);
-  if (ec) return internal_error(path, "could not be renamed into place: " + ec.message());
+  if (ec) {
+    std::filesystem::remove(tmp, ec);
+    return internal_error(path, "could not be renamed into place: " + ec.message());
+  }
   return Ok{};
 }
 

@@ -34,16 +34,14 @@ Image from_bgr(const cv::Mat& bgr) {
 }  // namespace
 
 Status write_png(const std::string& path, const Image& image) {
-  const std::string tmp = unique_partial_name(path) + ".png";  // OpenCV picks the encoder by the extension
+  // encoded in memory, then written by write_file_atomically, so a full disk is reported as one
+  std::vector<unsigned char> png;
   try {
-    if (!cv::imwrite(tmp, to_bgr(image))) return bad_input(path, "", "cannot be written (is the folder there and writable?)");
+    if (!cv::imencode(".png", to_bgr(image), png)) return internal_error(path, "the PNG encoder failed");
   } catch (const cv::Exception& e) {
-    return bad_input(path, "", std::string("cannot be written: ") + e.what());
+    return internal_error(path, std::string("the PNG encoder failed: ") + e.what());
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return internal_error(path, "could not be renamed into place: " + ec.message());
-  return Ok{};
+  return write_file_atomically(path, std::string(png.begin(), png.end()));
 }
 
 Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& series, const std::string& title,

@@ -82,6 +82,13 @@ Status write_prepared(const std::string& path, const PreparedOrgan& organ);
 // A temporary name beside `path` for writing it whole before a rename: unique to this process and
 // call, so that concurrent writers of the same file (two `prepare` runs, two sessions) never share one.
 std::string unique_partial_name(const std::string& path);
+
+// Writes `bytes` whole to `path`: to unique_partial_name(path), flushed, then renamed, so a reader
+// never sees half a file. Errors name the reason the system gave; a full disk (ENOSPC, EDQUOT)
+// says so, and the partial file is removed.
+Status write_file_atomically(const std::string& path, const std::string& bytes);
+// The loop under it: all of `bytes` to the open descriptor `fd`, errors naming `path`.
+Status write_all(const std::string& path, int fd, const std::string& bytes);
 Expected<PreparedOrgan> read_prepared(const std::string& path);
 
 // The cache folder: $LAPSPH_CACHE_DIR, else $XDG_CACHE_HOME/lapsph, else $HOME/.cache/lapsph;
