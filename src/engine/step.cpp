@@ -13,8 +13,8 @@
 //   after each force pass inside the tick: if the stiffness rose past what dt can take, the rest of
 //   the tick is split into shorter substeps
 //   grasps (jaws closing or opening), instruments to the tick's end controls, their reaction forces
-//   check (after the first and the last force pass): the first particle whose F is non-finite,
-//   inverted or absurdly strained stops the run
+//   check (after the first and the last force pass): the first particle whose F is non-finite or
+//   absurdly strained (or inverted, when elasticity.inversion_clamp is 0) stops the run
 //
 // Every force depends only on the State and the tick's Controls, so a State saved at a tick
 // boundary resumes bit for bit.

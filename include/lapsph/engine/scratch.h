@@ -89,7 +89,7 @@ struct Scratch {
   std::vector<Mat3> deformation;     // (n) F_i, eq. 4 (with correction)
   std::vector<Mat43> piola_b;        // (n) P_i B_i: first Piola stress times the correction, padded
   std::vector<double> wave_modulus;  // (n) current p-wave modulus, Pa (sets the stable step)
-  std::vector<std::uint8_t> bad;     // (n) 1 where F is not finite, inverted or absurdly strained
+  std::vector<std::uint8_t> bad;     // (n) 1 where F is not finite, absurdly strained, or inverted with the clamp off
   std::vector<Vec3> smoothed_velocity;         // (n) XSPH velocity used by the drift
   std::vector<Vec3> start_position, start_velocity;  // (n) RK2 state at the start of a substep
   int substeps_last_tick = 0;
