@@ -12,8 +12,9 @@ if [ "$kind" = asan ]; then
   # Long runs of code that shorter tests already take through the sanitizers, 30-50x slower under
   # them (together about 20 of the sanitizer run's 40 core-minutes): bit-for-bit comparisons over
   # several thread counts, the substep sweep of the split integrator, and the golden images
-  # (every scene rendered by llvmpipe). They run in the Release suite.
-  asan_skip='^(Cli\.GoldenImagesRenderHeadlessAndMatch|Split\.InstrumentForceDoesNotDependOnTheSubsteps|Split\.DeterministicAcrossThreadsAndResumable|Determinism\.(ElasticHashesAgreeAcrossThreadCounts|SameThreadCountSameHash|HashesAgreeAcrossThreadCounts))$'
+  # (every scene rendered by llvmpipe), the free-camera replay and the output thread's pixels (llvmpipe
+  # frames again), and running every README example. They run in the Release suite.
+  asan_skip='^(Cli\.(GoldenImagesRenderHeadlessAndMatch|FreeCameraForReplayFromAnotherViewpoint|EveryReadmeExampleValidatesAndRuns)|Session\.RealtimeRendersOnTheOutputThreadTheSamePixels|Split\.InstrumentForceDoesNotDependOnTheSubsteps|Split\.DeterministicAcrossThreadsAndResumable|Determinism\.(ElasticHashesAgreeAcrossThreadCounts|SameThreadCountSameHash|HashesAgreeAcrossThreadCounts))$'
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
     ctest --test-dir build-asan --output-on-failure -j "$(nproc)" -LE slow -E "$asan_skip"
 else
