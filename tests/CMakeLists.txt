@@ -29,6 +29,7 @@ set(LAPSPH_TESTS
   test_contact
   test_contact_slow
   test_tradeoff
+  test_task
 )
 foreach(t ${LAPSPH_ENGINE_TESTS})
   add_executable(${t} ${t}.cpp)

@@ -33,7 +33,7 @@ std::string hookean(double E, double nu) {
 // Every position the outputs would see must be finite.
 class FiniteCheck final : public RunObserver {
  public:
-  Status on_tick(const BuiltScene&, const State& s) override {
+  Status on_tick(const BuiltScene&, const State& s, const TickFindings&) override {
     for (std::size_t i = 0; i < s.position.size(); ++i) finite &= s.position[i].allFinite() && s.velocity[i].allFinite();
     return Ok{};
   }

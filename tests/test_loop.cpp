@@ -41,7 +41,7 @@ class FakeClock final : public Clock {
 class CostObserver final : public RunObserver {
  public:
   CostObserver(FakeClock& c, std::function<double(std::int64_t)> cost) : clock_(c), cost_(std::move(cost)) {}
-  Status on_tick(const BuiltScene&, const State& s) override {
+  Status on_tick(const BuiltScene&, const State& s, const TickFindings&) override {
     clock_.t += cost_(s.tick);
     ++ticks;
     return Ok{};
@@ -126,7 +126,7 @@ TEST(Loop, RealtimeCatchesUpAfterASlowTick) {
 
 TEST(Loop, ObserverErrorStopsTheRun) {
   struct Failing final : RunObserver {
-    Status on_tick(const BuiltScene&, const State& s) override {
+    Status on_tick(const BuiltScene&, const State& s, const TickFindings&) override {
       if (s.tick == 4) return internal_error("probes.csv", "write failed (disk full?)");
       return Ok{};
     }

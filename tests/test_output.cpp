@@ -125,7 +125,7 @@ TEST(ProbeOutput, OneRowPerTickWithDisplacement) {
     ASSERT_TRUE((*w)->on_frame(b.built, s, {}).ok());
     s.tick = 1;
     s.position[b.built.config.probes[0].particle].z() -= 0.003;
-    ASSERT_TRUE((*w)->on_tick(b.built, s).ok());
+    ASSERT_TRUE((*w)->on_tick(b.built, s, {}).ok());
     ASSERT_TRUE((*w)->on_frame(b.built, s, {}).ok()) << "a frame on the same tick writes no second row";
   }
   std::istringstream in(slurp(dir / "probes.csv"));

@@ -39,7 +39,7 @@ BuiltScene build(const std::string& text) {
 // Records what it is called with, and on which thread. The first frame can be held until `first_frame_gate` returns true (or 60 s pass: never a hang).
 class Recorder final : public RunObserver {
  public:
-  Status on_tick(const BuiltScene&, const State& s) override {
+  Status on_tick(const BuiltScene&, const State& s, const TickFindings&) override {
     ticks.push_back(s.tick), tip.push_back(s.position.back()), threads.push_back(std::this_thread::get_id());
     return Ok{};
   }
@@ -145,7 +145,7 @@ TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
 // An observer's error on the output thread stops the run, and the loop reports it.
 TEST(OutputThread, AnObserverErrorStopsTheRun) {
   struct Failing final : RunObserver {
-    Status on_tick(const BuiltScene&, const State& s) override {
+    Status on_tick(const BuiltScene&, const State& s, const TickFindings&) override {
       if (s.tick == 4) return internal_error("probes.csv", "write failed (disk full?)");
       return Ok{};
     }

@@ -260,7 +260,7 @@ double held_probe_force(const std::string& integrator, double max_substep, int* 
   struct Force final : RunObserver {
     double sum = 0;
     int count = 0;
-    Status on_tick(const BuiltScene& b, const State& st) override {
+    Status on_tick(const BuiltScene& b, const State& st, const TickFindings&) override {
       const double t = state_time(b.model, st);
       if (t >= 0.25 - 1e-9) sum += st.tools[0].contact_force.z(), ++count;
       return Ok{};

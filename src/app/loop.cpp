@@ -34,7 +34,7 @@ std::int64_t first_non_finite(const State& s) {
 
 Status notify(std::vector<RunObserver*>& observers, const BuiltScene& scene, const State& s, const TickFindings& found, bool frame) {
   for (RunObserver* o : observers) {
-    Status st = frame ? o->on_frame(scene, s, found) : o->on_tick(scene, s);
+    Status st = frame ? o->on_frame(scene, s, found) : o->on_tick(scene, s, found);
     if (!st) return st;
   }
   return Ok{};

@@ -229,6 +229,9 @@ int cmd_run(const RunArgs& args) {
     std::printf("real time: %lld of %lld deadlines missed, worst %.3f ms late; frames %.1f/s (target %.1f)\n",
                 static_cast<long long>(p.deadlines_missed), static_cast<long long>(report.ticks), 1e3 * p.worst_lateness,
                 p.achieved_frame_rate, p.target_frame_rate);
+  if (const auto& score = session->score)
+    std::printf("task %s: %s%s%s: %s\n", score->task.c_str(), score->passed ? "passed" : "FAILED", score->passed ? "" : " - ",
+                score->reason.c_str(), score->message.c_str());
   std::printf("state hash %016llx; outputs in %s\n", static_cast<unsigned long long>(report.final_hash), session->out.c_str());
   for (const std::string& w : session->warnings) std::cerr << "lapsph: warning: " << w << "\n";
   if (!report.completed) {

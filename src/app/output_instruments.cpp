@@ -49,7 +49,7 @@ Status InstrumentCsvWriter::write_rows(const Model& model, const State& state) {
   return Ok{};
 }
 
-Status InstrumentCsvWriter::on_tick(const BuiltScene& scene, const State& state) { return write_rows(scene.model, state); }
+Status InstrumentCsvWriter::on_tick(const BuiltScene& scene, const State& state, const TickFindings&) { return write_rows(scene.model, state); }
 Status InstrumentCsvWriter::on_frame(const BuiltScene& scene, const State& state, const TickFindings&) { return write_rows(scene.model, state); }
 
 }  // namespace lapsph

@@ -35,7 +35,7 @@ Status ProbeCsvWriter::write_row(const BuiltScene& scene, const State& state) {
   return Ok{};
 }
 
-Status ProbeCsvWriter::on_tick(const BuiltScene& scene, const State& state) { return write_row(scene, state); }
+Status ProbeCsvWriter::on_tick(const BuiltScene& scene, const State& state, const TickFindings&) { return write_row(scene, state); }
 Status ProbeCsvWriter::on_frame(const BuiltScene& scene, const State& state, const TickFindings&) { return write_row(scene, state); }
 
 }  // namespace lapsph

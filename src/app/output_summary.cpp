@@ -9,33 +9,8 @@
 namespace lapsph {
 namespace {
 
-std::string quote(const std::string& text) {
-  std::string s = "\"";
-  for (char c : text) {
-    switch (c) {
-      case '"': s += "\\\""; break;
-      case '\\': s += "\\\\"; break;
-      case '\n': s += "\\n"; break;
-      case '\t': s += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          s += buf;
-        } else {
-          s += c;
-        }
-    }
-  }
-  return s + "\"";
-}
-
-std::string number(double v) {
-  if (!std::isfinite(v)) return "null";
-  std::string s;
-  append_number(s, v);
-  return s;
-}
+std::string quote(const std::string& text) { return json_string(text); }
+std::string number(double v) { return json_number(v); }
 
 }  // namespace
 

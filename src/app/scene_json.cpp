@@ -670,6 +670,83 @@ class DuplicateKeyCheck {
   std::string* first_;
 };
 
+// The "task" section (include/lapsph/build/task.h): goals and limits; bodies are checked by name
+// here, instruments and target regions when the task is built.
+TaskDesc read_task(const std::string& file, const json& j, const std::set<std::string>& bodies) {
+  Obj o(file, j, "task", "a task");
+  TaskDesc t;
+  t.name = o.string("name", "task");
+  t.instrument = o.string("instrument", "");
+  t.in_order = o.choice("order", {"sequence", "any"}, 0) == 0;
+  auto body_name = [&](Obj& g, const std::string& key) {
+    const std::string name = g.string(key);
+    if (!bodies.count(name)) fail(file, g.at(key), "expected the name of a body, found \"" + name + "\"");
+    return name;
+  };
+  const json& goals = array_at(o, "goals", true);
+  if (goals.empty()) fail(file, o.at("goals"), "expected at least one goal, found an empty array");
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < goals.size(); ++i) {
+    Obj g(file, goals[i], index_path(o.at("goals"), i), "a goal");
+    TaskGoalDesc d;
+    d.json_path = g.path();
+    d.kind = static_cast<TaskGoalDesc::Kind>(g.choice("type", {"touch", "lift", "view"}));
+    d.name = g.string("name", "goal " + std::to_string(i + 1));
+    if (!names.insert(d.name).second) fail(file, g.at("name"), "expected a unique goal name, found \"" + d.name + "\" twice");
+    d.point = g.vec3("point");
+    d.hold = g.non_negative("hold", "time in s", 0.0);
+    if (d.kind == TaskGoalDesc::kView) {
+      d.angle = degrees(g, "angle_deg", d.angle);
+      d.horizon = degrees(g, "horizon_deg", d.horizon);
+      if (!(d.angle > 0.0 && d.angle < M_PI / 2)) fail(file, g.at("angle_deg"), "expected an angle between 0 and 90 degrees, found " + fmt(d.angle * 180 / M_PI));
+      if (!(d.horizon > 0.0 && d.horizon <= M_PI)) fail(file, g.at("horizon_deg"), "expected an angle between 0 and 180 degrees, found " + fmt(d.horizon * 180 / M_PI));
+    } else {
+      d.body = body_name(g, "body");
+      d.radius = g.positive("radius", "target radius in m", d.radius);
+    }
+    if (d.kind == TaskGoalDesc::kTouch && g.has("force")) {
+      const json& f = g.require("force");
+      if (!f.is_array() || f.size() != 2 || !f[0].is_number() || !f[1].is_number() || !(f[0].get<double>() >= 0.0) ||
+          !(f[1].get<double>() > f[0].get<double>()) || !std::isfinite(f[1].get<double>()))
+        fail(file, g.at("force"), "expected a force window [min, max] in N with 0 <= min < max, found " + found(f));
+      d.force_min = f[0].get<double>(), d.force_max = f[1].get<double>();
+    }
+    if (d.kind == TaskGoalDesc::kLift) d.distance = g.positive("distance", "lift distance in m");
+    g.done();
+    t.goals.push_back(d);
+  }
+  if (const json* l = o.get("limits")) {
+    Obj lim(file, *l, o.at("limits"), "task limits");
+    if (lim.has("time")) t.time_limit = lim.positive("time", "time limit in s");
+    if (lim.has("force")) t.force_limit = lim.positive("force", "tissue force ceiling in N");
+    t.force_grace = lim.non_negative("force_grace", "time in s", t.force_grace);
+    const json& forbidden = array_at(lim, "forbidden", false);
+    for (std::size_t i = 0; i < forbidden.size(); ++i) {
+      const std::string path = index_path(lim.at("forbidden"), i);
+      if (!forbidden[i].is_string()) fail(file, path, "expected the name of a body, found " + found(forbidden[i]));
+      const std::string name = forbidden[i].get<std::string>();
+      if (!bodies.count(name)) fail(file, path, "expected the name of a body, found \"" + name + "\"");
+      t.forbidden.push_back(name);
+    }
+    if (lim.has("grasp_losses")) {
+      const double n = lim.non_negative("grasp_losses", "number of slipped grasps allowed", 0.0);
+      if (n != std::floor(n) || n > 1e6) fail(file, lim.at("grasp_losses"), "expected a whole number, found " + fmt(n));
+      t.grasp_losses = static_cast<int>(n);
+    }
+    if (const json* dmg = lim.get("damage")) {
+      Obj d(file, *dmg, lim.at("damage"), "a damage limit");
+      t.damage.enabled = true;
+      t.damage.strain = d.positive("strain", "Green strain", t.damage.strain);
+      t.damage.volume = d.non_negative("volume", "tissue volume in m^3", t.damage.volume);
+      t.damage.time = d.non_negative("time", "time in s", t.damage.time);
+      d.done();
+    }
+    lim.done();
+  }
+  o.done();
+  return t;
+}
+
 SceneDesc read_scene(const std::string& text, const std::string& file) {
   std::string duplicate;
   json root;
@@ -798,6 +875,7 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
   s.environment = read_environment(file, o, s.directory);
   s.contact = read_contact(file, o.get("contact"));
   s.haptics = read_haptics(file, o.get("haptics"), s.directory);
+  if (const json* t = o.get("task")) s.task = read_task(file, *t, body_names);
   o.done();
   return s;
 }

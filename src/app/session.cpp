@@ -11,6 +11,7 @@
 #include "lapsph/app/output.h"
 #include "lapsph/app/progress.h"
 #include "lapsph/app/scene_json.h"
+#include "lapsph/app/task.h"
 #include "lapsph/render/image.h"
 #include "lapsph/render/render.h"
 #include "lapsph/version.h"
@@ -112,6 +113,11 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
     observers.push_back(instruments.get());
     info.outputs.push_back("instruments.csv");
   }
+  std::optional<TaskTracker> task;  // scored from every tick, written as score.json
+  if (config.task) {
+    task.emplace(scene);
+    observers.push_back(&*task);
+  }
   std::optional<VtkSeriesWriter> vtk, surfaces;
   if (config.stage_built("particle_output")) {
     vtk.emplace(out, "particles");
@@ -164,6 +170,11 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
     if (Status st = (*series)->finish(); !st) return st.error();
     info.outputs.push_back(series == &vtk ? "particles.pvd" : "surfaces.pvd");
     for (const std::string& f : (*series)->files()) info.outputs.push_back(f);
+  }
+  if (task) {
+    result.score = task->finish(scene, state);
+    if (Status st = write_score((fs::path(out) / "score.json").string(), scene, *result.score); !st) return st.error();
+    info.outputs.push_back("score.json");
   }
   info.outputs.push_back("summary.json");
   if (Status st = write_summary((fs::path(out) / "summary.json").string(), scene, report, info); !st) return st.error();

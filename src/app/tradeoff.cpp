@@ -34,7 +34,7 @@ constexpr double kBeamTick = 0.005;     // s: the beams tick at 200 Hz
 // The default scene's probe displacements and the first instrument's contact force, every tick.
 class SceneRecorder final : public RunObserver {
  public:
-  Status on_tick(const BuiltScene& b, const State& s) override {
+  Status on_tick(const BuiltScene& b, const State& s, const TickFindings&) override {
     for (const ProbeModel& p : b.config.probes) u.push_back(s.position[p.particle] - b.model.rest_position[p.particle]);
     if (!s.tools.empty()) peak_force = std::max(peak_force, s.tools[0].contact_force.norm());
     ++ticks;
@@ -326,7 +326,7 @@ BeamTipRecorder::BeamTipRecorder(const Model& m) {
     if (m.rest_position[i].x() > xmax - 1e-9) tip_.push_back(i);
 }
 
-Status BeamTipRecorder::on_tick(const BuiltScene& b, const State& s) {
+Status BeamTipRecorder::on_tick(const BuiltScene& b, const State& s, const TickFindings&) {
   Vec3 u = Vec3::Zero();
   for (int i : tip_) u += s.position[i] - b.model.rest_position[i];
   history.push_back(u / static_cast<double>(tip_.size()));

@@ -181,6 +181,13 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
                                       : std::string("free camera")) +
                                  (scene.render.png ? ", PNG frames" : "") + (scene.render.video.empty() ? "" : ", video " + scene.render.video)
                            : "no \"render\" section");
+  if (cfg.task) {
+    const TaskDesc& t = cfg.task->desc;
+    add("task", true, "\"" + t.name + "\": " + std::to_string(t.goals.size()) + " goal(s) " + (t.in_order ? "in order" : "in any order") +
+                          ", scored every tick into score.json");
+  } else {
+    add("task", false, "no \"task\" section");
+  }
   add("probe_output", !cfg.probes.empty() && cfg.outputs.probes_csv,
       cfg.probes.empty() ? "no probes" : (cfg.outputs.probes_csv ? "probes.csv every tick" : "outputs.probes_csv is false"));
   add("particle_output", cfg.outputs.particles_vtk, cfg.outputs.particles_vtk ? "VTK series every frame" : "outputs.particles_vtk is false");
@@ -390,6 +397,11 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
                      "use a softer material, a coarser spacing or a lower haptic_rate");
 
   if (Status st = build_contact(scene, m, cfg); !st) return st.error();
+  if (scene.task) {
+    auto task = build_task(*scene.task, m, scene.render.enabled && scene.render.camera.kind == CameraDesc::kLaparoscope, scene.file);
+    if (!task) return task.error();
+    cfg.task = std::move(*task);
+  }
   plan_stages(scene, m, cfg);
   return built;
 }

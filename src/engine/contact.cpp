@@ -164,8 +164,10 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
       const Vec3 J = impulse(s.velocity[j] - v_tool, n, m.mass[j], tool.friction);
       s.velocity[j] += J * m.inverse_mass[j];
       w.tool_impulse[t] += J;
+      w.tool_body_impulse[t * m.bodies.size() + static_cast<std::size_t>(m.body_of[j])] += J;
       if (last_substep) {
         w.contact_points.push_back(s.position[j]);
+        w.tool_touches.emplace_back(static_cast<std::int32_t>(t), j);
         if (jaw) w.jaw_contacts.emplace_back(static_cast<std::int32_t>(t), j);
       }
     }
@@ -235,6 +237,7 @@ void begin_contact_tick(const Model& m, Scratch& scratch) {
   if (w.mask.size() != n) w.held.assign(n, 0), w.mask.assign(n, {}), w.part_mask.assign(n, {});
   w.tool_impulse.assign(m.instruments.size(), Vec3::Zero());
   w.grasp_impulse.assign(m.instruments.size(), Vec3::Zero());
+  w.tool_body_impulse.assign(m.instruments.size() * m.bodies.size(), Vec3::Zero());
   w.tool_contacts.assign(m.instruments.size(), 0);
   w.pairs_tested = w.organ_pairs = 0;
 }
@@ -242,7 +245,7 @@ void begin_contact_tick(const Model& m, Scratch& scratch) {
 void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& scratch) {
   ContactScratch& w = scratch.contact;
   const bool last = f1 >= 1.0;
-  if (last) w.contact_points.clear(), w.jaw_contacts.clear();
+  if (last) w.contact_points.clear(), w.jaw_contacts.clear(), w.tool_touches.clear();
   for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 1;
   if (!m.instruments.empty()) follow_grasps(m, c, s, f0, f1, dt, w);
   build_grid(m, s, w.grid);

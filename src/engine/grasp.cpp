@@ -27,6 +27,7 @@ void follow_grasps(const Model& m, const Controls& c, State& s, double f0, doubl
     const Vec3 impulse = m.mass[g.particle] * (v - s.velocity[g.particle]);
     w.tool_impulse[g.tool] += impulse;
     w.grasp_impulse[g.tool] += impulse;
+    w.tool_body_impulse[static_cast<std::size_t>(g.tool) * m.bodies.size() + static_cast<std::size_t>(m.body_of[g.particle])] += impulse;
     s.position[g.particle] = x1;
     s.velocity[g.particle] = v;
   }

@@ -33,7 +33,7 @@ class SteadyClock final : public Clock {
 class RunObserver {
  public:
   virtual ~RunObserver() = default;
-  virtual Status on_tick(const BuiltScene&, const State&) { return Ok{}; }   // after every tick
+  virtual Status on_tick(const BuiltScene&, const State&, const TickFindings& /*found*/) { return Ok{}; }  // after every tick
   // tick 0, then every k ticks; `found` is what that tick found besides the state (contacts)
   virtual Status on_frame(const BuiltScene&, const State&, const TickFindings& /*found*/) { return Ok{}; }
   // The calling thread makes no more calls: free what is bound to it (an OpenGL context), so that

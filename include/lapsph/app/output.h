@@ -5,6 +5,7 @@
 //   surfaces.pvd, surfaces_NNNNNN.vtp   the organs' display surfaces, skinned (eq. 12), per frame
 //   frame_NNNNNN.png         rendered frames (a "render" section), and the video it names
 //   instruments.csv          each instrument's controls, contact and haptic force, every tick
+//   score.json               the task's result, goals and metrics (a "task" section; include/lapsph/app/task.h)
 //   summary.json             counts, rates, stage timings, warnings, final state hash; written
 //                            last and atomically, so a folder without it is not a finished run
 #pragma once
@@ -26,7 +27,7 @@ Status prepare_output_dir(const std::string& dir);
 class ProbeCsvWriter final : public RunObserver {
  public:
   static Expected<std::unique_ptr<ProbeCsvWriter>> open(const BuiltScene& scene, const std::string& path);
-  Status on_tick(const BuiltScene& scene, const State& state) override;
+  Status on_tick(const BuiltScene& scene, const State& state, const TickFindings&) override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;  // writes the tick-0 row
 
  private:
@@ -114,7 +115,7 @@ struct InstrumentStats {
 class InstrumentCsvWriter final : public RunObserver {
  public:
   static Expected<std::unique_ptr<InstrumentCsvWriter>> open(const BuiltScene& scene, const std::string& path);
-  Status on_tick(const BuiltScene& scene, const State& state) override;
+  Status on_tick(const BuiltScene& scene, const State& state, const TickFindings&) override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;  // writes the tick-0 rows
   const std::vector<InstrumentStats>& stats() const { return stats_; }
 

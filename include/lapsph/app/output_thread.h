@@ -42,7 +42,9 @@ class OutputThread {
  private:
   struct Snapshot {
     State state;
-    std::vector<Vec3> contact_points;
+    std::vector<Vec3> contact_points;                               // frames only
+    std::vector<std::pair<std::int32_t, std::int32_t>> tool_touches;  // every tick (the task's)
+    std::vector<Vec3> tool_body_impulse;                            // every tick (the task's)
     SpatialGrid grid;
     bool has_grid = false;
     bool frame = false;

@@ -1,5 +1,5 @@
 // A session: one run of a scene, wired as `lapsph run` wires it, in-process. Scene file in; the
-// output folder (probes.csv, instruments.csv, VTK series, frames, video, summary.json) and the
+// output folder (probes.csv, instruments.csv, VTK series, frames, video, score.json, summary.json) and the
 // loop's report out. The command line (src/app/main.cpp) only parses arguments and prints.
 #pragma once
 
@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "lapsph/app/loop.h"
+#include "lapsph/app/task.h"
 #include "lapsph/engine/error.h"
 
 namespace lapsph {
@@ -29,6 +30,7 @@ struct SessionResult {
   std::string out;  // the output folder
   int threads = 1;
   RunReport report;
+  std::optional<TaskScore> score;     // the scene's task, when it has one (also in score.json)
   std::vector<std::string> warnings;  // the build's (the renderer's and the replay's are written as they happen)
 };
 

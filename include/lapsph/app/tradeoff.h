@@ -83,7 +83,7 @@ std::string beam_scene(const BeamCase& beam);
 class BeamTipRecorder final : public RunObserver {
  public:
   explicit BeamTipRecorder(const Model& model);
-  Status on_tick(const BuiltScene& scene, const State& state) override;
+  Status on_tick(const BuiltScene& scene, const State& state, const TickFindings&) override;
   std::vector<Vec3> history;  // m
 
  private:

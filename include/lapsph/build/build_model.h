@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,7 @@ struct RunConfig {
   OutputDesc outputs;
   RenderDesc render;    // frames drawn off-screen (render.enabled)
   HapticsDesc haptics;  // the device's safety filter, and a recording to replay
+  std::optional<TaskModel> task;  // a training task, scored every tick (include/lapsph/app/task.h)
   std::vector<Stage> stages;
   std::vector<std::string> warnings;  // found while building; copied to the run summary
 

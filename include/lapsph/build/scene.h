@@ -15,6 +15,7 @@
 #include "lapsph/engine/kernels.h"
 #include "lapsph/engine/materials.h"
 #include "lapsph/engine/model.h"
+#include "lapsph/build/task.h"
 #include "lapsph/organ/prepare.h"
 
 namespace lapsph {
@@ -214,6 +215,7 @@ struct SceneDesc {
   std::vector<EnvironmentDesc> environment;
   ContactDesc contact;
   HapticsDesc haptics;
+  std::optional<TaskDesc> task;           // a "task" section: goals and limits, scored every tick
 };
 
 }  // namespace lapsph

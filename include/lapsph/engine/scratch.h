@@ -59,6 +59,8 @@ struct ContactScratch {
   std::vector<std::int32_t> tool_contacts;    // (instruments) most organ particles touched in one substep
   std::vector<Vec3> contact_points;           // organ particles touching an instrument in the last substep
   std::vector<std::pair<std::int32_t, std::int32_t>> jaw_contacts;  // (instrument, particle) touching a jaw, last substep
+  std::vector<std::pair<std::int32_t, std::int32_t>> tool_touches;  // (instrument, particle) touching any part, last substep
+  std::vector<Vec3> tool_body_impulse;        // (instruments x bodies) N s each body received from each instrument, this tick
   std::vector<std::pair<std::int32_t, Vec3>> pushed;  // organ particles an instrument pushed this substep, with the normal
   std::int64_t pairs_tested = 0, organ_pairs = 0;  // this tick
 };
@@ -106,12 +108,16 @@ struct Scratch {
 Scratch make_scratch(const Model& model);
 
 // What the last tick found besides the state, read-only, for debug views (valid until the next tick).
+// The task stage (src/app/task.cpp) scores a session from the last two.
 struct TickFindings {
   std::span<const Vec3> contact_points;  // organ particles touching an instrument in the last substep
   const SpatialGrid* contact_grid = nullptr;  // the last substep's contact grid (paper Fig. 4), if one was built
+  std::span<const std::pair<std::int32_t, std::int32_t>> tool_touches;  // (instrument, particle) touching, last substep
+  std::span<const Vec3> tool_body_impulse;  // (instruments x bodies) N s each body received from each instrument, this tick
 };
 inline TickFindings tick_findings(const Scratch& s) {
-  return {s.contact.contact_points, s.contact.grid.cell > 0 && !s.contact.grid.start.empty() ? &s.contact.grid : nullptr};
+  return {s.contact.contact_points, s.contact.grid.cell > 0 && !s.contact.grid.start.empty() ? &s.contact.grid : nullptr,
+          s.contact.tool_touches, s.contact.tool_body_impulse};
 }
 
 }  // namespace lapsph

@@ -1,0 +1,116 @@
+// The task stage: a scene's training task (include/lapsph/build/task.h) checked every tick, and the
+// motion and force metrics of the laparoscopic-skills literature, written to score.json.
+//
+// It reads only what a replay reproduces (the State, and the tick's contacts in TickFindings), so
+// a replayed session scores the same bits.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "lapsph/app/loop.h"
+
+namespace lapsph {
+
+struct TaskMetrics {
+  double task_time = 0.0;            // s, from the start to the tick the task was decided (or the run's end)
+  double path_length = 0.0;          // m, the instrument tip's path (sampled at kMetricSampleRate)
+  double economy_of_motion = 0.0;    // the path over the straight lines through the goals reached (1: no detour; 0: none reached)
+  int movements = 0;                 // times the tip set off: its speed rose past kMovingSpeed after falling below kStillSpeed
+  double rms_jerk = 0.0;             // m/s^3, root mean square of the tip's jerk (smoothness)
+  double idle_time = 0.0;            // s with the tip slower than kStillSpeed
+  double peak_force = 0.0;           // N, tissue force from the scored instrument, largest
+  double mean_force = 0.0;           // N, mean over the ticks in contact
+  double rms_force = 0.0;            // N, root mean square over the ticks in contact
+  double contact_time = 0.0;         // s in contact with tissue
+  double time_above_ceiling = 0.0;   // s with the scored instrument's tissue force above limits.force
+  double damage = 0.0;               // m^3 s: tissue volume past the damage strain, integrated over time
+  double peak_damaged_volume = 0.0;  // m^3
+  int forbidden_contacts = 0;        // times an instrument came into contact with a forbidden body
+  int grasp_losses = 0;              // grasps that slipped, over the task
+  double time_on_target = 0.0;       // s with a view goal's point within its angle and the horizon level (view goals)
+  double mean_horizon_tilt = 0.0;    // rad, the scope's horizon tilt, mean of its magnitude (view goals)
+  double max_horizon_tilt = 0.0;     // rad
+};
+
+// Tip kinematics are sampled at 100 Hz: third differences of 1 kHz samples would amplify a
+// device's noise a thousandfold into the jerk.
+inline constexpr double kMetricSampleRate = 100.0;  // Hz
+inline constexpr double kMovingSpeed = 0.010;       // m/s: a movement starts above this ...
+inline constexpr double kStillSpeed = 0.005;        // ... and ends below this, which is also idle
+
+// The motion and force metrics from one sample per tick of the tip position and the tissue force.
+class MotionMetrics {
+ public:
+  MotionMetrics(double tick_dt, double force_ceiling);
+  // The tip and the tissue force after each tick; the first call is the start (its force is not counted).
+  void add_tick(const Vec3& tip, double force);
+  void waypoint(const Vec3& tip);                // a goal was reached here (for the economy of motion)
+  // The motion and force fields of TaskMetrics (the others are left at zero).
+  TaskMetrics result() const;
+
+ private:
+  double tick_dt_, ceiling_;
+  std::int64_t stride_ = 1, ticks_ = 0;
+  std::vector<Vec3> samples_;          // the start, then every stride-th tick's tip
+  std::vector<Vec3> waypoints_;        // the start, then each goal reached
+  Vec3 last_ = Vec3::Zero();
+  double force_peak_ = 0.0, force_sum_ = 0.0, force_sum2_ = 0.0;
+  std::int64_t contact_ticks_ = 0, above_ticks_ = 0;
+};
+
+struct GoalResult {
+  std::string name, type;
+  bool met = false;
+  std::int64_t tick = -1;  // the tick at which it was met
+};
+
+struct TaskScore {
+  std::string task;
+  bool decided = false;
+  bool passed = false;
+  // "" when passed, else the first reason: "force", "forbidden_contact", "damage", "grasp_lost",
+  // "time_limit", or "unfinished" (the run ended first)
+  std::string reason;
+  std::string message;           // the reason in words
+  std::int64_t decided_tick = -1;
+  std::vector<GoalResult> goals;
+  TaskMetrics metrics;
+};
+
+class TaskTracker final : public RunObserver {
+ public:
+  explicit TaskTracker(const BuiltScene& scene);
+  Status on_tick(const BuiltScene& scene, const State& state, const TickFindings& found) override;
+  Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;  // the start (tick 0)
+  // The score so far; a task still open is `unfinished` at `state`'s tick.
+  TaskScore finish(const BuiltScene& scene, const State& state);
+
+ private:
+  void start(const BuiltScene& scene, const State& state);
+  void decide(const BuiltScene& scene, const State& state, bool passed, std::string reason, std::string message);
+  double damaged_volume(const BuiltScene& scene, const State& state);
+  bool goal_holds(const BuiltScene& scene, const State& state, const TickFindings& found, std::size_t g, bool* on_target);
+
+  const TaskModel& task_;
+  bool started_ = false;
+  TaskScore score_;
+  MotionMetrics motion_;
+  std::vector<std::int64_t> held_;      // (goals) ticks the goal's condition has held
+  std::vector<std::uint8_t> touching_forbidden_;  // (instruments) in contact with a forbidden body last tick
+  std::int64_t above_for_ = 0, damaged_for_ = 0;  // ticks in a row above the force ceiling, past the damage volume
+  std::int32_t losses_at_start_ = 0;
+  double tilt_sum_ = 0.0;
+  std::int64_t tilt_ticks_ = 0;
+  std::vector<Vec3> displacement_;      // (particles) scratch for the strain
+};
+
+// The tip of instrument `tool` at `controls`: the end of its jaws on the shaft axis (its origin
+// when it has none), world frame.
+Vec3 instrument_tip(const InstrumentModel& tool, const ToolControls& controls);
+
+// score.json: the task, its result and reason, each goal's tick, and the metrics.
+Status write_score(const std::string& path, const BuiltScene& scene, const TaskScore& score);
+
+}  // namespace lapsph
