@@ -30,6 +30,7 @@ set(LAPSPH_TESTS
   test_contact_slow
   test_tradeoff
   test_task
+  test_scenarios
 )
 foreach(t ${LAPSPH_ENGINE_TESTS})
   add_executable(${t} ${t}.cpp)
@@ -52,7 +53,7 @@ foreach(t ${LAPSPH_TESTS})
   # the cantilever solves are long dynamic relaxations: labelled slow, and left out of the sanitizer
   # run (they exercise the same code as the fast elasticity tests, 50x slower under ASan)
   set(labels fast)
-  if(t STREQUAL "test_cantilever" OR t STREQUAL "test_contact_slow" OR t STREQUAL "test_tradeoff")
+  if(t STREQUAL "test_cantilever" OR t STREQUAL "test_contact_slow" OR t STREQUAL "test_tradeoff" OR t STREQUAL "test_scenarios")
     set(labels slow)
   endif()
   gtest_discover_tests(${t} WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60

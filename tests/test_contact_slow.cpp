@@ -126,9 +126,9 @@ TEST(Haptics, SixtySecondsOfScriptedMotionStayFiniteAndClamped) {
     "simulation": {"duration": 60, "haptic_rate": 1000, "gravity": [0, 0, 0]},
     "elasticity": {"damping": 20},
     "materials": {"tissue": {"model": "hookean", "youngs_modulus": 20000, "poisson_ratio": 0.4, "density": 1000}},
-    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.004,
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.005,
                 "shape": {"type": "box", "center": [0, 0, -0.01], "size": [0.06, 0.06, 0.02]}}],
-    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.019], "size": [1, 1, 0.003]}}],
+    "fixed": [{"body": "pad", "region": {"type": "box", "center": [0, 0, -0.019], "size": [1, 1, 0.005]}}],
     "instruments": [{"name": "probe", "parts": [{"sphere": {"radius": 0.005}}], "spacing": 0.002,
                      "trocar": [0, 0, 0.1], "direction": [0, 0, -1], "keyframes": [)" + keys + R"(]}],
     "haptics": {"max_force": 0.2}

@@ -151,7 +151,9 @@ Scored run_task(const std::string& text, int threads = 1) {
   SteadyClock clock;
   TaskTracker tracker(*built);
   Scored r;
-  r.report = run_loop(*built, st, w, pool, {built->config.ticks_total, false}, clock, {&tracker});
+  LoopOptions options{built->config.ticks_total, false};
+  options.stop = tracker.decided_flag();  // as a session ends it (task.end_run)
+  r.report = run_loop(*built, st, w, pool, options, clock, {&tracker});
   EXPECT_TRUE(r.report.completed) << r.report.failure;
   r.score = tracker.finish(*built, st);
   return r;

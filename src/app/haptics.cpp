@@ -75,11 +75,10 @@ std::string instruments_csv_rows(const Model& model, const State& state) {
 }
 
 Expected<ReplayDevice> ReplayDevice::open(const std::string& path, const Model& model) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return bad_input(path, "", "cannot be opened for reading (a recording: the instruments.csv of a run)");
-  std::stringstream text;
-  text << in.rdbuf();
-  const std::string all = text.str();
+  // a recording may be gzip-compressed (instruments.csv.gz); 1 GiB of text is some 80 hours at 1 kHz
+  auto text = read_file_maybe_gzip(path, std::uint64_t{1} << 30);
+  if (!text) return bad_input(path, "", "cannot be read (a recording: the instruments.csv of a run): " + text.error().message);
+  const std::string& all = *text;
   const std::string header = instruments_csv_header();
   if (all.compare(0, header.size(), header) != 0)
     return bad_input(path, "line 1", "expected the instruments.csv header \"" + header.substr(0, header.size() - 1) + "\"");

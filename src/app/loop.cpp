@@ -137,6 +137,10 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
       ++r.frames;
     }
 
+    if (options.stop && options.stop->load(std::memory_order_acquire)) {
+      r.ended_early = "the task was decided (the run ends with it at tick " + std::to_string(state.tick) + ")";
+      break;
+    }
     if (options.realtime) {
       // tick k is due at t_start + (k + 1) * tick_dt of wall time
       const double deadline = t_start + static_cast<double>(state.tick - first_tick) * model.tick_dt;

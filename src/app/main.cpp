@@ -220,7 +220,7 @@ int cmd_run(const RunArgs& args) {
   auto session = run_session(o, std::cout, std::cerr);
   if (!session) return report_error(session.error());
   const RunReport& report = session->report;
-  if (!report.ended_early.empty()) std::cout << "replay: " << report.ended_early << "\n";
+  if (!report.ended_early.empty()) std::cout << "ended early: " << report.ended_early << "\n";
   const PacingReport& p = report.pacing;
   std::printf("%s: %lld ticks, %lld frames in %.3f s wall (%.0f ticks/s, target %.0f)\n",
               report.completed ? "completed" : "FAILED", static_cast<long long>(report.ticks),

@@ -678,6 +678,7 @@ TaskDesc read_task(const std::string& file, const json& j, const std::set<std::s
   t.name = o.string("name", "task");
   t.instrument = o.string("instrument", "");
   t.in_order = o.choice("order", {"sequence", "any"}, 0) == 0;
+  t.end_run = o.boolean("end_run", t.end_run);
   auto body_name = [&](Obj& g, const std::string& key) {
     const std::string name = g.string(key);
     if (!bodies.count(name)) fail(file, g.at(key), "expected the name of a body, found \"" + name + "\"");

@@ -153,8 +153,9 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
       << config.ticks_total << " ticks, " << result.threads << " thread(s)" << (options.realtime ? ", real time" : "")
       << "\n";
   SteadyClock clock;
-  result.report = run_loop(scene, state, scratch, pool,
-                           {config.ticks_total, options.realtime, replay ? &*replay : nullptr, options.realtime}, clock, observers);
+  LoopOptions loop{config.ticks_total, options.realtime, replay ? &*replay : nullptr, options.realtime};
+  if (task && config.task->desc.end_run) loop.stop = task->decided_flag();
+  result.report = run_loop(scene, state, scratch, pool, loop, clock, observers);
   const RunReport& report = result.report;
   probes.reset();  // flush and close probes.csv before the summary says the run is done
   if (instruments) info.instruments = instruments->stats(), instruments.reset();
@@ -172,7 +173,7 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
     for (const std::string& f : (*series)->files()) info.outputs.push_back(f);
   }
   if (task) {
-    result.score = task->finish(scene, state);
+    result.score = task->finish(scene, state, result.report.failure);
     if (Status st = write_score((fs::path(out) / "score.json").string(), scene, *result.score); !st) return st.error();
     info.outputs.push_back("score.json");
   }

@@ -11,9 +11,15 @@
 
 namespace lapsph {
 
-Vec3 instrument_tip(const InstrumentModel& tool, const ToolControls& controls) {
+double instrument_reach(const InstrumentModel& tool) {
+  double reach = 0.0;
+  for (const Vec3& p : tool.points) reach = std::max(reach, p.z());
+  return reach;
+}
+
+Vec3 instrument_tip(const InstrumentModel& tool, const ToolControls& controls, double reach) {
   const ToolPose pose = tool_pose(tool, controls);
-  return pose.origin + pose.rotation * Vec3(0.0, 0.0, tool.jaw_length);
+  return pose.origin + pose.rotation * Vec3(0.0, 0.0, reach);
 }
 
 // ---- motion and force metrics
@@ -114,10 +120,14 @@ double horizon_tilt(const CameraPose& pose, const Vec3& gravity) {
 }  // namespace
 
 TaskTracker::TaskTracker(const BuiltScene& scene)
-    : task_(*scene.config.task), motion_(scene.model.tick_dt, task_.desc.force_limit) {
+    : task_(*scene.config.task),
+      motion_(scene.model.tick_dt, task_.desc.force_limit),
+      reach_(instrument_reach(scene.model.instruments[static_cast<std::size_t>(task_.instrument)])) {
   score_.task = task_.desc.name;
   for (const TaskGoalModel& g : task_.goals) score_.goals.push_back({g.desc.name, goal_type(g.desc.kind)});
   held_.assign(task_.goals.size(), 0);
+  lift_held_.assign(task_.goals.size(), 0);
+  lift_from_.assign(task_.goals.size(), Vec3::Zero());
   touching_forbidden_.assign(scene.model.instruments.size(), 0);
 }
 
@@ -125,7 +135,7 @@ void TaskTracker::start(const BuiltScene& scene, const State& state) {
   started_ = true;
   for (const ToolState& t : state.tools) losses_at_start_ += t.grasp_losses;
   motion_.add_tick(instrument_tip(scene.model.instruments[static_cast<std::size_t>(task_.instrument)],
-                                  state.tools[static_cast<std::size_t>(task_.instrument)].controls),
+                                  state.tools[static_cast<std::size_t>(task_.instrument)].controls, reach_),
                    0.0);
 }
 
@@ -134,18 +144,26 @@ Status TaskTracker::on_frame(const BuiltScene& scene, const State& state, const 
   return Ok{};
 }
 
-double TaskTracker::damaged_volume(const BuiltScene& scene, const State& s) {
+// Tissue past the damage strain, m^3: the particles whose largest principal Green strain exceeds
+// it, from the tick's deformation gradients (recomputed from the positions when the tick did not
+// pass them on). |E|_F bounds the largest eigenvalue, so most particles need no eigensolve.
+double TaskTracker::damaged_volume(const BuiltScene& scene, const State& s, const TickFindings& found) {
   const Model& m = scene.model;
   if (!m.elastic.enabled) return 0.0;
-  displacement_.resize(s.position.size());
-  for (std::size_t i = 0; i < s.position.size(); ++i) displacement_[i] = s.position[i] - m.rest_position[i];
+  const bool given = found.deformation.size() == s.position.size();
+  if (!given) {
+    displacement_.resize(s.position.size());
+    for (std::size_t i = 0; i < s.position.size(); ++i) displacement_[i] = s.position[i] - m.rest_position[i];
+  }
+  const double limit = task_.desc.damage.strain;
   double volume = 0.0;
   for (std::int32_t i = 0; i < m.particle_count(); ++i) {
-    const Mat3 F = deformation_gradient(m.elastic, displacement_, i);
+    const Mat3 F = given ? found.deformation[static_cast<std::size_t>(i)] : deformation_gradient(m.elastic, displacement_, i);
     const Mat3 green = 0.5 * (F.transpose() * F - Mat3::Identity());
+    if (green.norm() <= limit) continue;
     Eigen::SelfAdjointEigenSolver<Mat3> eig;
     eig.computeDirect(green, Eigen::EigenvaluesOnly);
-    if (eig.eigenvalues()(2) > task_.desc.damage.strain) volume += m.elastic.volume[static_cast<std::size_t>(i)];
+    if (eig.eigenvalues()(2) > limit) volume += m.elastic.volume[static_cast<std::size_t>(i)];
   }
   return volume;
 }
@@ -164,12 +182,18 @@ bool TaskTracker::goal_holds(const BuiltScene& scene, const State& s, const Tick
       return f >= g.desc.force_min && f <= g.desc.force_max;
     }
     case TaskGoalDesc::kLift: {
+      // lifted: the region's centre raised (against gravity; moved, without gravity) from where it
+      // was when the jaws took it, while they still hold some of it
       const bool held = std::any_of(s.grasped.begin(), s.grasped.end(),
                                     [&](const GraspedParticle& p) { return p.tool == task_.instrument && in_region(g, p.particle); });
-      if (!held) return false;
-      Vec3 mean = Vec3::Zero();
-      for (std::int32_t i : g.particles) mean += s.position[i] - m.rest_position[i];
-      return (mean / static_cast<double>(g.particles.size())).norm() >= g.desc.distance;
+      Vec3 centre = Vec3::Zero();
+      for (std::int32_t i : g.particles) centre += s.position[i];
+      centre /= static_cast<double>(g.particles.size());
+      if (!held) return lift_held_[k] = 0, false;
+      if (!lift_held_[k]) lift_held_[k] = 1, lift_from_[k] = centre;
+      const Vec3 moved = centre - lift_from_[k];
+      const double lift = m.gravity.norm() > 0.0 ? moved.dot(-m.gravity.normalized()) : moved.norm();
+      return lift >= g.desc.distance;
     }
     case TaskGoalDesc::kView: {
       const CameraPose pose = camera_pose(scene.config.render.camera, state_time(m, s));
@@ -196,6 +220,7 @@ void TaskTracker::decide(const BuiltScene& scene, const State& s, bool passed, s
   score_.reason = std::move(reason);
   score_.message = std::move(message);
   score_.decided_tick = s.tick;
+  decided_flag_.store(true, std::memory_order_release);
   (void)scene;
 }
 
@@ -225,7 +250,7 @@ Status TaskTracker::on_tick(const BuiltScene& scene, const State& s, const TickF
   for (std::size_t k = 0; k < m.instruments.size(); ++k) force_max = std::max(force_max, tissue_force(m, found, k));
   above_for_ = force_max > d.force_limit ? above_for_ + 1 : 0;
   if (d.damage.enabled) {
-    const double v = damaged_volume(scene, s);
+    const double v = damaged_volume(scene, s, found);
     own.damage += v * dt;
     own.peak_damaged_volume = std::max(own.peak_damaged_volume, v);
     damaged_for_ = v > d.damage.volume ? damaged_for_ + 1 : 0;
@@ -234,7 +259,7 @@ Status TaskTracker::on_tick(const BuiltScene& scene, const State& s, const TickF
   for (const ToolState& ts : s.tools) losses += ts.grasp_losses;
   own.grasp_losses = losses;
 
-  const Vec3 tip = instrument_tip(m.instruments[tool], s.tools[tool].controls);
+  const Vec3 tip = instrument_tip(m.instruments[tool], s.tools[tool].controls, reach_);
   motion_.add_tick(tip, tissue_force(m, found, tool));
 
   // the scope's horizon, over the whole task when it has view goals
@@ -288,12 +313,13 @@ Status TaskTracker::on_tick(const BuiltScene& scene, const State& s, const TickF
   return Ok{};
 }
 
-TaskScore TaskTracker::finish(const BuiltScene& scene, const State& state) {
+TaskScore TaskTracker::finish(const BuiltScene& scene, const State& state, const std::string& failure) {
   if (!started_) start(scene, state);
   if (!score_.decided) {
     const auto open = std::find_if(score_.goals.begin(), score_.goals.end(), [](const GoalResult& g) { return !g.met; });
     decide(scene, state, false, "unfinished",
-           "the run ended at " + seconds(state_time(scene.model, state)) + " before goal \"" + open->name + "\" was met");
+           (failure.empty() ? "the run ended" : "the simulation stopped") + std::string(" at ") + seconds(state_time(scene.model, state)) +
+               " before goal \"" + open->name + "\" was met" + (failure.empty() ? "" : ": " + failure));
   }
   return score_;
 }

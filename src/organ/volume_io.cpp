@@ -185,6 +185,24 @@ Status fill_voxels(const std::string& path, const std::vector<unsigned char>& ra
 // lines, a blank line), then the data, attached or in a "data file". Supported: 3-D scalar volumes,
 // encodings raw and gzip, little endian, "space directions" and "space origin" in a RAS or LPS space
 // (LPS is converted), or "spacings" alone.
+Expected<std::string> read_file_maybe_gzip(const std::string& path, std::uint64_t limit) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) return bad_input(path, "", "expected a file, found a directory");
+  GzFile f(path, "rb");
+  if (!f.ok()) return bad_input(path, "", "cannot be opened for reading");
+  std::string out;
+  char buf[1 << 16];
+  for (;;) {
+    const long long n = f.read(buf, sizeof buf);
+    if (n < 0) return bad_input(path, "", "the gzip stream is corrupt");
+    if (n == 0) break;
+    if (out.size() + static_cast<std::uint64_t>(n) > limit)
+      return bad_input(path, "", (f.compressed() ? "inflates to more than " : "holds more than ") + std::to_string(limit) + " bytes");
+    out.append(buf, static_cast<std::size_t>(n));
+  }
+  return out;
+}
+
 Expected<Volume> read_nrrd(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");

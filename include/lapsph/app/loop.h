@@ -3,6 +3,7 @@
 // without measuring wall time.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -88,6 +89,10 @@ struct LoopOptions {
   // (PacingReport::frames_dropped). With `realtime`, the device force also fades in wall time when a
   // tick stalls (HapticWatchdog, include/lapsph/app/haptics.h). `lapsph run --realtime` sets it.
   bool outputs_on_thread = false;
+  // Set by an observer (the task stage, when its task is decided and task.end_run) to end the run
+  // after the tick in which the loop sees it (RunReport::ended_early says why). With the outputs on
+  // their own thread that may be a few ticks after the observer saw the deciding tick.
+  const std::atomic<bool>* stop = nullptr;
 };
 
 // Runs `options.ticks` ticks from `state`, with the Bullet world built from the model. An observer

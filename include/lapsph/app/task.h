@@ -5,6 +5,7 @@
 // a replayed session scores the same bits.
 #pragma once
 
+#include <atomic>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -84,31 +85,41 @@ class TaskTracker final : public RunObserver {
   explicit TaskTracker(const BuiltScene& scene);
   Status on_tick(const BuiltScene& scene, const State& state, const TickFindings& found) override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;  // the start (tick 0)
-  // The score so far; a task still open is `unfinished` at `state`'s tick.
-  TaskScore finish(const BuiltScene& scene, const State& state);
+  // The score; a task still open is `unfinished` at `state`'s tick (with `failure`, why the run
+  // stopped early, in its message).
+  TaskScore finish(const BuiltScene& scene, const State& state, const std::string& failure = "");
+  // Set once the task is decided (LoopOptions::stop ends the run with it).
+  const std::atomic<bool>* decided_flag() const { return &decided_flag_; }
 
  private:
   void start(const BuiltScene& scene, const State& state);
   void decide(const BuiltScene& scene, const State& state, bool passed, std::string reason, std::string message);
-  double damaged_volume(const BuiltScene& scene, const State& state);
+  double damaged_volume(const BuiltScene& scene, const State& state, const TickFindings& found);
   bool goal_holds(const BuiltScene& scene, const State& state, const TickFindings& found, std::size_t g, bool* on_target);
 
   const TaskModel& task_;
   bool started_ = false;
   TaskScore score_;
   MotionMetrics motion_;
+  double reach_ = 0.0;                  // instrument_reach of the scored instrument
   std::vector<std::int64_t> held_;      // (goals) ticks the goal's condition has held
+  std::vector<std::uint8_t> lift_held_; // (goals) lift: the jaws hold some of the region
+  std::vector<Vec3> lift_from_;         // (goals) lift: the region's centre when they took it
   std::vector<std::uint8_t> touching_forbidden_;  // (instruments) in contact with a forbidden body last tick
   std::int64_t above_for_ = 0, damaged_for_ = 0;  // ticks in a row above the force ceiling, past the damage volume
   std::int32_t losses_at_start_ = 0;
   double tilt_sum_ = 0.0;
   std::int64_t tilt_ticks_ = 0;
   std::vector<Vec3> displacement_;      // (particles) scratch for the strain
+  std::atomic<bool> decided_flag_{false};
 };
 
-// The tip of instrument `tool` at `controls`: the end of its jaws on the shaft axis (its origin
-// when it has none), world frame.
-Vec3 instrument_tip(const InstrumentModel& tool, const ToolControls& controls);
+// How far an instrument reaches past its origin along the shaft (+z): its farthest surface
+// particle, m.
+double instrument_reach(const InstrumentModel& tool);
+// The tip of instrument `tool` at `controls`: `reach` along the shaft axis from its origin (the
+// end of its jaws, or of a probe's ball), world frame.
+Vec3 instrument_tip(const InstrumentModel& tool, const ToolControls& controls, double reach);
 
 // score.json: the task, its result and reason, each goal's tick, and the metrics.
 Status write_score(const std::string& path, const BuiltScene& scene, const TaskScore& score);

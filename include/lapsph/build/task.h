@@ -22,7 +22,8 @@ struct TaskGoalDesc {
   double radius = 0.01;        // touch, lift: the target region, the body's particles this close to `point` at rest, m
   double force_min = 0.0;      // touch: N, the force on the body while the instrument touches the target ...
   double force_max = std::numeric_limits<double>::infinity();  // ... must lie in [force_min, force_max]
-  double distance = 0.0;       // lift: m, how far the target region's centre must move while it is grasped
+  double distance = 0.0;       // lift: m, how far the target region's centre must rise (against gravity; move, without
+                               // gravity) from where it was when the jaws took it, while they hold it
   double hold = 0.0;           // s the condition must hold without a break (0: one tick)
   double angle = 10.0 * M_PI / 180.0;    // view: rad, the point within this angle of the view axis
   double horizon = 15.0 * M_PI / 180.0;  // view: rad, the horizon tilted no more than this
@@ -49,6 +50,7 @@ struct TaskDesc {
   std::vector<std::string> forbidden;        // bodies no instrument may touch
   int grasp_losses = std::numeric_limits<int>::max();  // slipped grasps allowed
   DamageLimit damage;
+  bool end_run = true;     // the run ends when the task is decided
   std::string json_path = "task";
 };
 

@@ -114,10 +114,11 @@ struct TickFindings {
   const SpatialGrid* contact_grid = nullptr;  // the last substep's contact grid (paper Fig. 4), if one was built
   std::span<const std::pair<std::int32_t, std::int32_t>> tool_touches;  // (instrument, particle) touching, last substep
   std::span<const Vec3> tool_body_impulse;  // (instruments x bodies) N s each body received from each instrument, this tick
+  std::span<const Mat3> deformation;        // (n, or empty) F of each particle at the tick's last elastic force pass
 };
 inline TickFindings tick_findings(const Scratch& s) {
   return {s.contact.contact_points, s.contact.grid.cell > 0 && !s.contact.grid.start.empty() ? &s.contact.grid : nullptr,
-          s.contact.tool_touches, s.contact.tool_body_impulse};
+          s.contact.tool_touches, s.contact.tool_body_impulse, s.deformation};
 }
 
 }  // namespace lapsph

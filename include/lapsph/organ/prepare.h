@@ -87,6 +87,10 @@ std::string unique_partial_name(const std::string& path);
 // never sees half a file. Errors name the reason the system gave; a full disk (ENOSPC, EDQUOT)
 // says so, and the partial file is removed.
 Status write_file_atomically(const std::string& path, const std::string& bytes);
+
+// Reads a whole file, gzip-compressed or plain (src/organ/volume_io.cpp, behind zlib), refusing
+// one that holds or inflates to more than `limit` bytes, or a corrupt stream, by name.
+Expected<std::string> read_file_maybe_gzip(const std::string& path, std::uint64_t limit);
 // The loop under it: all of `bytes` to the open descriptor `fd`, errors naming `path`.
 Status write_all(const std::string& path, int fd, const std::string& bytes);
 Expected<PreparedOrgan> read_prepared(const std::string& path);

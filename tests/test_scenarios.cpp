@@ -1,0 +1,83 @@
+// The shipped training scenarios (assets/scenes/palpation.json, retraction.json) replayed from
+// their shipped recordings (assets/scenes/recordings/): each expert session passes and each
+// novice's fails for its named reason. A recording ends where its live session's task was decided,
+// so a replay that decides at the recording's last tick reproduced the session. Slow: each is
+// seconds of the CT liver (3,639 particles).
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "lapsph/app/haptics.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/app/task.h"
+#include "lapsph/build/build_model.h"
+
+using namespace lapsph;
+
+namespace {
+
+TaskScore replay(const char* scene_name, const char* recording, std::int64_t* last_tick) {
+  const std::string dir = LAPSPH_SOURCE_DIR "/assets/scenes/";
+  auto scene = load_scene(dir + scene_name);
+  EXPECT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  EXPECT_TRUE(built.ok()) << built.error().what();
+  auto device = ReplayDevice::open(dir + "recordings/" + recording, built->model);
+  EXPECT_TRUE(device.ok()) << device.error().what();
+  EXPECT_FALSE(device->truncated());
+  *last_tick = device->last_tick();
+  State st = initial_state(built->model);
+  Scratch w = make_scratch(built->model);
+  ThreadPool pool(2);
+  SteadyClock clock;
+  TaskTracker tracker(*built);
+  LoopOptions options{built->config.ticks_total, false, &*device};
+  options.stop = tracker.decided_flag();
+  const RunReport r = run_loop(*built, st, w, pool, options, clock, {&tracker});
+  EXPECT_TRUE(r.completed) << r.failure;
+  TaskScore score = tracker.finish(*built, st, r.failure);
+  std::printf("%s with %s: %s (%s) at tick %lld: %s\n", scene_name, recording, score.passed ? "passed" : "failed", score.reason.c_str(),
+              static_cast<long long>(score.decided_tick), score.message.c_str());
+  return score;
+}
+
+TEST(Scenarios, PalpationExpertPasses) {
+  std::int64_t last = 0;
+  const TaskScore s = replay("palpation.json", "palpation_expert.csv.gz", &last);
+  EXPECT_TRUE(s.passed) << s.message;
+  EXPECT_EQ(s.decided_tick, last) << "the replay decides where the live session did";
+  for (const GoalResult& g : s.goals) EXPECT_TRUE(g.met) << g.name;
+  EXPECT_EQ(s.metrics.time_above_ceiling, 0.0);
+  EXPECT_EQ(s.metrics.forbidden_contacts, 0);
+}
+
+TEST(Scenarios, PalpationNovicePressesTooHard) {
+  std::int64_t last = 0;
+  const TaskScore s = replay("palpation.json", "palpation_novice.csv.gz", &last);
+  EXPECT_FALSE(s.passed);
+  EXPECT_EQ(s.reason, "force") << s.message;
+  EXPECT_EQ(s.decided_tick, last);
+  EXPECT_GT(s.metrics.peak_force, 1.5);
+  EXPECT_TRUE(s.goals[2].met) << "the first three targets were touched well";
+  EXPECT_FALSE(s.goals[3].met) << "the fourth was pressed too hard";
+}
+
+TEST(Scenarios, RetractionExpertLiftsAndHolds) {
+  std::int64_t last = 0;
+  const TaskScore s = replay("retraction.json", "retraction_expert.csv.gz", &last);
+  EXPECT_TRUE(s.passed) << s.message;
+  EXPECT_EQ(s.decided_tick, last);
+  EXPECT_EQ(s.metrics.grasp_losses, 0);
+  EXPECT_GE(s.metrics.task_time, 3.0) << "the lift is held 3 s";
+}
+
+TEST(Scenarios, RetractionNoviceYanksAndTheGraspSlips) {
+  std::int64_t last = 0;
+  const TaskScore s = replay("retraction.json", "retraction_novice.csv.gz", &last);
+  EXPECT_FALSE(s.passed);
+  EXPECT_EQ(s.reason, "grasp_lost") << s.message;
+  EXPECT_EQ(s.decided_tick, last);
+  EXPECT_EQ(s.metrics.grasp_losses, 1);
+}
+
+}  // namespace
