@@ -30,6 +30,7 @@ set(LAPSPH_TESTS
   test_contact_slow
   test_tradeoff
   test_task
+  test_report
   test_scenarios
 )
 foreach(t ${LAPSPH_ENGINE_TESTS})

@@ -224,14 +224,20 @@ TEST(Cli, EveryReadmeExampleValidatesAndRuns) {
 // Regression guard (a snapshot of this renderer's output, not an independent reference).
 // Image regression: each golden in tests/golden/ is re-rendered headless (the last frame of 0.1 s at
 // 320x240, as tools/refresh-goldens.sh made it) and compared: exact when the renderer is the one
-// that made the goldens (RENDERER.txt), and within tolerance always. The tolerance (PSNR >= 38 dB,
+// and the CPU target that made the goldens (RENDERER.txt), and within tolerance always. The tolerance (PSNR >= 38 dB,
 // SSIM >= 0.985, under 0.5 % of pixels off by more than 8 levels) is for another rasteriser's edge
-// pixels; it is not loose enough for a moved camera: a trocar 1 mm to the side measured 0.75 % of
+// pixels and another build's roundings (the default scene's liver edge: 0.06 % of pixels, 61.7 dB, between an
+// AVX-512 and an AVX2 build); it is not loose enough for a moved camera: a trocar 1 mm to the side measured 0.75 % of
 // pixels, 34.7 dB and SSIM 0.978 on the kidney, and must fail it.
 TEST(Cli, GoldenImagesRenderHeadlessAndMatch) {
   const std::string golden = std::string(LAPSPH_SOURCE_DIR) + "/tests/golden";
-  std::string renderer = slurp(golden + "/RENDERER.txt");
-  while (!renderer.empty() && (renderer.back() == '\n' || renderer.back() == ' ')) renderer.pop_back();
+  // RENDERER.txt: the renderer that made the goldens, then "cpu: " and the CPU target of the build
+  // (summary.json's cpu_target): a build for another target steps the organs with other roundings
+  std::istringstream made(slurp(golden + "/RENDERER.txt"));
+  std::string renderer, cpu;
+  std::getline(made, renderer);
+  std::getline(made, cpu);
+  if (cpu.rfind("cpu: ", 0) == 0) cpu.erase(0, 5);
   fs::path dir = fresh_dir("golden");
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
   for (const std::string scene : {"default", "fig3_block", "kidney_mesh", "mask_drag"}) {
@@ -245,9 +251,10 @@ TEST(Cli, GoldenImagesRenderHeadlessAndMatch) {
     ASSERT_TRUE(fs::exists(last)) << scene << ": " << r.output;
     auto j = nlohmann::json::parse(slurp(out / "summary.json"));
     const std::string made_by = j["render"]["gl_renderer"].get<std::string>() + " | " + j["render"]["gl_version"].get<std::string>();
+    const std::string built_for = j["cpu_target"].get<std::string>();
     Result exact = run_lapsph("compare " + golden + "/" + scene + ".png " + last.string() + " --diff " + (out / "diff.png").string());
-    std::printf("  %s (%s):\n%s", scene.c_str(), made_by.c_str(), exact.output.c_str());
-    if (made_by == renderer) {
+    std::printf("  %s (%s, %s):\n%s", scene.c_str(), made_by.c_str(), built_for.c_str(), exact.output.c_str());
+    if (made_by == renderer && built_for == cpu) {
       EXPECT_NE(exact.output.find("max_abs_diff 0\n"), std::string::npos) << scene << ": the same renderer must give the same pixels";
     }
     Result near = run_lapsph("compare " + golden + "/" + scene + ".png " + last.string() +

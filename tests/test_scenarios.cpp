@@ -1,10 +1,12 @@
-// The shipped training scenarios (assets/scenes/palpation.json, retraction.json) replayed from
+// The shipped training scenarios (assets/scenes/palpation.json, retraction.json,
+// scope_navigation.json) replayed from
 // their shipped recordings (assets/scenes/recordings/): each expert session passes and each
 // novice's fails for its named reason. A recording ends where its live session's task was decided,
 // so a replay that decides at the recording's last tick reproduced the session. Slow: each is
 // seconds of the CT liver (3,639 particles).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "lapsph/app/haptics.h"
@@ -78,6 +80,28 @@ TEST(Scenarios, RetractionNoviceYanksAndTheGraspSlips) {
   EXPECT_EQ(s.reason, "grasp_lost") << s.message;
   EXPECT_EQ(s.decided_tick, last);
   EXPECT_EQ(s.metrics.grasp_losses, 1);
+}
+
+// The scope is an instrument: the recording holds its controls, so the replay sees what it saw.
+TEST(Scenarios, ScopeNavigationExpertCentresEachTargetWithTheHorizonLevel) {
+  std::int64_t last = 0;
+  const TaskScore s = replay("scope_navigation.json", "scope_navigation_expert.csv.gz", &last);
+  EXPECT_TRUE(s.passed) << s.message;
+  EXPECT_EQ(s.decided_tick, last);
+  for (const GoalResult& g : s.goals) EXPECT_TRUE(g.met) << g.name;
+  EXPECT_LT(s.metrics.max_horizon_tilt, 15.0 * M_PI / 180.0);
+  EXPECT_GE(s.metrics.time_on_target, 4 * 0.5 - 1e-9) << "each target held 0.5 s (1e-9: 2000 ticks of 1 ms summed)";
+}
+
+TEST(Scenarios, ScopeNavigationNoviceRollsTheOpticTiltsTheHorizonAndRunsOutOfTime) {
+  std::int64_t last = 0;
+  const TaskScore s = replay("scope_navigation.json", "scope_navigation_novice.csv.gz", &last);
+  EXPECT_FALSE(s.passed);
+  EXPECT_EQ(s.reason, "time_limit") << s.message;
+  EXPECT_EQ(s.decided_tick, last);
+  EXPECT_TRUE(s.goals[0].met) << "the first target was centred well";
+  EXPECT_FALSE(s.goals[1].met) << "the second was looked at by rolling the 30-degree optic";
+  EXPECT_GT(s.metrics.max_horizon_tilt, 30.0 * M_PI / 180.0);
 }
 
 }  // namespace

@@ -315,6 +315,72 @@ TEST(Task, ViewGoalsAreMetInOrderWithTheHorizonLevel) {
 
 // ---- the scene format
 
+// The same scope carried by an instrument: its keyframes are the instrument's, so its controls are
+// in the State (and instruments.csv). The camera is where the controls put the tool, the view goals
+// are met at the same ticks as the scene's own keyframed scope, and a run viewed through a free
+// camera (`run --camera`) is still judged through the scope.
+std::string carried_scope_scene(const std::string& goals) {
+  std::string s = scope_scene(0.0, 30, goals);
+  const std::size_t keys = s.find(R"("keyframes": [{"time": 0.0, "insertion": 0.05)");
+  const std::size_t keys_end = s.find("}]", keys) + 2;
+  const std::string script = s.substr(keys, keys_end - keys);
+  s.erase(keys - 2, keys_end - keys + 2);  // with the ", " before it
+  const std::string own = R"("trocar": [0, 0.1, 0], "direction": [0, -1, 0], "up": [0, 0, 1], )";
+  s.replace(s.find(own), own.size(), R"("instrument": "scope", )");
+  const std::string tools = R"("instruments": [)";
+  s.insert(s.find(tools) + tools.size(), R"({"name": "scope", "parts": [{"sphere": {"radius": 0.002}}], "trocar": [0, 0.1, 0],
+      "direction": [0, -1, 0], "up": [0, 0, 1], )" + script + "}, ");
+  return s;
+}
+
+TEST(Task, AScopeCarriedByAnInstrumentSeesWhereItsControlsPointIt) {
+  const std::string goals = points_on_the_axis(0.0, 30);
+  const std::string text = carried_scope_scene(goals);
+  auto scene = parse_scene(text, LAPSPH_SOURCE_DIR "/tests/task.json");
+  ASSERT_TRUE(scene.ok()) << scene.error().what();
+  EXPECT_EQ(scene->render.camera.instrument, "scope");
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built.ok()) << built.error().what();
+  const Model& m = built->model;
+  ASSERT_EQ(scope_instrument(scene->render.camera, m), 0);
+  // the camera follows the State's controls, whatever they are
+  State st = initial_state(m);
+  st.tools[0].controls = {0.03, 0.2, -0.1, 0.4, 0.0};
+  const CameraPose pose = camera_pose(scene->render.camera, m, st);
+  const ToolPose tool = tool_pose(m.instruments[0], st.tools[0].controls);
+  EXPECT_EQ(pose.eye, tool.origin);
+  const Vec3 d = tool.rotation.col(2), u = tool.rotation.col(1);
+  EXPECT_LT((pose.forward - (std::cos(M_PI / 6) * d - std::sin(M_PI / 6) * u)).norm(), 1e-15) << "30 degrees off the shaft, towards image-down";
+
+  const Scored carried = run_task(text);
+  const Scored own = run_task(scope_scene(0.0, 30, goals));
+  ASSERT_TRUE(own.score.passed) << own.score.message;
+  EXPECT_TRUE(carried.score.passed) << carried.score.message;
+  for (std::size_t g = 0; g < 2; ++g)
+    EXPECT_EQ(carried.score.goals[g].tick, own.score.goals[g].tick) << "the same script, the same ticks";
+  EXPECT_EQ(carried.score.metrics.max_horizon_tilt, own.score.metrics.max_horizon_tilt);
+}
+
+TEST(Task, AScopeOnAnInstrumentIsRefusedByFieldWhenMisnamedOrGivenItsOwnTrocar) {
+  const std::string good = carried_scope_scene(R"([{"type": "view", "point": [0, -0.05, 0]}])");
+  auto refused = [&](const std::string& from, const std::string& to) {
+    std::string text = good;
+    const std::size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+    auto scene = parse_scene(text, "task.json");
+    if (!scene) return std::string(scene.error().what());
+    auto built = build_scene(*scene);
+    return built ? std::string("accepted") : std::string(built.error().what());
+  };
+  const std::string misnamed = refused(R"("instrument": "scope", )", R"("instrument": "scpoe", )");
+  EXPECT_NE(misnamed.find("render.camera.instrument"), std::string::npos) << misnamed;
+  EXPECT_NE(misnamed.find("scpoe"), std::string::npos) << misnamed;
+  const std::string own_trocar = refused(R"("instrument": "scope", )", R"("instrument": "scope", "trocar": [0, 0, 0], )");
+  EXPECT_NE(own_trocar.find("render.camera.trocar"), std::string::npos) << own_trocar;
+  EXPECT_NE(own_trocar.find("from the instrument"), std::string::npos) << own_trocar;
+}
+
 TEST(Task, BadTaskSectionsAreRefusedByField) {
   struct Case {
     std::string from, to, field;
@@ -394,6 +460,30 @@ TEST(Task, TheSessionWritesScoreJsonAndAReplayScoresTheSameBits) {
   auto replay = run_session(o, log, warn);
   ASSERT_TRUE(replay) << replay.error().what();
   EXPECT_EQ(read(dir / "replay" / "score.json"), text) << "a replay scores the same bits";
+  fs::remove_all(dir);
+}
+
+TEST(Task, AFreeCameraReplayIsStillJudgedThroughTheScope) {
+  const fs::path dir = fs::temp_directory_path() / ("lapsph-task-free-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::ofstream(dir / "scene.json") << carried_scope_scene(points_on_the_axis(0.0, 30));
+  SessionOptions o;
+  o.scene = (dir / "scene.json").string();
+  o.out = (dir / "scope").string();
+  o.threads = 1;
+  std::ostringstream log, warn;
+  auto live = run_session(o, log, warn);
+  ASSERT_TRUE(live) << live.error().what();
+  ASSERT_TRUE(live->score && live->score->passed) << (live->score ? live->score->message : "no score");
+  o.out = (dir / "free").string();
+  o.replay = (dir / "scope" / "instruments.csv").string();
+  o.camera = std::array<double, 6>{0.2, 0.1, 0.2, 0, -0.05, 0};
+  o.width = 64, o.height = 48;
+  auto free = run_session(o, log, warn);
+  ASSERT_TRUE(free) << free.error().what();
+  EXPECT_EQ(read(dir / "free" / "score.json"), read(dir / "scope" / "score.json")) << "the view goals judge the scope, not the free camera";
+  EXPECT_TRUE(fs::exists(dir / "free" / "frame_000000.png"));
   fs::remove_all(dir);
 }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Re-renders the golden images in tests/golden/ (320x240, the last frame of 0.1 s of each scene, 0.3 s
 # of mask_drag, whose probe is then pressed in and shows its contact points) and
-# records the renderer that made them. Run after a change that is meant to change the pictures, look
+# records the renderer and the CPU target of the build that made them. Run after a change that is meant to change the pictures, look
 # at the new images, and commit them with the change. Usage: tools/refresh-goldens.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -17,4 +17,5 @@ for scene in default fig3_block kidney_mesh mask_drag; do
   renderer="$(grep -o '"gl_renderer": "[^"]*"' "$out/$scene/summary.json" | cut -d'"' -f4) | $(grep -o '"gl_version": "[^"]*"' "$out/$scene/summary.json" | cut -d'"' -f4)"
   echo "tests/golden/$scene.png  <- $scene, $(basename "$last"), $renderer"
 done
-echo "$renderer" > tests/golden/RENDERER.txt
+cpu=$(grep -o '"cpu_target": "[^"]*"' "$out/default/summary.json" | cut -d'"' -f4)
+printf '%s\ncpu: %s\n' "$renderer" "$cpu" > tests/golden/RENDERER.txt

@@ -2,7 +2,7 @@
 # nlohmann/json in scene_json.cpp.
 add_library(lapsph_app STATIC
   haptic_watchdog.cpp haptics.cpp loop.cpp mask_study.cpp output_files.cpp output_frames.cpp output_instruments.cpp output_probes.cpp
-  output_thread.cpp task.cpp tradeoff.cpp
+  output_thread.cpp instructor_report.cpp task.cpp tradeoff.cpp
   output_summary.cpp output_vtk.cpp progress.cpp report.cpp scene_json.cpp session.cpp)
 target_include_directories(lapsph_app PUBLIC ${CMAKE_BINARY_DIR}/generated)
 target_link_libraries(lapsph_app PUBLIC lapsph_render lapsph_build PRIVATE nlohmann_json::nlohmann_json)

@@ -16,6 +16,7 @@
 #include "lapsph/app/haptics.h"
 #include "lapsph/app/output.h"
 #include "lapsph/app/progress.h"
+#include "lapsph/app/instructor_report.h"
 #include "lapsph/app/report.h"
 #include "lapsph/app/scene_json.h"
 #include "lapsph/app/session.h"
@@ -89,6 +90,11 @@ usage:
                  [--min-ssim S] [--diff DIFF.png]
       Compare two images: prints max-abs-diff, the fraction of pixels differing by more than T (default
       0), PSNR and SSIM; writes |A - B| (x4) to DIFF.png; exits 3 when a given bound is exceeded.
+  lapsph report RUN_DIR [--compare OTHER_RUN_DIR] [--out report.html]
+      The instructor's report on a run of a scene with a task (its score.json, task.csv and frames):
+      one self-contained HTML page (default RUN_DIR/report.html) and a PNG of the same figures beside
+      it: the result and its reason, the metrics (beside OTHER_RUN_DIR's, for example an expert's),
+      tissue force and damage over time, the tip's path over the scope view, and the frame at each goal.
   lapsph --version
   lapsph --help
 
@@ -516,6 +522,28 @@ int cmd_mask_study(const RunArgs& args) {
   return kExitOk;
 }
 
+int cmd_report(const std::vector<std::string>& a) {
+  ReportOptions o;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    const std::string& s = a[i];
+    if (s == "--compare" || s == "--out") {
+      if (i + 1 >= a.size() || a[i + 1].empty()) return usage_error("report: " + s + ": expected a " + (s == "--out" ? "file" : "run folder"));
+      (s == "--out" ? o.out : o.compare) = a[++i];
+    } else if (!s.empty() && s[0] == '-') {
+      return usage_error("report: unknown option '" + s + "'");
+    } else if (o.run.empty()) {
+      o.run = s;
+    } else {
+      return usage_error("report: expected one run folder, found a second, '" + s + "'");
+    }
+  }
+  if (o.run.empty()) return usage_error("report: expected a run folder (a run's --out)");
+  auto files = write_report(o);
+  if (!files) return report_error(files.error());
+  std::printf("wrote %s (%d figures) and %s\n", files->html.c_str(), files->images, files->png.c_str());
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -529,6 +557,7 @@ int main(int argc, char** argv) {
     if (cmd == "prepare") return cmd_prepare(args);
     if (cmd == "compare") return cmd_compare(args);
     if (cmd == "tradeoff") return cmd_tradeoff(args);
+    if (cmd == "report") return cmd_report(args);
     if (cmd != "run" && cmd != "validate" && cmd != "mask-study") return usage_error("unknown command '" + cmd + "'");
     std::string error;
     auto parsed = parse_run_args(args, cmd != "validate", error);

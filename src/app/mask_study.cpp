@@ -61,7 +61,7 @@ Status write_mask_study(const std::string& out, const std::string& scene_name, c
   char title[256];
   std::snprintf(title, sizeof title, "%s: contact force; roughness %.3g N/s with the mask, %.3g N/s without (%.2fx)",
                 scene_name.c_str(), study.roughness_with, study.roughness_without, study.roughness_without / study.roughness_with);
-  const Image plot = plot_lines(study.time, {{"without pressure mask", without, {220, 60, 40}}, {"with pressure mask (eq. 11)", with, {30, 90, 200}}},
+  const Image plot = plot_lines(study.time, {{"without pressure mask", without, {220, 60, 40}, {}, false}, {"with pressure mask (eq. 11)", with, {30, 90, 200}, {}, false}},
                                 title, "time (s)", "|F| (N)");
   if (Status st = write_png((fs::path(out) / "mask_study.png").string(), plot); !st) return st;
   return Ok{};

@@ -21,7 +21,8 @@ Status prepare_output_dir(const std::string& dir) {
   // a previous run's files would make this folder look finished: remove them first
   for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
     const std::string name = e.path().filename().string();
-    const bool ours = name == "summary.json" || name == "score.json" || name == "probes.csv" || name == "particles.pvd" || name == "surfaces.pvd" ||
+    const bool ours = name == "summary.json" || name == "score.json" || name == "task.csv" || name == "frames.csv" || name == "probes.csv" ||
+                      name == "particles.pvd" || name == "surfaces.pvd" || (name.rfind("frame_", 0) == 0 && e.path().extension() == ".png") ||
                       (name.rfind("particles_", 0) == 0 && e.path().extension() == ".vtu") ||
                       (name.rfind("surfaces_", 0) == 0 && e.path().extension() == ".vtp");
     if (ours && e.is_regular_file()) fs::remove(e.path(), ec);

@@ -5,6 +5,8 @@
 
 #include "lapsph/render/image.h"
 #include "lapsph/app/output.h"
+#include "lapsph/organ/prepare.h"  // write_file_atomically
+#include "output_files.h"
 
 namespace lapsph {
 
@@ -31,6 +33,14 @@ Expected<std::unique_ptr<FrameWriter>> FrameWriter::open(const BuiltScene& scene
 
 Status FrameWriter::on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) {
   if (Status s = renderer_.render(scene, state, image_, found); !s) return s;
+  const CameraPose pose = camera_pose(viewing_camera(scene.config.render), scene.model, state);
+  std::string row = std::to_string(frame_count_++);
+  row += ',', row += std::to_string(state.tick);
+  row += ',', row += json_number(state_time(scene.model, state));
+  for (const Vec3& v : {pose.eye, pose.forward, pose.up})
+    for (int c = 0; c < 3; ++c) row += ',', row += json_number(v[c]);
+  row += ',', row += json_number(pose.fov_rad * 180.0 / M_PI);
+  frames_csv_ += row + '\n';
   info_.frame_seconds.push_back(renderer_.last_skin_seconds() + renderer_.last_upload_seconds() + renderer_.last_draw_seconds());
   info_.skin_seconds.push_back(renderer_.last_skin_seconds());
   info_.draw_seconds.push_back(renderer_.last_draw_seconds());
@@ -47,6 +57,10 @@ Status FrameWriter::on_frame(const BuiltScene& scene, const State& state, const 
 FrameWriter::FrameWriter(std::string dir, Renderer& renderer, RenderInfo& info) : dir_(std::move(dir)), renderer_(renderer), info_(info) {}
 FrameWriter::~FrameWriter() = default;
 
-void FrameWriter::finish() { video_.reset(); }
+Status FrameWriter::finish() {
+  video_.reset();
+  return write_file_atomically((std::filesystem::path(dir_) / "frames.csv").string(),
+                               "frame,tick,time,eye_x,eye_y,eye_z,forward_x,forward_y,forward_z,up_x,up_y,up_z,fov_deg\n" + frames_csv_);
+}
 
 }  // namespace lapsph

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "lapsph/app/output.h"
+#include "lapsph/version.h"
 #include "output_files.h"
 
 namespace lapsph {
@@ -21,6 +22,7 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
   std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(r.final_hash));
   std::string s = "{\n";
   s += "  \"lapsph_version\": " + quote(info.version) + ",\n";
+  s += "  \"cpu_target\": " + quote(kCpuTarget) + ",\n";
   s += "  \"scene\": " + quote(config.scene_file) + ",\n";
   s += "  \"scene_name\": " + quote(config.scene_name) + ",\n";
   s += "  \"status\": " + quote(r.completed ? "completed" : "failed") + ",\n";

@@ -3,6 +3,7 @@
 // Every value is read through Obj, which records the keys it was asked for; a key in the file that
 // nobody asked for is an error that lists the keys that are allowed there. Errors carry the file, the
 // JSON path ("bodies[1].shape.radius") and what was expected versus what was found.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +14,7 @@
 
 #include "lapsph/engine/materials.h"
 #include "lapsph/app/scene_json.h"
+#include "lapsph/app/instructor_report.h"
 
 namespace lapsph {
 namespace {
@@ -424,6 +426,16 @@ RenderDesc read_render(const std::string& file, const json* j) {
     k.fov_deg = cam.positive("fov", "field of view in degrees", k.fov_deg);
     if (k.fov_deg >= 170) fail(file, cam.at("fov"), "expected a field of view under 170 degrees, found " + fmt(k.fov_deg));
     if (k.kind == CameraDesc::kLaparoscope) {
+      k.optic_deg = cam.number("optic", 0.0);
+      if (k.optic_deg != 0.0 && k.optic_deg != 30.0) fail(file, cam.at("optic"), "expected a 0 or 30 degree optic, found " + fmt(k.optic_deg));
+      k.light_range = cam.positive("light_range", "distance in m", k.light_range);
+    }
+    if (k.kind == CameraDesc::kLaparoscope && cam.get("instrument")) {
+      k.instrument = cam.string("instrument");
+      for (const char* own : {"trocar", "direction", "up", "keyframes"})
+        if (cam.get(own)) fail(file, cam.at(own), std::string("a scope carried by an instrument takes its ") + own + " from the instrument \"" + k.instrument + "\"");
+      k.keyframes.push_back({});
+    } else if (k.kind == CameraDesc::kLaparoscope) {
       k.trocar = cam.vec3("trocar");
       k.direction = cam.vec3("direction", k.direction);
       if (!(k.direction.norm() > 0)) fail(file, cam.at("direction"), "expected a non-zero direction");
@@ -431,9 +443,6 @@ RenderDesc read_render(const std::string& file, const json* j) {
       k.up = cam.vec3("up", k.up);
       if ((k.up - k.up.dot(k.direction) * k.direction).norm() < 1e-6 * k.up.norm() || !(k.up.norm() > 0))
         fail(file, cam.at("up"), "expected an up vector that is not along the shaft direction");
-      k.optic_deg = cam.number("optic", 0.0);
-      if (k.optic_deg != 0.0 && k.optic_deg != 30.0) fail(file, cam.at("optic"), "expected a 0 or 30 degree optic, found " + fmt(k.optic_deg));
-      k.light_range = cam.positive("light_range", "distance in m", k.light_range);
       const json& keys = array_at(cam, "keyframes", false);
       for (std::size_t i = 0; i < keys.size(); ++i) {
         Obj f(file, keys[i], index_path(cam.at("keyframes"), i));
@@ -901,6 +910,68 @@ Expected<SceneDesc> load_scene(const std::string& path) {
   text << in.rdbuf();
   if (in.bad()) return bad_input(path, "", "read failed");
   return parse_scene(text.str(), path);
+}
+
+// ---- score.json, read back for `lapsph report` (include/lapsph/app/instructor_report.h) ----------
+
+Expected<ScoreFile> read_score_file(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec))
+    return bad_input(path, "", "no such file; a report needs the folder of a run whose scene has a \"task\" section");
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (!in) return bad_input(path, "", "cannot be read");
+  json root;
+  try {
+    root = json::parse(text.str());
+  } catch (const json::parse_error& e) {
+    return bad_input(path, "", std::string("not valid JSON: ") + e.what());
+  }
+  ScoreFile f;
+  f.path = path;
+  auto text_at = [&](const char* key, std::string& into) -> Status {
+    if (!root.is_object() || !root.contains(key) || !root[key].is_string()) return bad_input(path, key, "missing or not a string");
+    into = root[key].get<std::string>();
+    return Ok{};
+  };
+  auto number = [](const json& v) { return v.is_number() ? v.get<double>() : NAN; };
+  std::string format;
+  if (Status st = text_at("format", format); !st) return st.error();
+  if (format != "lapsph-score") return bad_input(path, "format", "expected \"lapsph-score\", found \"" + format + "\"");
+  for (auto [key, into] : {std::pair{"scene", &f.scene}, {"task", &f.task}, {"result", &f.result}, {"reason", &f.reason}, {"message", &f.message}})
+    if (Status st = text_at(key, *into); !st) return st.error();
+  if (root.contains("instrument") && root["instrument"].is_string()) f.instrument = root["instrument"].get<std::string>();
+  if (root.contains("scope_instrument") && root["scope_instrument"].is_string()) f.scope_instrument = root["scope_instrument"].get<std::string>();
+  if (!root.contains("decided_tick") || !root["decided_tick"].is_number_integer()) return bad_input(path, "decided_tick", "missing or not an integer");
+  f.decided_tick = root["decided_tick"].get<std::int64_t>();
+  if (root.contains("limits") && root["limits"].is_object())
+    for (const auto& [k, v] : root["limits"].items()) f.limits.emplace_back(k, number(v));
+  if (!root.contains("goals") || !root["goals"].is_array()) return bad_input(path, "goals", "missing or not an array");
+  for (std::size_t k = 0; k < root["goals"].size(); ++k) {
+    const json& g = root["goals"][k];
+    const std::string at = "goals[" + std::to_string(k) + "]";
+    if (!g.is_object() || !g.contains("name") || !g["name"].is_string() || !g.contains("met") || !g["met"].is_boolean())
+      return bad_input(path, at, "expected an object with a name and met");
+    GoalResult r{g["name"].get<std::string>(), g.value("type", std::string()), g["met"].get<bool>()};
+    if (r.met && g.contains("tick") && g["tick"].is_number_integer()) r.tick = g["tick"].get<std::int64_t>();
+    f.goals.push_back(r);
+    f.goal_times.push_back(g.contains("time") ? number(g["time"]) : NAN);
+    std::optional<Vec3> point;
+    if (g.contains("point") && g["point"].is_array() && g["point"].size() == 3)
+      point = Vec3(number(g["point"][0]), number(g["point"][1]), number(g["point"][2]));
+    f.goal_points.push_back(point);
+    f.goal_horizons.push_back(g.contains("horizon_deg") ? number(g["horizon_deg"]) : NAN);
+  }
+  if (!root.contains("metrics") || !root["metrics"].is_object()) return bad_input(path, "metrics", "missing or not an object");
+  // nlohmann's object keeps its keys sorted; the metrics keep the order score.json wrote them in
+  std::vector<std::pair<std::size_t, std::string>> order;
+  const std::string& raw = text.str();
+  const std::size_t metrics_at = raw.find("\"metrics\"");
+  for (const auto& [k, v] : root["metrics"].items()) order.emplace_back(raw.find("\"" + k + "\"", metrics_at), k);
+  std::sort(order.begin(), order.end());
+  for (const auto& [pos, k] : order) f.metrics.emplace_back(k, number(root["metrics"][k]));
+  return f;
 }
 
 }  // namespace lapsph

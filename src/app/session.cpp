@@ -33,20 +33,23 @@ struct OrganProgress {
 };
 
 // The scene as the options change it: duration, resolution, and a free camera for replay, lit from
-// the eye and reaching the target at half strength or more.
+// the eye and reaching the target at half strength or more. The free camera only draws the frames:
+// the scene's laparoscope stays what a task's view goals judge.
 void apply_overrides(const SessionOptions& o, SceneDesc& scene) {
   if (o.duration) scene.simulation.duration = *o.duration;
   if (o.width) scene.render.width = o.width, scene.render.height = o.height;
   if (!o.camera) return;
-  CameraDesc& c = scene.render.camera;
   const auto& x = *o.camera;
-  scene.render.enabled = true;
+  CameraDesc c = scene.render.camera;
   c.kind = CameraDesc::kFree;
   c.eye = Vec3(x[0], x[1], x[2]), c.target = Vec3(x[3], x[4], x[5]);
   const Vec3 forward = (c.target - c.eye).normalized();
   if ((c.up - c.up.dot(forward) * forward).norm() < 1e-3 * c.up.norm())
     c.up = std::abs(forward.z()) < 0.9 ? Vec3::UnitZ() : Vec3::UnitY();
   c.light_range = std::max(c.light_range, (c.target - c.eye).norm());
+  if (!scene.render.enabled) scene.render.camera = c;  // the scene has no laparoscope of its own
+  scene.render.enabled = true;
+  scene.render.viewer = c;
 }
 
 }  // namespace
@@ -162,7 +165,8 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
   info.ended_early = report.ended_early;
 
   if (frames) {
-    frames->finish();
+    if (Status st = frames->finish(); !st) return st.error();
+    info.outputs.push_back("frames.csv");
     for (const std::string& f : frames->files()) info.outputs.push_back(f);
     if (!info.render.video.empty()) info.outputs.push_back(info.render.video);
   }
@@ -176,6 +180,8 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
     result.score = task->finish(scene, state, result.report.failure);
     if (Status st = write_score((fs::path(out) / "score.json").string(), scene, *result.score); !st) return st.error();
     info.outputs.push_back("score.json");
+    if (Status st = write_task_series((fs::path(out) / "task.csv").string(), scene, *result.score); !st) return st.error();
+    info.outputs.push_back("task.csv");
   }
   info.outputs.push_back("summary.json");
   if (Status st = write_summary((fs::path(out) / "summary.json").string(), scene, report, info); !st) return st.error();

@@ -3,6 +3,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <limits>
 #include <cmath>
 
 #include "lapsph/engine/elastic.h"
@@ -134,9 +135,18 @@ TaskTracker::TaskTracker(const BuiltScene& scene)
 void TaskTracker::start(const BuiltScene& scene, const State& state) {
   started_ = true;
   for (const ToolState& t : state.tools) losses_at_start_ += t.grasp_losses;
-  motion_.add_tick(instrument_tip(scene.model.instruments[static_cast<std::size_t>(task_.instrument)],
-                                  state.tools[static_cast<std::size_t>(task_.instrument)].controls, reach_),
-                   0.0);
+  const Vec3 tip = instrument_tip(scene.model.instruments[static_cast<std::size_t>(task_.instrument)],
+                                  state.tools[static_cast<std::size_t>(task_.instrument)].controls, reach_);
+  motion_.add_tick(tip, 0.0);
+  sample_stride_ = std::max<std::int64_t>(1, std::llround(1.0 / (kMetricSampleRate * scene.model.tick_dt)));
+  window_ = TaskSample{state.tick, tip};
+  if (has_view_goal()) window_.horizon_tilt = horizon_tilt(camera_pose(scene.config.render.camera, scene.model, state), scene.model.gravity);
+  score_.series.push_back(window_);
+  window_ = TaskSample{};
+}
+
+bool TaskTracker::has_view_goal() const {
+  return std::any_of(task_.goals.begin(), task_.goals.end(), [](const TaskGoalModel& g) { return g.desc.kind == TaskGoalDesc::kView; });
 }
 
 Status TaskTracker::on_frame(const BuiltScene& scene, const State& state, const TickFindings&) {
@@ -196,7 +206,7 @@ bool TaskTracker::goal_holds(const BuiltScene& scene, const State& s, const Tick
       return lift >= g.desc.distance;
     }
     case TaskGoalDesc::kView: {
-      const CameraPose pose = camera_pose(scene.config.render.camera, state_time(m, s));
+      const CameraPose pose = camera_pose(scene.config.render.camera, m, s);
       const Vec3 to = g.desc.point - pose.eye;
       const double angle = std::acos(std::clamp(pose.forward.normalized().dot(to.normalized()), -1.0, 1.0));
       const bool holds = to.norm() > 0.0 && angle <= g.desc.angle && horizon_tilt(pose, m.gravity) <= g.desc.horizon;
@@ -220,6 +230,7 @@ void TaskTracker::decide(const BuiltScene& scene, const State& s, bool passed, s
   score_.reason = std::move(reason);
   score_.message = std::move(message);
   score_.decided_tick = s.tick;
+  if (!score_.series.empty() && score_.series.back().tick < s.tick && window_.tick == s.tick) score_.series.push_back(window_);
   decided_flag_.store(true, std::memory_order_release);
   (void)scene;
 }
@@ -249,8 +260,9 @@ Status TaskTracker::on_tick(const BuiltScene& scene, const State& s, const TickF
   double force_max = 0.0;
   for (std::size_t k = 0; k < m.instruments.size(); ++k) force_max = std::max(force_max, tissue_force(m, found, k));
   above_for_ = force_max > d.force_limit ? above_for_ + 1 : 0;
+  double damaged_now = 0.0;
   if (d.damage.enabled) {
-    const double v = damaged_volume(scene, s, found);
+    const double v = damaged_now = damaged_volume(scene, s, found);
     own.damage += v * dt;
     own.peak_damaged_volume = std::max(own.peak_damaged_volume, v);
     damaged_for_ = v > d.damage.volume ? damaged_for_ + 1 : 0;
@@ -260,15 +272,20 @@ Status TaskTracker::on_tick(const BuiltScene& scene, const State& s, const TickF
   own.grasp_losses = losses;
 
   const Vec3 tip = instrument_tip(m.instruments[tool], s.tools[tool].controls, reach_);
-  motion_.add_tick(tip, tissue_force(m, found, tool));
+  const double force = tissue_force(m, found, tool);
+  motion_.add_tick(tip, force);
 
   // the scope's horizon, over the whole task when it has view goals
-  const bool scope = std::any_of(task_.goals.begin(), task_.goals.end(), [](const TaskGoalModel& g) { return g.desc.kind == TaskGoalDesc::kView; });
-  if (scope) {
-    const double tilt = horizon_tilt(camera_pose(scene.config.render.camera, t), m.gravity);
+  double tilt = 0.0;
+  if (has_view_goal()) {
+    tilt = horizon_tilt(camera_pose(scene.config.render.camera, m, s), m.gravity);
     tilt_sum_ += tilt, ++tilt_ticks_;
     own.max_horizon_tilt = std::max(own.max_horizon_tilt, tilt);
   }
+  window_.tick = s.tick, window_.tip = tip, window_.horizon_tilt = tilt;
+  window_.force = std::max(window_.force, force);
+  window_.damaged_volume = std::max(window_.damaged_volume, damaged_now);
+  if ((s.tick - score_.series.front().tick) % sample_stride_ == 0) score_.series.push_back(window_), window_ = TaskSample{};
 
   if (!forbidden_hit.empty())
     return decide(scene, s, false, "forbidden_contact", "touched " + forbidden_hit + ", a forbidden structure, at " + seconds(t)), Ok{};
@@ -331,18 +348,44 @@ Status write_score(const std::string& path, const BuiltScene& scene, const TaskS
   s += "  \"format\": \"lapsph-score\",\n  \"version\": 1,\n";
   s += "  \"scene\": " + json_string(scene.config.scene_name) + ",\n";
   s += "  \"task\": " + json_string(score.task) + ",\n";
+  if (scene.config.task) {
+    const Model& m = scene.model;
+    const std::int32_t scope = scope_instrument(scene.config.render.camera, m);
+    s += "  \"instrument\": " + json_string(m.instruments[static_cast<std::size_t>(scene.config.task->instrument)].name) + ",\n";
+    s += "  \"scope_instrument\": " + (scope >= 0 ? json_string(m.instruments[static_cast<std::size_t>(scope)].name) : std::string("null")) + ",\n";
+  }
   s += "  \"result\": " + json_string(score.passed ? "passed" : "failed") + ",\n";
   s += "  \"reason\": " + json_string(score.reason) + ",\n";
   s += "  \"message\": " + json_string(score.message) + ",\n";
   s += "  \"decided_tick\": " + std::to_string(score.decided_tick) + ",\n";
+  if (scene.config.task) {
+    const TaskDesc& d = scene.config.task->desc;
+    s += "  \"limits\": {\"time_s\": " + json_number(d.time_limit) + ", \"force_n\": " + json_number(d.force_limit) +
+         ", \"force_grace_s\": " + json_number(d.force_grace) + ", \"grasp_losses\": " +
+         (d.grasp_losses == std::numeric_limits<int>::max() ? std::string("null") : std::to_string(d.grasp_losses)) +
+         ", \"damage_strain\": " + json_number(d.damage.enabled ? d.damage.strain : NAN) +
+         ", \"damage_volume_m3\": " + json_number(d.damage.enabled ? d.damage.volume : NAN) + "},\n";
+  }
   s += "  \"goals\": [";
   for (std::size_t k = 0; k < score.goals.size(); ++k) {
     const GoalResult& g = score.goals[k];
     s += std::string(k ? "," : "") + "\n    {\"name\": " + json_string(g.name) + ", \"type\": " + json_string(g.type) +
          ", \"met\": " + (g.met ? "true" : "false") + ", \"tick\": " + (g.met ? std::to_string(g.tick) : "null") +
-         ", \"time\": " + (g.met ? json_number(static_cast<double>(g.tick) * dt) : "null") + "}";
+         ", \"time\": " + (g.met ? json_number(static_cast<double>(g.tick) * dt) : "null");
+    if (scene.config.task && k < scene.config.task->goals.size()) {
+      const TaskGoalDesc& d = scene.config.task->goals[k].desc;
+      s += ", \"point\": [" + json_number(d.point.x()) + ", " + json_number(d.point.y()) + ", " + json_number(d.point.z()) + "]";
+      if (d.kind == TaskGoalDesc::kView)
+        s += ", \"angle_deg\": " + json_number(d.angle * 180.0 / M_PI) + ", \"horizon_deg\": " + json_number(d.horizon * 180.0 / M_PI);
+    }
+    s += "}";
   }
   s += "\n  ],\n  \"metrics\": {\n";
+  // null where the task does not measure it: damage without a damage limit, the scope's metrics
+  // without a view goal
+  const bool damage = scene.config.task && scene.config.task->desc.damage.enabled;
+  const bool view = scene.config.task && std::any_of(scene.config.task->goals.begin(), scene.config.task->goals.end(),
+                                                     [](const TaskGoalModel& g) { return g.desc.kind == TaskGoalDesc::kView; });
   const std::pair<const char*, double> fields[] = {
       {"task_time_s", r.task_time},
       {"path_length_m", r.path_length},
@@ -355,17 +398,26 @@ Status write_score(const std::string& path, const BuiltScene& scene, const TaskS
       {"rms_force_n", r.rms_force},
       {"contact_time_s", r.contact_time},
       {"time_above_ceiling_s", r.time_above_ceiling},
-      {"damage_m3_s", r.damage},
-      {"peak_damaged_volume_m3", r.peak_damaged_volume},
+      {"damage_m3_s", damage ? r.damage : NAN},
+      {"peak_damaged_volume_m3", damage ? r.peak_damaged_volume : NAN},
       {"forbidden_contacts", r.forbidden_contacts},
       {"grasp_losses", r.grasp_losses},
-      {"time_on_target_s", r.time_on_target},
-      {"mean_horizon_tilt_deg", r.mean_horizon_tilt * 180.0 / M_PI},
-      {"max_horizon_tilt_deg", r.max_horizon_tilt * 180.0 / M_PI},
+      {"time_on_target_s", view ? r.time_on_target : NAN},
+      {"mean_horizon_tilt_deg", view ? r.mean_horizon_tilt * 180.0 / M_PI : NAN},
+      {"max_horizon_tilt_deg", view ? r.max_horizon_tilt * 180.0 / M_PI : NAN},
   };
   for (std::size_t k = 0; k < std::size(fields); ++k)
     s += std::string("    ") + json_string(fields[k].first) + ": " + json_number(fields[k].second) + (k + 1 < std::size(fields) ? ",\n" : "\n");
   s += "  }\n}\n";
+  return write_file_atomically(path, s);
+}
+
+Status write_task_series(const std::string& path, const BuiltScene& scene, const TaskScore& score) {
+  std::string s = "tick,time,tip_x,tip_y,tip_z,force,damaged_volume,horizon_tilt_deg\n";
+  for (const TaskSample& x : score.series)
+    s += std::to_string(x.tick) + "," + json_number(static_cast<double>(x.tick) * scene.model.tick_dt) + "," + json_number(x.tip.x()) + "," +
+         json_number(x.tip.y()) + "," + json_number(x.tip.z()) + "," + json_number(x.force) + "," + json_number(x.damaged_volume) + "," +
+         json_number(x.horizon_tilt * 180.0 / M_PI) + "\n";
   return write_file_atomically(path, s);
 }
 

@@ -397,6 +397,10 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
                      "use a softer material, a coarser spacing or a lower haptic_rate");
 
   if (Status st = build_contact(scene, m, cfg); !st) return st.error();
+  if (const CameraDesc& cam = scene.render.camera; cam.kind == CameraDesc::kLaparoscope && !cam.instrument.empty()) {
+    const bool named = std::any_of(m.instruments.begin(), m.instruments.end(), [&](const InstrumentModel& t) { return t.name == cam.instrument; });
+    if (!named) return bad_input(scene.file, cam.json_path + ".instrument", "expected the name of an instrument to carry the scope, found \"" + cam.instrument + "\"");
+  }
   if (scene.task) {
     auto task = build_task(*scene.task, m, scene.render.enabled && scene.render.camera.kind == CameraDesc::kLaparoscope, scene.file);
     if (!task) return task.error();

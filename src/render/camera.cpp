@@ -1,5 +1,5 @@
 // Cameras for the renderer: a laparoscope through its trocar (a remote centre of motion: the shaft
-// always passes through the port), scripted by keyframes, and a free camera.
+// always passes through the port), scripted by keyframes or carried by an instrument, and a free camera.
 #include <Eigen/Geometry>
 #include <cmath>
 
@@ -7,6 +7,27 @@
 #include "lapsph/render/render.h"
 
 namespace lapsph {
+
+namespace {
+
+// The scope tip's view, given the shaft's pose through its trocar (the same remote centre of motion
+// as an instrument's): the eye at the tip, and an angled optic looking off the shaft by optic_deg,
+// towards the image's down side.
+CameraPose scope_pose(const CameraDesc& c, const ToolPose& port) {
+  CameraPose pose;
+  pose.fov_rad = c.fov_deg * M_PI / 180.0;
+  pose.light_range = c.light_range;
+  const Vec3 d = port.rotation.col(2), u = port.rotation.col(1);
+  pose.shaft = d;
+  pose.eye = port.origin;
+  pose.light = pose.eye;
+  const double tilt = c.optic_deg * M_PI / 180.0;
+  pose.forward = (std::cos(tilt) * d - std::sin(tilt) * u).normalized();
+  pose.up = (std::cos(tilt) * u + std::sin(tilt) * d).normalized();
+  return pose;
+}
+
+}  // namespace
 
 CameraPose camera_pose(const CameraDesc& c, double time) {
   CameraPose pose;
@@ -36,17 +57,21 @@ CameraPose camera_pose(const CameraDesc& c, double time) {
       break;
     }
   }
-  // the shaft through the trocar (the same remote centre of motion as an instrument's)
-  const ToolPose port = port_pose(c.trocar, c.direction, c.up, {k.insertion, k.pitch, k.yaw, k.roll, 0.0});
-  const Vec3 d = port.rotation.col(2), u = port.rotation.col(1);
-  pose.shaft = d;
-  pose.eye = port.origin;  // the scope tip
-  pose.light = pose.eye;
-  // an angled optic looks off the shaft by optic_deg, towards the image's down side
-  const double tilt = c.optic_deg * M_PI / 180.0;
-  pose.forward = (std::cos(tilt) * d - std::sin(tilt) * u).normalized();
-  pose.up = (std::cos(tilt) * u + std::sin(tilt) * d).normalized();
-  return pose;
+  return scope_pose(c, port_pose(c.trocar, c.direction, c.up, {k.insertion, k.pitch, k.yaw, k.roll, 0.0}));
+}
+
+std::int32_t scope_instrument(const CameraDesc& c, const Model& model) {
+  if (c.kind != CameraDesc::kLaparoscope || c.instrument.empty()) return -1;
+  for (std::size_t k = 0; k < model.instruments.size(); ++k)
+    if (model.instruments[k].name == c.instrument) return static_cast<std::int32_t>(k);
+  return -1;
+}
+
+CameraPose camera_pose(const CameraDesc& c, const Model& model, const State& state) {
+  const std::int32_t tool = scope_instrument(c, model);
+  if (tool < 0 || static_cast<std::size_t>(tool) >= state.tools.size()) return camera_pose(c, static_cast<double>(state.tick) * model.tick_dt);
+  const auto k = static_cast<std::size_t>(tool);
+  return scope_pose(c, tool_pose(model.instruments[k], state.tools[k].controls));
 }
 
 Mat4 view_matrix(const CameraPose& p) {

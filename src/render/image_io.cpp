@@ -33,26 +33,109 @@ Image from_bgr(const cv::Mat& bgr) {
 
 }  // namespace
 
-Status write_png(const std::string& path, const Image& image) {
-  // encoded in memory, then written by write_file_atomically, so a full disk is reported as one
+Expected<std::string> encode_png(const Image& image) {
   std::vector<unsigned char> png;
   try {
-    if (!cv::imencode(".png", to_bgr(image), png)) return internal_error(path, "the PNG encoder failed");
+    if (!cv::imencode(".png", to_bgr(image), png)) return internal_error("", "the PNG encoder failed");
   } catch (const cv::Exception& e) {
-    return internal_error(path, std::string("the PNG encoder failed: ") + e.what());
+    return internal_error("", std::string("the PNG encoder failed: ") + e.what());
   }
-  return write_file_atomically(path, std::string(png.begin(), png.end()));
+  return std::string(png.begin(), png.end());
+}
+
+Expected<Image> decode_png(const std::string& bytes) {
+  const cv::Mat raw(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
+  cv::Mat m;
+  try {
+    m = cv::imdecode(raw, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    return bad_input("", "", std::string("not a readable image: ") + e.what());
+  }
+  if (m.empty()) return bad_input("", "", "not a readable image");
+  return from_bgr(m);
+}
+
+Status write_png(const std::string& path, const Image& image) {
+  // encoded in memory, then written by write_file_atomically, so a full disk is reported as one
+  auto png = encode_png(image);
+  if (!png) return internal_error(path, png.error().what());
+  return write_file_atomically(path, *png);
+}
+
+Image row_of_images(const std::vector<Image>& images, int gap) {
+  int width = 0, height = 0;
+  for (const Image& i : images) width += i.width + (width ? gap : 0), height = std::max(height, i.height);
+  cv::Mat m(std::max(height, 1), std::max(width, 1), CV_8UC3, cv::Scalar(255, 255, 255));
+  int x = 0;
+  for (const Image& i : images) {
+    if (i.width > 0 && i.height > 0) to_bgr(i).copyTo(m(cv::Rect(x, 0, i.width, i.height)));
+    x += i.width + gap;
+  }
+  return from_bgr(m);
+}
+
+Image resize_image(const Image& image, int width) {
+  if (image.width <= 0 || width <= 0) return image;
+  const int height = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.height) * width / image.width)));
+  cv::Mat out;
+  cv::resize(to_bgr(image), out, {width, height}, 0, 0, cv::INTER_AREA);
+  return from_bgr(out);
+}
+
+Image text_block(const std::vector<std::string>& lines, int width, double scale) {
+  const int line = static_cast<int>(std::lround(40 * scale)) + 4;
+  cv::Mat m(line * static_cast<int>(lines.size()) + line / 2, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  for (std::size_t k = 0; k < lines.size(); ++k)
+    cv::putText(m, lines[k], {12, line * static_cast<int>(k + 1)}, cv::FONT_HERSHEY_SIMPLEX, k == 0 ? scale * 1.3 : scale, cv::Scalar(0, 0, 0),
+                k == 0 ? 2 : 1, cv::LINE_AA);
+  return from_bgr(m);
+}
+
+namespace {
+// Draws into the image's own pixels (an RGB Mat over them: the colour is given as RGB).
+cv::Mat pixels(Image& image) { return cv::Mat(image.height, image.width, CV_8UC3, image.rgb.data()); }
+cv::Scalar scalar(Rgb c) { return cv::Scalar(c[0], c[1], c[2]); }
+}  // namespace
+
+void draw_polyline(Image& image, const std::vector<std::array<double, 2>>& points, Rgb rgb, int thickness) {
+  cv::Mat m = pixels(image);
+  for (std::size_t k = 1; k < points.size(); ++k)
+    cv::line(m, {static_cast<int>(std::lround(points[k - 1][0])), static_cast<int>(std::lround(points[k - 1][1]))},
+             {static_cast<int>(std::lround(points[k][0])), static_cast<int>(std::lround(points[k][1]))}, scalar(rgb), thickness, cv::LINE_AA);
+}
+
+void draw_marker(Image& image, double x, double y, const std::string& label, Rgb rgb) {
+  cv::Mat m = pixels(image);
+  const cv::Point at(static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
+  cv::circle(m, at, 9, cv::Scalar(255, 255, 255), cv::FILLED, cv::LINE_AA);
+  cv::circle(m, at, 9, scalar(rgb), 2, cv::LINE_AA);
+  int base = 0;
+  const cv::Size size = cv::getTextSize(label, cv::FONT_HERSHEY_SIMPLEX, 0.45, 1, &base);
+  cv::putText(m, label, {at.x - size.width / 2, at.y + size.height / 2}, cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+}
+
+void draw_label(Image& image, int x, int y, const std::string& text, Rgb rgb, double scale) {
+  cv::Mat m = pixels(image);
+  int base = 0;
+  const cv::Size size = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, scale, 1, &base);
+  cv::rectangle(m, {x - 3, y - size.height - 4}, {x + size.width + 3, y + base + 1}, cv::Scalar(255, 255, 255), cv::FILLED);
+  cv::putText(m, text, {x, y}, cv::FONT_HERSHEY_SIMPLEX, scale, scalar(rgb), 1, cv::LINE_AA);
 }
 
 Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& series, const std::string& title,
                  const std::string& x_label, const std::string& y_label, int width, int height) {
   cv::Mat m(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   const int left = 90, right = 20, top = 50, bottom = 60;
-  double x0 = x.empty() ? 0.0 : x.front(), x1 = x.empty() ? 1.0 : x.back();
+  auto xs = [&](const PlotSeries& s) -> const std::vector<double>& { return s.x.empty() ? x : s.x; };
+  double x0 = std::numeric_limits<double>::infinity(), x1 = -x0;
   double y0 = std::numeric_limits<double>::infinity(), y1 = -y0;
-  for (const PlotSeries& s : series)
+  for (const PlotSeries& s : series) {
+    for (double v : xs(s))
+      if (std::isfinite(v)) x0 = std::min(x0, v), x1 = std::max(x1, v);
     for (double v : s.y)
       if (std::isfinite(v)) y0 = std::min(y0, v), y1 = std::max(y1, v);
+  }
+  if (!std::isfinite(x0)) x0 = 0.0, x1 = 1.0;
   if (!(y1 > y0)) y0 -= 1.0, y1 += 1.0;
   const double pad = 0.05 * (y1 - y0);
   y0 -= pad, y1 += pad;
@@ -74,10 +157,21 @@ Image plot_lines(const std::vector<double>& x, const std::vector<PlotSeries>& se
   cv::rectangle(m, {left, top}, {width - right, height - bottom}, black, 1);
   for (std::size_t s = 0; s < series.size(); ++s) {
     const cv::Scalar c(series[s].rgb[2], series[s].rgb[1], series[s].rgb[0]);
-    const std::size_t n = std::min(x.size(), series[s].y.size());
-    for (std::size_t k = 1; k < n; ++k)
-      if (std::isfinite(series[s].y[k - 1]) && std::isfinite(series[s].y[k]))
-        cv::line(m, {px(x[k - 1]), py(series[s].y[k - 1])}, {px(x[k]), py(series[s].y[k])}, c, 1, cv::LINE_AA);
+    const std::vector<double>& sx = xs(series[s]);
+    const std::size_t n = std::min(sx.size(), series[s].y.size());
+    for (std::size_t k = 1; k < n; ++k) {
+      if (!std::isfinite(series[s].y[k - 1]) || !std::isfinite(series[s].y[k])) continue;
+      const cv::Point a(px(sx[k - 1]), py(series[s].y[k - 1])), b(px(sx[k]), py(series[s].y[k]));
+      if (!series[s].dashed) {
+        cv::line(m, a, b, c, 1, cv::LINE_AA);
+        continue;
+      }
+      const double length = std::hypot(b.x - a.x, b.y - a.y);
+      for (double d = 0.0; d < length; d += 12.0) {  // 8 pixels on, 4 off
+        const double e = std::min(length, d + 8.0);
+        cv::line(m, a + (b - a) * (d / length), a + (b - a) * (e / length), c, 2, cv::LINE_AA);
+      }
+    }
     const int ly = top + 22 + 22 * static_cast<int>(s);
     cv::line(m, {left + 15, ly - 5}, {left + 45, ly - 5}, c, 2, cv::LINE_AA);
     cv::putText(m, series[s].label, {left + 52, ly}, font, 0.5, black, 1, cv::LINE_AA);

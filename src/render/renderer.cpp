@@ -170,6 +170,7 @@ struct Renderer::Impl {
   std::vector<OrganMesh> organs;
   std::vector<InstrumentMesh> instruments;
   std::vector<Mat4> instrument_pose;  // (instruments) each part's model matrix, from the last render
+  std::int32_t scope_tool = -1;       // the instrument that carries the camera, or -1
   GLuint points_vao = 0, points_vbo = 0, lines_vao = 0, lines_vbo = 0;
   std::vector<float> point_data, line_data;
   std::size_t grid_lines = 0;  // line_data: the grid's lines first, then the arrows'
@@ -512,7 +513,7 @@ Expected<std::unique_ptr<Renderer>> Renderer::create(const BuiltScene& scene, co
 }
 
 Status Renderer::render(const BuiltScene& scene, const State& state, Image& out, const TickFindings& found) {
-  return render(scene, state, camera_pose(impl_->desc.camera, static_cast<double>(state.tick) * scene.model.tick_dt), out, found);
+  return render(scene, state, camera_pose(viewing_camera(impl_->desc), scene.model, state), out, found);
 }
 
 Status Renderer::render(const BuiltScene& scene, const State& state, const CameraPose& pose, Image& out, const TickFindings& found) {
@@ -538,6 +539,7 @@ Status Renderer::render(const BuiltScene& scene, const State& state, const Camer
   r.grid_lines = r.line_data.size() / 6;
   if (d.force_arrow) force_arrows(r, model, state);
   instrument_poses(r, model, state);
+  r.scope_tool = scope_instrument(viewing_camera(d), model);
   r.skin_s = seconds_since(t0);
 
   auto t1 = Clock::now();
@@ -586,6 +588,7 @@ Status Renderer::redraw(const CameraPose& pose, Image& out) {
     glUniform1f(glGetUniformLocation(r.organ_program, "shininess"), 25.0f);
     set_vec3(r.organ_program, "base_color", Vec3(0.55, 0.57, 0.6));
     for (std::size_t k = 0; k < r.instruments.size(); ++k) {
+      if (r.instruments[k].tool == r.scope_tool) continue;  // the scope is not in its own view
       set_matrix(r.organ_program, "model", r.instrument_pose[k]);
       glBindVertexArray(r.instruments[k].vao);
       glDrawElements(GL_TRIANGLES, r.instruments[k].indices, GL_UNSIGNED_INT, nullptr);

@@ -73,7 +73,9 @@ class FrameWriter final : public RunObserver {
   ~FrameWriter() override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;
   void release_thread() override { renderer_.release_thread(); }
-  void finish();  // closes the video
+  // Closes the video and writes frames.csv: each frame's tick and the camera that drew it (eye,
+  // forward, up, vertical field of view), so that a point of the scene can be found in a frame.
+  Status finish();
   const std::vector<std::string>& files() const { return files_; }
   const Image& last_frame() const { return image_; }
 
@@ -86,6 +88,8 @@ class FrameWriter final : public RunObserver {
   std::unique_ptr<VideoOutput> video_;
   std::vector<std::string> files_;
   Image image_;
+  std::string frames_csv_;  // the rows of frames.csv so far
+  std::int64_t frame_count_ = 0;
 };
 
 // One .vtu with particle positions and point data (displacement, velocity, body, clamped).

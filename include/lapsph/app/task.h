@@ -67,6 +67,15 @@ struct GoalResult {
   std::int64_t tick = -1;  // the tick at which it was met
 };
 
+// The task over time, at kMetricSampleRate: what `lapsph report` plots (task.csv).
+struct TaskSample {
+  std::int64_t tick = 0;
+  Vec3 tip = Vec3::Zero();       // m, the scored instrument's tip
+  double force = 0.0;            // N, the largest tissue force in the ticks since the last sample
+  double damaged_volume = 0.0;   // m^3 past the damage strain, the largest since the last sample (damage limits)
+  double horizon_tilt = 0.0;     // rad, the scope's horizon (view goals)
+};
+
 struct TaskScore {
   std::string task;
   bool decided = false;
@@ -78,6 +87,7 @@ struct TaskScore {
   std::int64_t decided_tick = -1;
   std::vector<GoalResult> goals;
   TaskMetrics metrics;
+  std::vector<TaskSample> series;  // from the start to the decided tick
 };
 
 class TaskTracker final : public RunObserver {
@@ -93,6 +103,7 @@ class TaskTracker final : public RunObserver {
 
  private:
   void start(const BuiltScene& scene, const State& state);
+  bool has_view_goal() const;
   void decide(const BuiltScene& scene, const State& state, bool passed, std::string reason, std::string message);
   double damaged_volume(const BuiltScene& scene, const State& state, const TickFindings& found);
   bool goal_holds(const BuiltScene& scene, const State& state, const TickFindings& found, std::size_t g, bool* on_target);
@@ -110,6 +121,8 @@ class TaskTracker final : public RunObserver {
   std::int32_t losses_at_start_ = 0;
   double tilt_sum_ = 0.0;
   std::int64_t tilt_ticks_ = 0;
+  std::int64_t sample_stride_ = 1;      // ticks between TaskSamples
+  TaskSample window_;                   // the sample being gathered
   std::vector<Vec3> displacement_;      // (particles) scratch for the strain
   std::atomic<bool> decided_flag_{false};
 };
@@ -121,7 +134,9 @@ double instrument_reach(const InstrumentModel& tool);
 // end of its jaws, or of a probe's ball), world frame.
 Vec3 instrument_tip(const InstrumentModel& tool, const ToolControls& controls, double reach);
 
-// score.json: the task, its result and reason, each goal's tick, and the metrics.
+// score.json: the task, its limits, its result and reason, each goal's tick, and the metrics.
 Status write_score(const std::string& path, const BuiltScene& scene, const TaskScore& score);
+// task.csv: TaskScore::series, one row per sample (tick, time, tip, force, damaged volume, tilt).
+Status write_task_series(const std::string& path, const BuiltScene& scene, const TaskScore& score);
 
 }  // namespace lapsph

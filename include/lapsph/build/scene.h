@@ -111,6 +111,10 @@ struct CameraDesc {
   enum Kind { kLaparoscope, kFree } kind = kLaparoscope;
   double fov_deg = 70.0;      // vertical field of view
   // laparoscope: the shaft passes through the trocar; at zero pivot it points along `direction`
+  // "" (its own trocar, direction, up and keyframes below), or the instrument that carries the scope:
+  // then the scope is that instrument, driven like any other (keyframes, a recording or a live
+  // device), its controls are in the State and instruments.csv, and a replay sees what it saw
+  std::string instrument;
   Vec3 trocar = Vec3::Zero();
   Vec3 direction = Vec3(0, 0, -1);  // into the body, unit
   Vec3 up = Vec3(0, 1, 0);          // the image's up at zero roll (projected off the shaft)
@@ -127,7 +131,8 @@ struct RenderDesc {
   int width = 640, height = 480;    // pixels
   bool png = true;                  // frame_NNNNNN.png per frame
   std::string video;                // "" (none) or a file name ending .mp4 or .avi
-  CameraDesc camera;
+  CameraDesc camera;                // the scene's camera (its laparoscope, which a task's view goals judge)
+  std::optional<CameraDesc> viewer; // `run --camera`: a free camera that draws the frames instead
   // debug: particles as point sprites, coloured by Green strain (red at 10 %) or von Mises Cauchy
   // stress (red at 10 % of the body's Young's modulus)
   enum ParticleView { kNone, kStrain, kStress } particles = kNone;

@@ -14,11 +14,16 @@ namespace lapsph {
 
 Status write_png(const std::string& path, const Image& image);
 
-// One curve of a line plot: y against the plot's shared x, in an RGB colour.
+using Rgb = std::array<std::uint8_t, 3>;
+
+// One curve of a line plot: y against its own x, or against the plot's shared x when its x is
+// empty, in an RGB colour; dashed for a limit line.
 struct PlotSeries {
   std::string label;
   std::vector<double> y;
-  std::array<std::uint8_t, 3> rgb{0, 0, 0};
+  Rgb rgb{0, 0, 0};
+  std::vector<double> x;
+  bool dashed = false;
 };
 
 // A line plot with axes, tick labels, a title and a legend (drawn with OpenCV).
@@ -38,6 +43,22 @@ Image plot_loglog(const std::vector<ScatterSeries>& series, const std::string& t
                   const std::string& y_label, int width = 640, int height = 420);
 // Images of the same width, one under the other.
 Image stack_images(const std::vector<Image>& images);
+// Images side by side on a white strip as tall as the tallest, `gap` pixels apart.
+Image row_of_images(const std::vector<Image>& images, int gap = 8);
+// `image` scaled to `width` pixels wide, its aspect kept (area averaging).
+Image resize_image(const Image& image, int width);
+// A white image with lines of text (a report's title block).
+Image text_block(const std::vector<std::string>& lines, int width, double scale = 0.6);
+
+// Drawing over an image, in pixels from the top left: a polyline, a numbered ring marker, a label
+// on a white box.
+void draw_polyline(Image& image, const std::vector<std::array<double, 2>>& points, Rgb rgb, int thickness = 2);
+void draw_marker(Image& image, double x, double y, const std::string& label, Rgb rgb);
+void draw_label(Image& image, int x, int y, const std::string& text, Rgb rgb = {0, 0, 0}, double scale = 0.5);
+
+// PNG bytes in memory, and back.
+Expected<std::string> encode_png(const Image& image);
+Expected<Image> decode_png(const std::string& bytes);
 
 Expected<Image> read_png(const std::string& path);
 

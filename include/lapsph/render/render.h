@@ -30,6 +30,13 @@ struct CameraPose {
 
 // The laparoscope's pose from its script (keyframes interpolated linearly) or the free camera's.
 CameraPose camera_pose(const CameraDesc& camera, double time);
+// The camera as `state` has it: a scope carried by an instrument where its controls are, else the
+// pose at the state's time as above.
+CameraPose camera_pose(const CameraDesc& camera, const Model& model, const State& state);
+// The camera that draws the frames: `run --camera`'s free camera, else the scene's.
+inline const CameraDesc& viewing_camera(const RenderDesc& d) { return d.viewer ? *d.viewer : d.camera; }
+// The instrument that carries the scope, or -1.
+std::int32_t scope_instrument(const CameraDesc& camera, const Model& model);
 
 // 4x4 column-major view and projection matrices (OpenGL conventions), near 1 mm, far 2 m.
 using Mat4 = Eigen::Matrix4d;
