@@ -369,7 +369,9 @@ Expected<ReportFiles> write_report(const ReportOptions& o) {
     h += "<tr data-metric=\"" + html_escape(key) + "\"><td>" + html_escape(metric_label(key)) + "</td>" + metric_cell(value) +
          (other ? metric_cell(metric(other->score, key)) : "") + "</tr>\n";
   h += "</table>\n<h2>Limits</h2>\n<table id=\"limits\">\n";
-  for (const auto& [key, value] : sc.limits) h += "<tr data-limit=\"" + html_escape(key) + "\"><td>" + html_escape(key) + "</td>" + metric_cell(value) + "</tr>\n";
+  for (const auto& [key, value] : sc.limits)
+    h += "<tr data-limit=\"" + html_escape(key) + "\"><td>" + html_escape(key) + "</td>" +
+         (std::isfinite(value) ? metric_cell(value) : "<td data-value=\"null\">none</td>") + "</tr>\n";
   h += "</table>\n<h2>Figures</h2>\n";
   ReportFiles files;
   for (const Figure& f : figures) {
@@ -384,6 +386,11 @@ Expected<ReportFiles> write_report(const ReportOptions& o) {
 
   files.html = o.out.empty() ? (fs::path(o.run) / "report.html").string() : o.out;
   files.png = fs::path(files.html).replace_extension(".png").string();
+  if (const fs::path folder = fs::path(files.html).parent_path(); !folder.empty()) {
+    std::error_code ec;
+    fs::create_directories(folder, ec);
+    if (ec) return bad_input(files.html, "--out", "cannot create its folder: " + ec.message());
+  }
   if (Status st = write_file_atomically(files.html, h); !st) return st.error();
 
   // the PNG: the result and metrics as text, then the same figures
