@@ -53,6 +53,9 @@ if(NOT LAPSPH_ENGINE_ONLY)
   find_package(GDCM REQUIRED)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)  # OpenGL and EGL entry points (Debian's GLEW is GLX-only)
+  # OpenIGTLink (libopenigtlink-dev): Debian's config sets variables, no target
+  find_package(OpenIGTLink REQUIRED PATHS /usr/lib/openigtlink)
+  find_library(OPENIGTLINK_LIBRARY OpenIGTLink HINTS ${OpenIGTLink_LIBRARY_DIRS} REQUIRED)
 endif()
 
 configure_file(include/lapsph/version.h.in ${CMAKE_BINARY_DIR}/generated/lapsph/version.h @ONLY)

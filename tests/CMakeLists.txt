@@ -31,6 +31,7 @@ set(LAPSPH_TESTS
   test_tradeoff
   test_task
   test_report
+  test_igtl
   test_scenarios
 )
 foreach(t ${LAPSPH_ENGINE_TESTS})
@@ -63,5 +64,8 @@ endforeach()
 add_dependencies(test_cli lapsph)
 add_dependencies(test_tradeoff lapsph)
 target_link_libraries(test_volume PRIVATE ZLIB::ZLIB)
+# the OpenIGTLink client (3D Slicer's side of the link)
+target_include_directories(test_igtl SYSTEM PRIVATE ${OpenIGTLink_INCLUDE_DIRS})
+target_link_libraries(test_igtl PRIVATE ${OPENIGTLINK_LIBRARY})
 
 add_subdirectory(fuzz)

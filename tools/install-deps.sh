@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   cmake g++ ninja-build pkg-config
-  libeigen3-dev nlohmann-json3-dev zlib1g-dev libassimp-dev libopencv-dev libbullet-dev libgdcm-dev
+  libeigen3-dev nlohmann-json3-dev zlib1g-dev libassimp-dev libopencv-dev libbullet-dev libgdcm-dev libopenigtlink-dev
   libegl-dev libgl-dev libegl-mesa0 libgl1-mesa-dri libepoxy-dev
   libgtest-dev libbenchmark-dev
 )

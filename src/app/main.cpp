@@ -46,6 +46,11 @@ usage:
         --resolution WxH   rendered frame size, overriding render.width and render.height
         --replay FILE  drive the instruments from a recording (a run's instruments.csv) instead of
                        the scene's keyframes; a recording cut off mid-row replays to its last whole tick
+        --device igtl:PORT   drive the instruments live from an OpenIGTLink client (3D Slicer, PLUS):
+                       TRANSFORM (or TDATA, QTDATA) messages named after an instrument give its pose,
+                       STRING messages its jaw opening in degrees; each tick's device force goes back
+                       as a SENSOR message. Runs in real time; recorded in instruments.csv, it replays
+                       bit for bit. igtl:localhost:PORT listens on the loopback interface only
         --camera EX,EY,EZ,TX,TY,TZ   render through a free camera at eye E looking at target T (m,
                        patient frame) instead of the scene's camera, lit from the eye: to watch a
                        replay from another viewpoint (turns rendering on if the scene had none)
@@ -120,6 +125,7 @@ struct RunArgs {
   bool realtime = false;
   int width = 0, height = 0;  // --resolution overrides render.width/height
   std::string replay;         // --replay FILE: instruments from a recording
+  std::string device;         // --device igtl:PORT: a live instrument
   std::optional<std::array<double, 6>> camera;  // --camera: a free camera's eye and target, m
   double from = 0.0;          // mask-study --from S
 };
@@ -172,6 +178,9 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
     } else if (allow_options && s == "--replay") {
       auto v = value("--replay"); if (!v) return std::nullopt;
       r.replay = *v;
+    } else if (allow_options && s == "--device") {
+      auto v = value("--device"); if (!v) return std::nullopt;
+      r.device = *v;
     } else if (allow_options && s == "--camera") {
       auto v = value("--camera"); if (!v) return std::nullopt;
       std::array<double, 6> x{};
@@ -223,6 +232,7 @@ int cmd_run(const RunArgs& args) {
   SessionOptions o;
   o.scene = args.scene, o.out = args.out, o.duration = args.duration, o.threads = args.threads, o.realtime = args.realtime;
   o.width = args.width, o.height = args.height, o.replay = args.replay, o.camera = args.camera;
+  o.device = args.device;
   auto session = run_session(o, std::cout, std::cerr);
   if (!session) return report_error(session.error());
   const RunReport& report = session->report;

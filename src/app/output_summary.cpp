@@ -105,6 +105,7 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
          ", \"ramp\": " + number(config.haptics.ramp) + ", \"fade\": " + number(config.haptics.fade) + "},\n";
   }
   if (!info.ended_early.empty()) s += "  \"ended_early\": " + quote(info.ended_early) + ",\n";
+  if (!info.device_json.empty()) s += "  \"device\": " + info.device_json + ",\n";
   s += "  \"warnings\": [";
   for (std::size_t k = 0; k < config.warnings.size(); ++k) s += std::string(k ? ", " : "") + quote(config.warnings[k]);
   s += "],\n";

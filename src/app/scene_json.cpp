@@ -611,6 +611,13 @@ HapticsDesc read_haptics(const std::string& file, const json* j, const std::stri
   d.stall = o.positive("stall", "wall time in s without a tick before the force fades (real time)", d.stall);
   d.environment_stiffness = o.non_negative("environment_stiffness", "stiffness in N/m", d.environment_stiffness);
   if (o.has("replay")) d.replay = (std::filesystem::path(directory) / o.string("replay")).lexically_normal().string();
+  if (o.has("device")) {
+    d.device = o.string("device");
+    if (d.device.rfind("igtl:", 0) != 0) fail(file, o.at("device"), "expected \"igtl:PORT\" or \"igtl:localhost:PORT\", found \"" + d.device + "\"");
+    if (!d.replay.empty()) fail(file, o.at("device"), "a scene is driven by a recording (replay) or a live device, not both");
+  }
+  d.device_timeout = o.positive("device_timeout", "time in s", d.device_timeout);
+  d.device_scale = o.positive("device_scale", "m per unit", d.device_scale);
   o.done();
   return d;
 }

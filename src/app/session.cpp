@@ -1,6 +1,8 @@
 // A session: what `lapsph run` wires (see include/lapsph/app/session.h).
 #include "lapsph/app/session.h"
 
+#include "lapsph/app/igtl_device.h"
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -108,6 +110,27 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
       warn << "lapsph: warning: " << replay_path << ": the recording was cut off; it replays up to tick "
            << replay->last_tick() << "\n";
   }
+  // a live device (OpenIGTLink): the session then runs in real time
+  std::unique_ptr<IgtlDevice> live;
+  const std::string device = options.device.empty() ? config.haptics.device : options.device;
+  if (!device.empty()) {
+    const std::string field = options.device.empty() ? "haptics.device" : "--device";
+    if (replay) return bad_input(options.scene, field, "a run is driven by a recording (--replay) or a live device, not both");
+    if (model.instruments.empty()) return bad_input(options.scene, field, "the scene has no instrument for the device to drive");
+    std::string spec = device.rfind("igtl:", 0) == 0 ? device.substr(5) : std::string();
+    const bool loopback = spec.rfind("localhost:", 0) == 0;
+    if (loopback) spec.erase(0, 10);
+    char* end = nullptr;
+    const long port = spec.empty() ? -1 : std::strtol(spec.c_str(), &end, 10);
+    if (device.rfind("igtl:", 0) != 0 || spec.empty() || *end != '\0' || port < 0 || port > 65535)
+      return bad_input(options.scene, field, "expected igtl:PORT or igtl:localhost:PORT with a port from 0 to 65535, found \"" + device + "\"");
+    IgtlOptions io;
+    io.port = static_cast<int>(port), io.scale = config.haptics.device_scale, io.timeout = config.haptics.device_timeout, io.fade = config.haptics.fade;
+    auto d = IgtlDevice::open(model, io, loopback);
+    if (!d) return d.error();
+    live = std::move(*d);
+    log << "lapsph: OpenIGTLink server on " << (loopback ? "127.0.0.1" : "every interface") << ", port " << live->port() << "\n";
+  }
   std::unique_ptr<InstrumentCsvWriter> instruments;
   if (!model.instruments.empty()) {
     auto w = InstrumentCsvWriter::open(scene, (fs::path(out) / "instruments.csv").string());
@@ -153,16 +176,30 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
   for (const std::string& w : render_warnings) warn << "lapsph: warning: " << w << "\n";
 
   log << "lapsph " << kVersion << ": running " << config.scene_name << ": " << model.particle_count() << " particles, "
-      << config.ticks_total << " ticks, " << result.threads << " thread(s)" << (options.realtime ? ", real time" : "")
+      << config.ticks_total << " ticks, " << result.threads << " thread(s)" << (options.realtime || live ? ", real time" : "")
       << "\n";
   SteadyClock clock;
-  LoopOptions loop{config.ticks_total, options.realtime, replay ? &*replay : nullptr, options.realtime};
+  const bool realtime = options.realtime || live;
+  HapticDevice* driver = replay ? static_cast<HapticDevice*>(&*replay) : live.get();
+  LoopOptions loop{config.ticks_total, realtime, driver, realtime};
   if (task && config.task->desc.end_run) loop.stop = task->decided_flag();
   result.report = run_loop(scene, state, scratch, pool, loop, clock, observers);
   const RunReport& report = result.report;
   probes.reset();  // flush and close probes.csv before the summary says the run is done
   if (instruments) info.instruments = instruments->stats(), instruments.reset();
   info.ended_early = report.ended_early;
+  if (live) {
+    const IgtlStats& d = live->stats();
+    info.device_json = "{\"kind\": \"igtl\", \"port\": " + std::to_string(live->port()) + ", \"connections\": " + std::to_string(d.connections) +
+                       ", \"messages\": " + std::to_string(d.messages) + ", \"poses\": " + std::to_string(d.poses) +
+                       ", \"malformed\": " + std::to_string(d.malformed) + ", \"unknown\": " + std::to_string(d.unknown) +
+                       ", \"off_trocar\": " + std::to_string(d.off_trocar) + ", \"timeouts\": " + std::to_string(d.timeouts) +
+                       ", \"forces_sent\": " + std::to_string(d.forces_sent) + "}";
+    log << "lapsph: OpenIGTLink: " << d.connections << " connection(s), " << d.messages << " messages, " << d.poses << " poses, "
+        << d.malformed << " malformed, " << d.unknown << " unknown, " << d.off_trocar << " off the trocar, " << d.timeouts << " timeout(s)\n";
+    for (const std::string& l : live->log()) warn << "lapsph: warning: OpenIGTLink: " << l << "\n";
+    result.device_stats = d;
+  }
 
   if (frames) {
     if (Status st = frames->finish(); !st) return st.error();

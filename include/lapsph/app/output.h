@@ -140,6 +140,7 @@ struct SummaryInfo {
   RenderInfo render;
   std::vector<InstrumentStats> instruments;
   std::string ended_early;            // a replay that ended at its recording's last whole record
+  std::string device_json;            // a live device's counts, a JSON object ("" none)
 };
 
 // summary.json, written to a temporary file and renamed into place.

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "lapsph/app/loop.h"
+#include "lapsph/app/igtl_device.h"
 #include "lapsph/app/task.h"
 #include "lapsph/engine/error.h"
 
@@ -23,6 +24,7 @@ struct SessionOptions {
   bool realtime = false;                        // pace ticks against the wall clock
   int width = 0, height = 0;                    // overriding render.width/height (0 = the scene's)
   std::string replay;                           // an instruments.csv to drive the instruments ("" = haptics.replay)
+  std::string device;                           // a live device, "igtl:PORT" ("" = haptics.device); runs in real time
   std::optional<std::array<double, 6>> camera;  // a free camera's eye and target, m (turns rendering on)
 };
 
@@ -31,6 +33,7 @@ struct SessionResult {
   int threads = 1;
   RunReport report;
   std::optional<TaskScore> score;     // the scene's task, when it has one (also in score.json)
+  std::optional<IgtlStats> device_stats;  // a live OpenIGTLink device's counts
   std::vector<std::string> warnings;  // the build's (the renderer's and the replay's are written as they happen)
 };
 

@@ -199,6 +199,11 @@ struct HapticsDesc {
   double stall = 0.02;                  // s of wall time without a tick (real time) before the force fades
   double environment_stiffness = 400.0; // N/m, wall force per metre of penetration into rigid geometry
   std::string replay;                   // "" (script) or an instruments.csv recording to drive the instruments
+  // "" (script), or a live device: "igtl:PORT" (an OpenIGTLink server on every interface) or
+  // "igtl:localhost:PORT" (loopback only); see include/lapsph/app/igtl_device.h
+  std::string device;
+  double device_timeout = 0.1;          // s of wall time without a message before a live client counts as silent
+  double device_scale = 1e-3;           // m per unit of the client's positions (mm: Slicer and PLUS)
   std::string json_path = "haptics";
 };
 
