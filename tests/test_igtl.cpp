@@ -64,16 +64,17 @@ TEST(Igtl, ControlsFromAPoseInvertTheTrocarKinematics) {
   EXPECT_LT(((q.origin - tool.trocar).normalized() - q.rotation.col(2)).norm(), 1e-12) << "and its shaft runs through the trocar";
 }
 
-// A 3 x 2 x 1.2 cm pad and a 5 mm ball probe above it, for 10.2 s.
+// A 3 x 2 x 1.2 cm pad of 10 kPa tissue (4 mm spacing) and a 5 mm ball probe above it, for 10.2 s:
+// light enough to run the pressed pad twice as fast as real time on a loaded two-core machine.
 std::string pad_scene() {
   return R"({"format": "lapsph-scene", "version": 1, "name": "live",
     "simulation": {"duration": 10.2, "gravity": [0, 0, 0]},
     "elasticity": {"damping": 10},
-    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 50000, "poisson_ratio": 0.45, "density": 1000}},
-    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.003,
+    "materials": {"tissue": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
+    "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.004,
                 "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.03, 0.02, 0.012]}}],
     "fixed": [{"region": {"type": "box", "center": [0, 0, -0.011], "size": [1, 1, 0.003]}}],
-    "instruments": [{"name": "probe", "spacing": 0.0015,
+    "instruments": [{"name": "probe", "spacing": 0.002,
       "parts": [{"sphere": {"radius": 0.005, "center": [0, 0, 0.003]}}],
       "trocar": [0, 0, 0.1], "direction": [0, 0, -1], "up": [0, 1, 0],
       "keyframes": [{"time": 0.0, "insertion": 0.085}]}],
@@ -159,7 +160,7 @@ TEST(Igtl, ALiveSessionAtOneKilohertzForTenSecondsRecordsThePosesAndReplaysBitFo
   ASSERT_TRUE(scene) << scene.error().what();
   const InstrumentModel tool = scene->model.instruments[0];
 
-  // the script: press 1.5-3 mm into the pad over 2 s, sway and roll; silent from 5.0 to 5.3 s;
+  // the script: press 4.5 mm into the pad over 2 s, sway and roll; silent from 5.0 to 5.3 s;
   // hang up and reconnect at 7 s; a malformed jaw string and an unknown message type at 3 s
   std::vector<ToolControls> sent;  // the controls each pose sent means, as lapsph converts it
   std::atomic<bool> done{false};
@@ -194,10 +195,22 @@ TEST(Igtl, ALiveSessionAtOneKilohertzForTenSecondsRecordsThePosesAndReplaysBitFo
         igtl::IdentityMatrix(id);
         odd->SetMatrix(id);
         client.send_message(odd);
+        // a TRANSFORM whose body is 4 bytes, not 48, and a STRING whose length runs past its body:
+        // refused before the library's unpackers read past them (the sanitizer run would see it)
+        auto raw = [](const char* type, const std::string& body) {
+          std::string m(IGTL_HEADER_SIZE, '\0');
+          m[1] = 1;  // version 1, big-endian
+          std::memcpy(&m[2], type, std::strlen(type));
+          std::memcpy(&m[14], "probe", 5);
+          for (int b = 0; b < 8; ++b) m[42 + 7 - b] = static_cast<char>((body.size() >> (8 * b)) & 0xff);
+          return m + body;
+        };
+        client.send_raw(raw("TRANSFORM", "abcd"));
+        client.send_raw(raw("STRING", std::string("\0\3\xff\xff", 4) + "35"));
       }
       const double t = i * 1e-3;
       const double press = std::min(1.0, t / 2.0);
-      const ToolControls c{0.085 + 0.0085 * press, 0.02 * std::sin(2 * M_PI * t / 4.0), 0.03 * std::sin(2 * M_PI * t / 3.0), 0.05 * t, 0.0};
+      const ToolControls c{0.085 + 0.0115 * press, 0.02 * std::sin(2 * M_PI * t / 4.0), 0.03 * std::sin(2 * M_PI * t / 3.0), 0.05 * t, 0.0};
       const ToolPose p = tool_pose(tool, c);
       igtl::Matrix4x4 x;
       igtl::IdentityMatrix(x);
@@ -232,15 +245,18 @@ TEST(Igtl, ALiveSessionAtOneKilohertzForTenSecondsRecordsThePosesAndReplaysBitFo
   ASSERT_TRUE(connected && reconnected);
   EXPECT_TRUE(live->report.completed) << live->report.failure;
   EXPECT_TRUE(live->report.pacing.realtime) << "a live device runs in real time";
+  std::printf("live: %.2f s wall, %lld of %lld deadlines missed\n", live->report.pacing.wall_seconds,
+              static_cast<long long>(live->report.pacing.deadlines_missed), static_cast<long long>(live->report.ticks));
   ASSERT_TRUE(live->device_stats);
   const IgtlStats& d = *live->device_stats;
   EXPECT_EQ(d.connections, 2) << "the reconnect";
-  EXPECT_GE(d.malformed, 1) << "the jaw string";
+  EXPECT_GE(d.malformed, 3) << "the jaw string and the two short bodies";
   EXPECT_GE(d.unknown, 1) << "the transform of no instrument";
   EXPECT_GE(d.timeouts, 1) << "the silent spell";
   EXPECT_EQ(d.off_trocar, 0);
   EXPECT_GE(d.poses, static_cast<std::int64_t>(sent.size()) - 200) << "the loop read what was sent (but the last ticks' worth)";
   EXPECT_NE(warn.str().find("malformed STRING"), std::string::npos) << warn.str();
+  EXPECT_NE(warn.str().find("malformed TRANSFORM"), std::string::npos) << warn.str();
 
   // every recorded row holds the scene's start or a pose the client sent, in the order it sent them
   std::istringstream csv(slurp(dir / "live" / "instruments.csv"));
@@ -290,6 +306,7 @@ TEST(Igtl, ALiveSessionAtOneKilohertzForTenSecondsRecordsThePosesAndReplaysBitFo
   auto replay = run_session(o, log, warn);
   ASSERT_TRUE(replay) << replay.error().what();
   EXPECT_EQ(replay->report.final_hash, live->report.final_hash);
+  std::printf("replay: %.2f s wall\n", replay->report.pacing.wall_seconds);
   EXPECT_EQ(replay->report.ticks, live->report.ticks);
   fs::remove_all(dir);
 }

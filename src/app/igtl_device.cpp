@@ -17,6 +17,10 @@
 #include <cstring>
 
 #include <igtl_header.h>
+#include <igtl_qtdata.h>
+#include <igtl_string.h>
+#include <igtl_tdata.h>
+#include <igtl_transform.h>
 #include <igtl_unit.h>
 #include <igtlMessageHeader.h>
 #include <igtlQuaternionTrackingDataMessage.h>
@@ -223,6 +227,16 @@ void IgtlDevice::handle(const std::string& type, const std::string& name, const 
       note("off the trocar: a pose of \"" + n + "\" missed its port by " + format_number(off * 1e3, 3) + " mm and was projected onto it");
     }
   };
+  // each body's size checked before the library reads it (its unpackers trust the header's sizes)
+  const std::size_t body = message.size() - kHeaderSize;
+  std::uint32_t string_length = 0;
+  if (type == "STRING" && body >= IGTL_STRING_HEADER_SIZE)
+    string_length = (static_cast<std::uint32_t>(static_cast<unsigned char>(message[kHeaderSize + 2])) << 8) |
+                    static_cast<unsigned char>(message[kHeaderSize + 3]);  // big-endian uint16 after the encoding
+  if ((type == "TRANSFORM" && body != IGTL_TRANSFORM_SIZE) || (type == "TDATA" && body % IGTL_TDATA_ELEMENT_SIZE != 0) ||
+      (type == "QTDATA" && body % IGTL_QTDATA_ELEMENT_SIZE != 0) ||
+      (type == "STRING" && (body < IGTL_STRING_HEADER_SIZE || IGTL_STRING_HEADER_SIZE + string_length > body)))
+    return malformed("a body of " + std::to_string(body) + " bytes, the wrong size for its type");
   if (type == "TRANSFORM") {
     auto t = unpack<igtl::TransformMessage>(message);
     if (!t) return malformed("the body does not unpack or its CRC is wrong");
