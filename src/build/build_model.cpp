@@ -172,7 +172,7 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   }
   if (!m.instruments.empty())
     add(stage_name(StageId::kHaptics), true, "force per instrument every tick, clamped to " + num(cfg.haptics.max_force) + " N, " +
-                             (cfg.haptics.replay.empty() ? std::string("scripted") : "replayed from " + cfg.haptics.replay) +
+                             (!cfg.haptics.device.empty() ? "live from " + cfg.haptics.device + " (OpenIGTLink), in real time" : cfg.haptics.replay.empty() ? std::string("scripted") : "replayed from " + cfg.haptics.replay) +
                              (m.environment.empty() ? "" : ", Bullet walls"));
   add("renderer", scene.render.enabled,
       scene.render.enabled ? std::to_string(scene.render.width) + "x" + std::to_string(scene.render.height) + ", " +
