@@ -90,7 +90,7 @@ Expected<RunFiles> read_run(const std::string& dir, const std::string& label) {
   auto score = read_score_file((fs::path(dir) / "score.json").string());
   if (!score) return score.error();
   r.score = std::move(*score);
-  auto series = read_numbers_csv((fs::path(dir) / "task.csv").string(), {"time", "tip_x", "tip_y", "tip_z", "force", "damaged_volume", "horizon_tilt_deg"});
+  auto series = read_numbers_csv((fs::path(dir) / "task.csv").string(), {"tick", "time", "tip_x", "tip_y", "tip_z", "force", "damaged_volume", "horizon_tilt_deg"});
   if (!series) return series.error();
   r.series = std::move(*series);
   for (const auto& row : r.series)
@@ -142,7 +142,9 @@ const RunFiles::Frame* frame_at(const RunFiles& r, std::int64_t tick) {
 std::optional<std::array<double, 2>> project(const CameraPose& pose, int width, int height, const Vec3& p) {
   const Eigen::Vector4d clip = projection_matrix(pose.fov_rad, static_cast<double>(width) / height) * view_matrix(pose) * Eigen::Vector4d(p.x(), p.y(), p.z(), 1.0);
   if (!(clip.w() > 1e-9)) return std::nullopt;
-  return std::array<double, 2>{(clip.x() / clip.w() + 1.0) * 0.5 * width, (1.0 - clip.y() / clip.w()) * 0.5 * height};
+  const std::array<double, 2> px{(clip.x() / clip.w() + 1.0) * 0.5 * width, (1.0 - clip.y() / clip.w()) * 0.5 * height};
+  if (!(std::abs(px[0]) < 1e5 && std::abs(px[1]) < 1e5)) return std::nullopt;  // far off the frame (or not finite)
+  return px;
 }
 
 const Rgb kRunColour{200, 40, 30}, kOtherColour{40, 90, 200}, kLimitColour{90, 90, 90};
