@@ -60,6 +60,34 @@ TEST(EngineStep, FreeFallIsExactForVerletAndRK2) {
   }
 }
 
+// simulation.gravity_ramp: gravity grows linearly from zero, held for each tick at its value at the
+// tick's start (as a load's ramp is). Verlet integrates a tick's constant acceleration exactly, so the
+// velocity is v0 + g dt sum_k min(1, k dt / ramp) to round-off; that left Riemann sum trails the
+// continuous ramp's g (t - ramp / 2) by g dt / 2, and reaches it as dt -> 0.
+TEST(EngineStep, GravityRampsInLinearly) {
+  ThreadPool pool(2);
+  Model m = free_particles(IntegratorKind::kVelocityVerlet, 4);
+  m.gravity_ramp = 0.02;
+  State s = initial_state(m);
+  Scratch w = make_scratch(m);
+  double sum = 0.0;  // sum of the ticks' gravity factors
+  for (int k = 0; k < 50; ++k) {
+    const Controls c = scripted_controls(m, state_time(m, s));
+    EXPECT_EQ(c.gravity_factor, std::min(1.0, k * m.tick_dt / m.gravity_ramp));
+    sum += c.gravity_factor;
+    step_tick(m, c, s, w, pool, nullptr);
+    ASSERT_FALSE(w.failure.failed) << w.failure.message;
+  }
+  const double t = state_time(m, s);
+  const Vec3 v0 = m.bodies[0].initial_velocity;
+  EXPECT_LT((s.velocity[0] - (v0 + m.gravity * m.tick_dt * sum)).norm(), 1e-12);
+  const Vec3 continuous = v0 + m.gravity * (t - 0.5 * m.gravity_ramp);
+  EXPECT_NEAR((s.velocity[0] - continuous).norm(), 0.5 * m.gravity.norm() * m.tick_dt, 1e-12) << "the left sum's lag, g dt / 2";
+  // without a ramp, gravity is whole from the first tick
+  const Model whole = free_particles(IntegratorKind::kVelocityVerlet, 4);
+  EXPECT_EQ(scripted_controls(whole, 0.0).gravity_factor, 1.0);
+}
+
 TEST(EngineStep, SameStateSameHash) {
   ThreadPool one(1), two(2);
   const Model m = free_particles(IntegratorKind::kVelocityVerlet, 2);

@@ -181,6 +181,14 @@ TEST(SceneParse, SubstepLongerThanTick) {
                "at most one tick");
 }
 
+TEST(SceneParse, GravityRamp) {
+  auto s = parse_scene(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -9.81], \"gravity_ramp\": 0.5"), "beam.json");
+  ASSERT_TRUE(s) << s.error().what();
+  EXPECT_EQ(s->simulation.gravity_ramp, 0.5);
+  expect_error(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -9.81], \"gravity_ramp\": -1"), "simulation.gravity_ramp",
+               "ramp time in s");
+}
+
 TEST(SceneParse, VectorOfWrongLength) {
   expect_error(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, -9.81]"), "simulation.gravity",
                "expected an array of 3 numbers");

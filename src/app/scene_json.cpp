@@ -222,6 +222,7 @@ SimulationDesc read_simulation(const std::string& file, const json* j) {
     d.implicit_max_iterations = static_cast<int>(it);
   }
   d.gravity = o.vec3("gravity", d.gravity);
+  d.gravity_ramp = o.non_negative("gravity_ramp", "ramp time in s", d.gravity_ramp);
   d.cfl = o.positive("cfl", "Courant number", d.cfl);
   if (d.cfl > 1.0) fail(file, o.at("cfl"), "expected a Courant number in (0, 1], found " + fmt(d.cfl));
   d.step_policy = static_cast<StepPolicy>(o.choice("step_policy", {"adapt", "refuse"}, 0));

@@ -129,7 +129,7 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   auto add = [&](std::string name, bool built, std::string reason) { cfg.stages.push_back({std::move(name), built, std::move(reason)}); };
   const bool gravity = m.gravity.squaredNorm() > 0.0;
   add(stage_name(StageId::kExternalForces), gravity || !m.loads.empty(),
-      gravity || !m.loads.empty() ? std::string(gravity ? "gravity" : "") + (gravity && !m.loads.empty() ? " + " : "") +
+      gravity || !m.loads.empty() ? std::string(gravity ? (m.gravity_ramp > 0.0 ? "gravity (ramped in over " + num(m.gravity_ramp) + " s)" : "gravity") : "") + (gravity && !m.loads.empty() ? " + " : "") +
                                         (m.loads.empty() ? "" : std::to_string(m.loads.size()) + " distributed load(s)")
                                   : "no gravity and no loads");
   const ElasticityDesc& el = scene.elasticity;
@@ -260,6 +260,7 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   cfg.render = scene.render;
   cfg.haptics = scene.haptics;
   m.gravity = scene.simulation.gravity;
+  m.gravity_ramp = scene.simulation.gravity_ramp;
   m.integrator = scene.simulation.integrator;
   m.implicit_tolerance = scene.simulation.implicit_tolerance;
   m.implicit_max_iterations = scene.simulation.implicit_max_iterations;

@@ -118,6 +118,7 @@ struct Model {
   double implicit_tolerance = 1e-3;   // kSplit: relative residual of the pressure solve
   int implicit_max_iterations = 100;  // kSplit: CG iterations per substep at most
   Vec3 gravity = Vec3::Zero();      // m/s^2
+  double gravity_ramp = 0.0;        // s: gravity grows linearly from zero over this long (0: whole from the start)
 
   // particles (n = rest_position.size())
   std::vector<Vec3> rest_position;      // (n) X, m
