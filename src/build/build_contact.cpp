@@ -64,6 +64,17 @@ Status build_contact(const SceneDesc& scene, Model& m, RunConfig& cfg) {
   c.organ_organ = scene.contact.enabled && m.bodies.size() >= 2 && movable > 0;
   c.enabled = scene.contact.enabled && (c.organ_organ || (!m.instruments.empty() && movable > 0));
   c.organ_friction = scene.contact.organ_friction;
+  c.organ_compliance.assign(m.bodies.size(), 0.0);
+  for (std::size_t b = 0; b < m.bodies.size(); ++b) {
+    if (scene.contact.organ_stiffness > 0.0) {
+      c.organ_compliance[b] = 0.5 / scene.contact.organ_stiffness;  // two in series: the pair's stiffness as given
+    } else if (scene.contact.organ_stiffness == ContactDesc::kTissue && m.elastic.enabled) {
+      const MaterialLaw& law = m.elastic.laws[static_cast<std::size_t>(m.elastic.material_of_body[b])];
+      const double G = law.rest_shear_modulus(), K = law.rest_bulk_modulus();
+      const double E = 9.0 * K * G / (3.0 * K + G);  // rest Young's modulus
+      c.organ_compliance[b] = 1.0 / (E * m.bodies[b].spacing);
+    }
+  }
   c.pressure_mask = scene.contact.pressure_mask;
   c.environment_stiffness = scene.haptics.environment_stiffness;
   c.radius.clear();

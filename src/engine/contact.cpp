@@ -12,7 +12,8 @@
 //      normalised kernel weights W(x_j - x_q) / sum W: the plane is their weighted plane, which
 //      moves continuously as the instrument slides (the nearest particle's plane jumps facet to facet)
 //   4. organ-organ: surface particles of different bodies closer than r_i + r_j (or than they were
-//      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass
+//      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass: all
+//      the way (rigid), or through a pair compliance (contact.organ_stiffness) as XPBD does
 // The velocity answer is an inelastic impulse with Coulomb friction (the paper's ref. [9]):
 // J_n = -m v_rel.n (when approaching), |J_t| <= mu J_n. Organ-organ impulses are equal and opposite, so they conserve momentum. Everything runs serially
 // in particle order: the result is the same for any thread count.
@@ -175,8 +176,9 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
   }
 }
 
-void organ_organ(const Model& m, State& s, ContactScratch& w) {
+void organ_organ(const Model& m, double dt, State& s, ContactScratch& w) {
   const SpatialGrid& grid = w.grid;
+  const double inv_dt2 = 1.0 / (dt * dt);
   const double mu = m.contact.organ_friction;
   // each body's box around its surface particles: a particle farther than twice the largest contact
   // reach from every other body's box (a margin for the corrections made during this pass) can
@@ -218,8 +220,14 @@ void organ_organ(const Model& m, State& s, ContactScratch& w) {
       const double dist = std::sqrt(dist2);
       if (dist >= limit || dist == 0.0) return;
       ++w.organ_pairs;
+      // compliant (XPBD, one pass a substep): a pair of compliance a moves by C / (w_i + w_j + a / dt^2),
+      // the implicit step of a spring of stiffness 1/a, so it is stable and the same at any dt;
+      // rigid (a = 0) it is projected back to its distance
       const Vec3 n = d / dist;
-      const Vec3 corr = (limit - dist) / (wi + wj) * n;
+      const double compliance = m.contact.organ_compliance.empty() ? 0.0
+                                    : m.contact.organ_compliance[static_cast<std::size_t>(bi)] +
+                                          m.contact.organ_compliance[static_cast<std::size_t>(m.body_of[j])];
+      const Vec3 corr = (limit - dist) / (wi + wj + compliance * inv_dt2) * n;
       s.position[i] += wi * corr;
       s.position[j] -= wj * corr;
       const Vec3 J = impulse(s.velocity[i] - s.velocity[j], n, 1.0 / (wi + wj), mu);
@@ -263,7 +271,7 @@ void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, d
         if (s.tool_contact.empty() || s.tool_contact.back() != j) s.tool_contact.push_back(j), s.tool_contact_normal.push_back(n);
     }
   }
-  if (m.contact.organ_organ) organ_organ(m, s, w);
+  if (m.contact.organ_organ) organ_organ(m, dt, s, w);
   for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 0;
 }
 

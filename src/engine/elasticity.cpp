@@ -118,7 +118,10 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
       const Mat43& Hi = v.gradient[i];
+      // the held-normal part of the diagonal has its own sum: taken off one lane of `diag` inside the
+      // loop, each pair's adds would wait on the last pair's through memory
       Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero(), diag = Vec4::Zero();
+      double held = 0.0;
       for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
         const std::int32_t j = e.neighbor[a];
         const Vec3& d = e.vgrad[a];
@@ -130,13 +133,13 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
         v.e[a] = (Hj * d).cast<float>();
         diag += c.cwiseAbs2().cwiseProduct(v.inverse_mass[j]);
         const double cn = c.dot(v.normal[j]);  // held along an instrument's normal (zero elsewhere)
-        diag[0] -= v.inverse_mass[j][0] * cn * cn;
+        held += v.inverse_mass[j][0] * cn * cn;
       }
       const Vec4 q = Hi * e.vgrad_sum[i];
       v.q[i] = q;
       const double qn = q.dot(v.normal[i]);
       v.diagonal_mass[i] = e.volume[i] * e.volume[i] *
-                           std::max(0.0, diag.sum() + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);
+                           std::max(0.0, diag.sum() - held + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);
       const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + fx + fy + fz;
       w.force[i] += e.volume[i] * f.head<3>();
     }

@@ -36,8 +36,8 @@ bool spin_until(Pred done) {
 
 }  // namespace
 
-ThreadPool::ThreadPool(int threads) {
-  for (int i = 1; i < std::max(1, threads); ++i) workers_.emplace_back([this] { worker_main(); });
+ThreadPool::ThreadPool(int threads) : claims_(static_cast<std::size_t>(std::max(1, threads))) {
+  for (int i = 1; i < std::max(1, threads); ++i) workers_.emplace_back([this, i] { worker_main(i); });
 }
 
 ThreadPool::~ThreadPool() {
@@ -49,7 +49,7 @@ ThreadPool::~ThreadPool() {
   for (std::thread& t : workers_) t.join();
 }
 
-void ThreadPool::run_chunks(std::uint32_t gen) {
+void ThreadPool::run_chunks(std::uint32_t gen, int slot) {
   const RangeFn* job;
   std::int64_t n, chunks;
   {
@@ -57,20 +57,29 @@ void ThreadPool::run_chunks(std::uint32_t gen) {
     if (generation_.load(std::memory_order_acquire) != gen) return;  // that job is over
     job = job_, n = job_n_, chunks = job_chunks_;
   }
-  for (;;) {
-    std::uint64_t word = claim_.load(std::memory_order_acquire);
-    std::int64_t c;
-    do {
-      if ((word >> 32) != gen) return;
-      c = static_cast<std::int64_t>(word & 0xffffffffu);
-      if (c >= chunks) return;
-    } while (!claim_.compare_exchange_weak(word, word + 1, std::memory_order_acq_rel));
-    std::int64_t begin, end;
-    chunk(n, static_cast<int>(chunks), static_cast<int>(c), begin, end);
-    (*job)(begin, end);
-    if (finished_.fetch_add(1, std::memory_order_acq_rel) + 1 == chunks) {
-      std::lock_guard<std::mutex> lock(mutex_);
-      done_.notify_one();
+  const int parts = size();
+  // its own stretch of chunks first (the same items as last time, still in this core's caches),
+  // then what is left of the others'
+  for (int k = 0; k < parts; ++k) {
+    const int s = (slot + k) % parts;
+    const std::int64_t last = chunks * (s + 1) / parts;
+    std::atomic<std::uint64_t>& claim = claims_[static_cast<std::size_t>(s)].next;
+    for (;;) {
+      std::uint64_t word = claim.load(std::memory_order_acquire);
+      std::int64_t c;
+      do {
+        if ((word >> 32) != gen) return;
+        c = static_cast<std::int64_t>(word & 0xffffffffu);
+        if (c >= last) break;
+      } while (!claim.compare_exchange_weak(word, word + 1, std::memory_order_acq_rel));
+      if (c >= last) break;
+      std::int64_t begin, end;
+      chunk(n, static_cast<int>(chunks), static_cast<int>(c), begin, end);
+      (*job)(begin, end);
+      if (finished_.fetch_add(1, std::memory_order_acq_rel) + 1 == chunks) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        done_.notify_one();
+      }
     }
   }
 }
@@ -92,11 +101,13 @@ void ThreadPool::parallel_for(std::int64_t n, const RangeFn& fn, std::int64_t gr
     job_chunks_ = chunks;
     finished_.store(0, std::memory_order_relaxed);
     gen = generation_.load(std::memory_order_relaxed) + 1;
-    claim_.store(std::uint64_t{gen} << 32, std::memory_order_release);
+    for (int s = 0; s < parts; ++s)
+      claims_[static_cast<std::size_t>(s)].next.store(std::uint64_t{gen} << 32 | static_cast<std::uint64_t>(chunks * s / parts),
+                                                      std::memory_order_release);
     generation_.store(gen, std::memory_order_release);
   }
   wake_.notify_all();
-  run_chunks(gen);
+  run_chunks(gen, 0);
   auto all_done = [&] { return finished_.load(std::memory_order_acquire) == chunks; };
   if (!spin_until(all_done)) {
     std::unique_lock<std::mutex> lock(mutex_);
@@ -104,7 +115,7 @@ void ThreadPool::parallel_for(std::int64_t n, const RangeFn& fn, std::int64_t gr
   }
 }
 
-void ThreadPool::worker_main() {
+void ThreadPool::worker_main(int slot) {
   std::uint32_t seen = 0;
   for (;;) {
     auto ready = [&] { return stopping_.load(std::memory_order_acquire) || generation_.load(std::memory_order_acquire) != seen; };
@@ -114,7 +125,7 @@ void ThreadPool::worker_main() {
     }
     if (stopping_.load()) return;
     seen = generation_.load(std::memory_order_acquire);
-    run_chunks(seen);
+    run_chunks(seen, slot);
   }
 }
 

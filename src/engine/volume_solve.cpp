@@ -17,6 +17,7 @@
 // bits for any thread count.
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 #include "lapsph/engine/elastic.h"
 
@@ -70,21 +71,25 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   // the velocity change per unit dt that pressures p cause: M^-1 f_vol(p)
   // (held along held axes, and along the instrument's normal where it pushes: M^-1 (I - n n^T))
   auto velocity_of = [&](const std::vector<double>& p, std::int64_t k) {
-    Vec4 y = v.inverse_mass[k].cwiseProduct(volumetric_force4(e, v, p, k));
+    const Vec4 y = v.inverse_mass[k].cwiseProduct(volumetric_force4(e, v, p, k));
     const Vec4& nk = v.normal[k];
-    return Vec4(y - y.dot(nk) * nk);
+    return (nk.array() == 0.0).all() ? y : Vec4(y - y.dot(nk) * nk);
   };
-  // (J y)_i = sum_j c_ij . (y_j - y_i), two sums (even and odd pairs) for the adds' latency
-  auto divergence = [&](const std::vector<Vec4>& y, std::int64_t i) {
-    Vec4 d0 = Vec4::Zero(), d1 = Vec4::Zero();
-    const Vec4 yi = y[i];
+  // (J y)_i = sum_j c_ij . (y_j - y_i), two sums (even and odd pairs) for the adds' latency; in the
+  // precision of y: double for the right-hand side, float for the iterations' directions, whose
+  // rounding (1e-7) is far below the solve's tolerance, and which halves the bytes each pair reads
+  auto divergence = [&](const auto& y, std::int64_t i) {
+    using V = std::decay_t<decltype(y[0])>;
+    using Scalar = typename V::Scalar;
+    V d0 = V::Zero(), d1 = V::Zero();
+    const V yi = y[i];
     std::int32_t a = nb[i];
     for (; a + 1 < nb[i + 1]; a += 2) {
-      d0 += v.c[a].cast<double>().cwiseProduct(y[e.neighbor[a]] - yi);
-      d1 += v.c[a + 1].cast<double>().cwiseProduct(y[e.neighbor[a + 1]] - yi);
+      d0 += v.c[a].template cast<Scalar>().cwiseProduct(y[e.neighbor[a]] - yi);
+      d1 += v.c[a + 1].template cast<Scalar>().cwiseProduct(y[e.neighbor[a + 1]] - yi);
     }
-    if (a < nb[i + 1]) d0 += v.c[a].cast<double>().cwiseProduct(y[e.neighbor[a]] - yi);
-    return (d0 + d1).sum();
+    if (a < nb[i + 1]) d0 += v.c[a].template cast<Scalar>().cwiseProduct(y[e.neighbor[a]] - yi);
+    return static_cast<double>((d0 + d1).sum());
   };
 
   // from sigma0, the current pressure: u = v* + dt M^-1 f_vol(sigma0), and the Jacobi diagonal
@@ -115,10 +120,10 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   int it = 0;
   double unused = 0.0;
   for (; it < m.implicit_max_iterations && rz > tol2 * bz; ++it) {
-    for_particles(pool, n, [&](std::int64_t k) { v.y[k] = velocity_of(v.p, k); });
+    for_particles(pool, n, [&](std::int64_t k) { v.direction_velocity[k] = velocity_of(v.p, k).cast<float>(); });
     const double pAp = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
       const double Vi = e.volume[i];
-      const double Ap = Vi * v.p[i] / v.tangent[i] - dt * dt * Vi * divergence(v.y, i);
+      const double Ap = Vi * v.p[i] / v.tangent[i] - dt * dt * Vi * divergence(v.direction_velocity, i);
       v.Ap[i] = Ap;
       return v.p[i] * Ap;
     });

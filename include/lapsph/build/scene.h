@@ -188,6 +188,10 @@ struct EnvironmentDesc {
 struct ContactDesc {
   bool enabled = true;
   double organ_friction = 0.2;          // Coulomb coefficient between organs
+  // Organ-organ pairs: 0 rigid (each pair projected to its distance every substep); kTissue the
+  // series stiffness of the two particles' own tissue, E spacing each; or N/m per pair.
+  static constexpr double kTissue = -1.0;
+  double organ_stiffness = 0.0;
   bool pressure_mask = true;            // eq. 11: share each instrument contact among the instrument particles around it
 };
 

@@ -94,6 +94,9 @@ struct ContactModel {
   bool organ_organ = false;             // two or more bodies, at least one movable
   double cell = 0.0;                    // m, grid cell edge = the largest search radius
   double organ_friction = 0.0;
+  // (bodies) compliance of a particle of the body against another organ, m/N: a pair's compliance is
+  // the sum of its two particles' (springs in series); all zero: rigid projection
+  std::vector<double> organ_compliance;
   bool pressure_mask = false;
   double environment_stiffness = 0.0;  // N/m, the wall force per metre an instrument is inside rigid geometry
   std::vector<double> radius;           // (bodies) contact radius of a particle: half its spacing, m

@@ -43,9 +43,14 @@ class ThreadPool {
   static constexpr int kChunksPerThread = 4;
 
  private:
-  void worker_main();
-  // claims and runs chunks of generation `gen` until none is left
-  void run_chunks(std::uint32_t gen);
+  void worker_main(int slot);
+  // claims and runs chunks of generation `gen` until none is left: thread `slot`'s own stretch of
+  // the chunks first, then the others'
+  void run_chunks(std::uint32_t gen, int slot);
+
+  struct alignas(64) Claim {  // a cache line each: the threads claim without contending
+    std::atomic<std::uint64_t> next{0};  // generation << 32 | next unclaimed chunk of this stretch
+  };
 
   std::vector<std::thread> workers_;
   std::mutex mutex_;
@@ -53,7 +58,7 @@ class ThreadPool {
   const RangeFn* job_ = nullptr;
   std::int64_t job_n_ = 0;
   std::int64_t job_chunks_ = 0;
-  std::atomic<std::uint64_t> claim_{0};   // generation << 32 | next unclaimed chunk
+  std::vector<Claim> claims_;            // (threads) thread s owns chunks [chunks s / P, chunks (s + 1) / P)
   std::atomic<std::uint32_t> generation_{0};
   std::atomic<std::int64_t> finished_{0};  // chunks done in the current generation
   std::atomic<bool> stopping_{false};
