@@ -363,6 +363,52 @@ TEST(Contact, OrgansThatOverlapAtRestKeepTheirRestDistance) {
   EXPECT_GT(closest, 0.999);
 }
 
+// Compliant organ-organ contact (contact.organ_stiffness, XPBD): a pair of stiffness K is a spring
+// that is stepped implicitly, so a block resting on another settles where its pairs carry its weight,
+// sum_pairs K (d_rest - d) = m g, whatever the substep. Block b (12 x 12 x 8 mm, 18 particles, 1.15 g)
+// rests on block a, clamped below; their facing layers are 3 mm apart at rest (r_i + r_j = 4 mm),
+// so only pairs straight across can touch (of those, the ones between surface particles: the
+// centre of a's top face has nearly an interior particle's neighbours). At K = 2 and 4 N/m the
+// pairs carry 0.9992-0.9996 of the weight (measured) at 1 ms and at 0.25 ms substeps; asserted
+// within 1.5 %, and the two substeps within 0.5 % of each other. Rigid (the default), the same
+// pairs end within 0.02 mm of their rest distances in all.
+TEST(Contact, CompliantOrganPairsCarryTheWeightAtAnySubstep) {
+  auto settled = [](const std::string& stiffness, double max_substep) {
+    Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+      "simulation": {"duration": 0.6, "haptic_rate": 1000, "gravity": [0, 0, -9.81], "max_substep": )" + std::to_string(max_substep) + R"(},
+      "elasticity": {"damping": 30},
+      "contact": {"organ_stiffness": )" + stiffness + R"(},
+      "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
+      "bodies": [{"name": "a", "material": "m", "spacing": 0.004, "shape": {"type": "box", "center": [0, 0, -0.0075], "size": [0.012, 0.012, 0.012]}},
+                 {"name": "b", "material": "m", "spacing": 0.004, "shape": {"type": "box", "center": [0, 0, 0.0015], "size": [0.012, 0.012, 0.008]}}],
+      "fixed": [{"body": "a", "region": {"type": "box", "center": [0, 0, -0.0115], "size": [1, 1, 0.003]}}]})");
+    ThreadPool pool(1);
+    while (s.state.tick < s.config.ticks_total)
+      if (!tick(s, pool)) return std::pair<double, double>{NAN, NAN};
+    const Model& m = s.model;
+    double squeeze = 0.0, weight = 0.0;  // sum over pairs closer than at rest of (d_rest - d); m_b g
+    for (std::int32_t j = m.bodies[1].first; j < m.particle_count(); ++j) weight += m.mass[j] * 9.81;
+    for (std::int32_t i = 0; i < m.bodies[1].first; ++i)
+      for (std::int32_t j = m.bodies[1].first; j < m.particle_count(); ++j) {
+        const double rest = (m.rest_position[i] - m.rest_position[j]).norm();
+        if (rest >= 0.004 || !m.contact.surface[i] || !m.contact.surface[j]) continue;  // pairs that can touch
+        squeeze += std::max(0.0, rest - (s.state.position[i] - s.state.position[j]).norm());
+      }
+    return std::pair<double, double>{squeeze, weight};
+  };
+  for (double k : {2.0, 4.0}) {
+    const auto [coarse, weight] = settled(std::to_string(k), 1e-3);
+    const auto [fine, weight_fine] = settled(std::to_string(k), 2.5e-4);
+    std::printf("  K = %.0f N/m: the pairs carry %.4f (1 ms) and %.4f (0.25 ms) of the weight\n", k, k * coarse / weight,
+                k * fine / weight_fine);
+    EXPECT_NEAR(k * coarse / weight, 1.0, 0.015) << "K " << k;
+    EXPECT_NEAR(k * fine / weight_fine, 1.0, 0.015) << "K " << k;
+    EXPECT_NEAR(coarse / fine, 1.0, 0.005) << "the same settled gap at any substep, K " << k;
+  }
+  const auto [rigid, weight] = settled("\"rigid\"", 1e-3);
+  EXPECT_LT(rigid, 2e-5) << "rigid pairs are projected back to their rest distance (weight " << weight << " N)";
+}
+
 // Friction (the paper's ref. [9]): a loose particle (r = 5 mm) lands on a flat paddle moving at
 // v = (0.1, 0, -0.2) m/s. The inelastic impulse takes the normal velocity and, with Coulomb friction
 // mu, at most mu |v_n| of the tangential: it slides on at 0.1 - 0.2 mu (0.04 m/s at mu = 0.3), at

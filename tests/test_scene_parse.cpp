@@ -189,6 +189,22 @@ TEST(SceneParse, GravityRamp) {
                "ramp time in s");
 }
 
+// contact.organ_stiffness: "rigid" (0), "tissue" (kTissue) or N/m per pair, nothing else
+TEST(SceneParse, OrganStiffness) {
+  auto with = [](const std::string& v) { return edit(kBeamScene, "\"materials\"", "\"contact\": {\"organ_stiffness\": " + v + "}, \"materials\""); };
+  auto tissue = parse_scene(with("\"tissue\""), "beam.json");
+  ASSERT_TRUE(tissue) << tissue.error().what();
+  EXPECT_EQ(tissue->contact.organ_stiffness, ContactDesc::kTissue);
+  auto rigid = parse_scene(with("\"rigid\""), "beam.json");
+  ASSERT_TRUE(rigid) << rigid.error().what();
+  EXPECT_EQ(rigid->contact.organ_stiffness, 0.0);
+  auto given = parse_scene(with("250"), "beam.json");
+  ASSERT_TRUE(given) << given.error().what();
+  EXPECT_EQ(given->contact.organ_stiffness, 250.0);
+  expect_error(with("\"soft\""), "contact.organ_stiffness", "\"rigid\", \"tissue\" or a stiffness in N/m per particle pair");
+  expect_error(with("-3"), "contact.organ_stiffness", "\"rigid\", \"tissue\" or a stiffness in N/m per particle pair");
+}
+
 TEST(SceneParse, VectorOfWrongLength) {
   expect_error(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, -9.81]"), "simulation.gravity",
                "expected an array of 3 numbers");

@@ -597,9 +597,11 @@ ContactDesc read_contact(const std::string& file, const json* j) {
   d.enabled = o.boolean("enabled", d.enabled);
   d.organ_friction = o.non_negative("organ_friction", "Coulomb friction coefficient", d.organ_friction);
   if (const json* k = o.get("organ_stiffness")) {
+    const std::string what = "\"rigid\", \"tissue\" or a stiffness in N/m per particle pair";
     if (k->is_string() && k->get<std::string>() == "rigid") d.organ_stiffness = 0.0;
     else if (k->is_string() && k->get<std::string>() == "tissue") d.organ_stiffness = ContactDesc::kTissue;
-    else d.organ_stiffness = o.positive("organ_stiffness", "\"rigid\", \"tissue\" or a stiffness in N/m per particle pair");
+    else if (k->is_string()) fail(file, o.at("organ_stiffness"), "expected " + what + ", found " + found(*k));
+    else d.organ_stiffness = o.positive("organ_stiffness", what);
   }
   d.pressure_mask = o.boolean("pressure_mask", d.pressure_mask);
   o.done();

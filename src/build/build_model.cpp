@@ -166,7 +166,14 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   } else {
     std::ostringstream r;
     r << "uniform grid, cell " << m.contact.cell << " m; " << m.instruments.size() << " instrument(s)"
-      << (m.contact.organ_organ ? ", organ-organ pairs" : "") << ", impulses with Coulomb friction"
+      << (m.contact.organ_organ ? ", organ-organ pairs" : "");
+    if (m.contact.organ_organ && !m.contact.organ_compliance.empty() && m.contact.organ_compliance[0] > 0.0) {
+      r << " (compliant, per particle:";  // a pair's stiffness is its two particles' in series
+      for (std::size_t b = 0; b < m.bodies.size(); ++b)
+        r << (b ? ", " : " ") << num(1.0 / m.contact.organ_compliance[b]) << " N/m " << m.bodies[b].name;
+      r << ")";
+    }
+    r << ", impulses with Coulomb friction"
       << (m.contact.pressure_mask && m.elastic.enabled ? ", pressure mask (eq. 11)" : "");
     add(stage_name(StageId::kContact), true, r.str());
   }
