@@ -82,7 +82,7 @@ struct SimulationDesc {
   double haptic_rate = 1000.0;            // Hz: one tick = 1/haptic_rate s
   std::optional<double> max_substep;      // s: physics dt bound; none = one substep per tick
   IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
-  double implicit_tolerance = 1e-3;   // split: relative residual of the pressure solve
+  double implicit_tolerance = 1e-2;   // split: relative residual of the pressure solve (README "Speed and accuracy")
   int implicit_max_iterations = 100;  // split: CG iterations per substep at most
   Vec3 gravity = Vec3(0.0, 0.0, -9.81);   // m/s^2
   double gravity_ramp = 0.0;              // s: gravity grows linearly from zero over this long

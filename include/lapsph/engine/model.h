@@ -118,7 +118,7 @@ struct Model {
   std::vector<double> stability_scale;  // (bodies, or empty: 1) measured limit / (dx / c_p) at rest
   StepPolicy step_policy = StepPolicy::kAdapt;
   IntegratorKind integrator = IntegratorKind::kVelocityVerlet;
-  double implicit_tolerance = 1e-3;   // kSplit: relative residual of the pressure solve
+  double implicit_tolerance = 1e-2;   // kSplit: relative residual of the pressure solve
   int implicit_max_iterations = 100;  // kSplit: CG iterations per substep at most
   Vec3 gravity = Vec3::Zero();      // m/s^2
   double gravity_ramp = 0.0;        // s: gravity grows linearly from zero over this long (0: whole from the start)
