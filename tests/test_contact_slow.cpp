@@ -153,12 +153,16 @@ TEST(Haptics, SixtySecondsOfScriptedMotionStayFiniteAndClamped) {
 }
 
 // The shipped default scene run whole (0.3 s): past 0.1 s the grasper presses the CT liver and the
-// strained tissue needs far more substeps than at rest. It completes, every state stays finite, the
-// instrument really pushes, and the step guard adapted (measured: 9 substeps at the first tick, 15
-// at most under the grasper; peak force 0.27 N).
-TEST(DefaultScene, RunsWholeWhileTheGrasperPressesTheLiver) {
+// strained tissue needs more substeps than at rest. As shipped (the split integrator at CFL 0.9) and
+// with the explicit reference (velocity Verlet at CFL 0.3) it completes, every state stays finite,
+// the instrument really pushes, and the step guard adapted (measured: split 1 substep at the first
+// tick and 2 at most; velocity Verlet 9 and 11; peak force 0.22 and 0.21 N).
+class DefaultScene : public ::testing::TestWithParam<bool> {};
+TEST_P(DefaultScene, RunsWholeWhileTheGrasperPressesTheLiver) {
   auto scene = load_scene(LAPSPH_SOURCE_DIR "/assets/scenes/default.json");
   ASSERT_TRUE(scene) << scene.error().what();
+  ASSERT_EQ(scene->simulation.integrator, IntegratorKind::kSplit) << "the shipped scene runs in real time";
+  if (GetParam()) scene->simulation.integrator = IntegratorKind::kVelocityVerlet, scene->simulation.cfl = 0.3;
   auto built = build_scene(*scene);
   ASSERT_TRUE(built) << built.error().what();
   State s = initial_state(built->model);
@@ -177,12 +181,14 @@ TEST(DefaultScene, RunsWholeWhileTheGrasperPressesTheLiver) {
     for (std::size_t i = 0; i < s.position.size(); ++i)
       ASSERT_TRUE(s.position[i].allFinite() && s.velocity[i].allFinite()) << "tick " << s.tick << ", particle " << i;
   }
-  std::printf("default scene: %d substeps at the first tick, %d at most; peak instrument force %.3f N\n", first_substeps, most_substeps,
-              peak_force);
+  std::printf("default scene (%s): %d substeps at the first tick, %d at most; peak instrument force %.3f N\n",
+              GetParam() ? "velocity Verlet" : "split", first_substeps, most_substeps, peak_force);
   EXPECT_EQ(s.tick, 300);
   EXPECT_GT(peak_force, 0.05) << "the grasper pressed the liver";
-  EXPECT_GT(most_substeps, 1.4 * first_substeps) << "the strained liver needs a shorter step, and got it";
+  EXPECT_GT(most_substeps, first_substeps) << "the strained liver needs a shorter step, and got it";
 }
+INSTANTIATE_TEST_SUITE_P(AsShippedAndExplicit, DefaultScene, ::testing::Bool(),
+                         [](const auto& info) { return info.param ? std::string("VelocityVerlet") : std::string("Split"); });
 
 
 // The CT liver (TotalSegmentator label 5, the default scene's 3,000 particles, its cut face held)

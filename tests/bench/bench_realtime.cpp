@@ -61,11 +61,17 @@ void step_and_report(benchmark::State& st, const Model& m, RigidWorld* rigid, in
                                                     benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
+// The default scene as shipped (variant 2: split, CFL 0.9), with the liver sampled at the shipped
+// count or at `liver` particles (the finer real-time variant). Past the script's 0.3 s the
+// instruments hold their last keyframe, so a long run measures the grasper held against the liver.
 void BM_DefaultScene(benchmark::State& st) {
   SceneDesc scene = load_scene(LAPSPH_SOURCE_DIR "/assets/scenes/default.json").value();
   scene.simulation.integrator = st.range(0) == 0 ? IntegratorKind::kVelocityVerlet : IntegratorKind::kSplit;
   scene.simulation.cfl = variant_cfl(static_cast<int>(st.range(0)));
   scene.simulation.duration = 1.0;
+  if (st.range(2) > 0)
+    for (BodyDesc& b : scene.bodies)
+      if (b.name == "liver") b.particles = b.organ->particles = st.range(2);
   Model m = build_model(scene).value();
   auto rigid = RigidWorld::create(m);
   st.SetLabel(variant_name(static_cast<int>(st.range(0))));
@@ -93,7 +99,7 @@ void BM_LiverCube(benchmark::State& st) {
 
 }  // namespace
 
-BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1, 2}, {2}})->ArgNames({"variant", "threads"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1, 2}, {2}, {0, 5500}})->ArgNames({"variant", "threads", "liver"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
 // 10^3, 17^3, 27^3, 46^3 particles: about 1k, 5k, 20k and 100k
 BENCHMARK(BM_LiverCube)->ArgsProduct({{10, 17, 27, 46}, {0, 1, 2}, {2}})->ArgNames({"edge", "variant", "threads"})->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK_MAIN();
