@@ -220,3 +220,40 @@ TEST(Extremes, BlowUpIsDetectedAndNothingNonFiniteIsWritten) {
               o.message.find("non-finite") != std::string::npos)
       << o.message;
 }
+
+// The same matrix under the split integrator at CFL 0.9 of its measured limit (the default scene's
+// integrator), and 5 ms ticks (a 200 Hz haptic rate) under both integrators: every case completes,
+// nothing non-finite is seen, and from 50 % compression with the default inversion clamp each law
+// springs back with no particle left inverted.
+TEST(Extremes, TheSplitIntegratorRunsTheWholeMatrix) {
+  const std::string split = R"(, "integrator": "split", "cfl": 0.9)";
+  auto expect_completes = [](const Outcome& o, const std::string& label) {
+    expect_stable_or_clear(o, label);
+    EXPECT_FALSE(o.refused) << label << ": " << o.message;
+    EXPECT_TRUE(o.report.completed) << label << ": " << o.message;
+  };
+  for (double nu : {0.49, 0.499}) expect_completes(attempt(cube(hookean(1e4, nu), split)), "split, nu = " + std::to_string(nu));
+  for (double E : {1e2, 1e3, 1e4, 1e5, 1e6, 1e7})
+    expect_completes(attempt(cube(hookean(E, 0.45), split)), "split, E = " + std::to_string(static_cast<long long>(E)) + " Pa");
+  auto squeeze = [](Model& m, State& s) {
+    for (int i = 0; i < m.particle_count(); ++i) s.position[i].z() = 0.5 * (m.rest_position[i].z() + 0.025) - 0.025;
+  };
+  for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
+                               R"({"model": "organ_paper", "preset": "liver"})", R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
+    Outcome o = attempt(cube(material, split + R"(, "gravity": [0, 0, 0])"), squeeze);
+    expect_completes(o, std::string("split, 50 % compression ") + material);
+    EXPECT_GT(o.min_det_f, 0.0) << material << ": no particle is left inverted";
+  }
+  const std::string soft = hookean(1e4, 0.3);
+  expect_completes(attempt(cube(soft, split, "{}", 0.01, 0.01)), "split, one particle");
+  std::string all_fixed = cube(soft, split);
+  all_fixed.replace(all_fixed.find("\"size\": [1, 1, 0.011]"), 21, "\"size\": [1, 1, 1]");
+  expect_completes(attempt(all_fixed), "split, every particle clamped");
+  for (const std::string& integrator : {std::string(), split}) {
+    std::string slow_ticks = cube(R"({"model": "organ_paper", "preset": "liver"})", integrator + R"(, "haptic_rate": 200)");
+    slow_ticks.replace(slow_ticks.find("\"duration\": 0.02"), 16, "\"duration\": 0.10");
+    const Outcome o = attempt(slow_ticks);
+    expect_completes(o, integrator.empty() ? "5 ms ticks, velocity Verlet" : "5 ms ticks, split");
+    EXPECT_GE(o.report.max_substeps, 2) << "a 5 ms tick is longer than either integrator's stable step here";
+  }
+}
