@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -93,3 +94,39 @@ TEST(Session, ABadSceneIsAnErrorNamingTheFieldAndWritesNothing) {
 }
 
 }  // namespace
+
+// The supports' reactions (reactions.csv, summary.json "reactions"): a 3 x 2 x 2 cm block (96
+// particles, 12 g) clamped along its bottom layer, under gravity and a 0.05 N load along x spread over
+// its top layer, damped to rest. Holding it still takes R = -(load + weight) = (-0.05, 0, m g) N,
+// with the clamped layer's own weight in m g: the elastic forces between particles sum to zero, so
+// the supports carry every external force. Measured within 1e-7 of it with either integrator (the
+// split one adds its pressure force on the held particles); asserted within 1e-5 N.
+TEST(Session, FixedRegionsReportTheForceThatHoldsTheBody) {
+  for (const char* integrator : {"velocity_verlet", "split"}) {
+    const fs::path dir = scene_file(std::string("reactions-") + integrator, std::string(R"({"format": "lapsph-scene", "version": 1,
+      "simulation": {"duration": 1.0, "haptic_rate": 1000, "gravity": [0, 0, -9.81], "integrator": ")") + integrator + R"("},
+      "elasticity": {"damping": 30},
+      "materials": {"m": {"youngs_modulus": 20000, "poisson_ratio": 0.45, "density": 1000}},
+      "bodies": [{"name": "block", "material": "m", "spacing": 0.005, "shape": {"type": "box", "center": [0, 0, 0], "size": [0.03, 0.02, 0.02]}}],
+      "fixed": [{"region": {"type": "box", "center": [0, 0, -0.0075], "size": [1, 1, 0.006]}}],
+      "loads": [{"region": {"type": "box", "center": [0, 0, 0.0075], "size": [1, 1, 0.006]}, "force": [0.05, 0, 0], "ramp": 0.2}],
+      "outputs": {"particles_vtk": false, "surfaces_vtk": false}})");
+    std::ostringstream log, warn;
+    auto session = run_session(options(dir), log, warn);
+    ASSERT_TRUE(session) << session.error().what();
+    ASSERT_TRUE(session->report.completed) << session->report.failure;
+    EXPECT_EQ(lines(dir / "out" / "reactions.csv"), 1 + 1001) << "a header and ticks 0..1000";
+    std::ifstream in(dir / "out" / "summary.json");
+    const nlohmann::json j = nlohmann::json::parse(in);
+    ASSERT_EQ(j["reactions"].size(), 1u);
+    const nlohmann::json& r = j["reactions"][0];
+    EXPECT_EQ(r["region"], "fixed[0]");
+    EXPECT_EQ(r["particles"], 24) << "the bottom layer, 6 x 4";
+    const double weight = 1000.0 * 0.03 * 0.02 * 0.02 * 9.81;  // the sampled volume is the box's: 96 x (5 mm)^3
+    EXPECT_NEAR(r["final_n"][0].get<double>(), -0.05, 1e-5) << integrator;
+    EXPECT_NEAR(r["final_n"][1].get<double>(), 0.0, 1e-5) << integrator;
+    EXPECT_NEAR(r["final_n"][2].get<double>(), weight, 1e-5) << integrator;
+    EXPECT_GT(r["peak_n"].get<double>(), std::hypot(0.05, weight)) << "it overshoots while the load ramps in";
+    fs::remove_all(dir);
+  }
+}

@@ -1,4 +1,7 @@
-// probes.csv: time, tick, then ux, uy, uz of every probe (displacement from rest, m), one row per tick.
+// probes.csv: time, tick, then ux, uy, uz of every probe (displacement from rest, m), one row per tick;
+// reactions.csv: time, tick, then fx, fy, fz of every fixed region's force on its bodies (N).
+#include <algorithm>
+
 #include "lapsph/app/output.h"
 #include "output_files.h"
 
@@ -37,5 +40,48 @@ Status ProbeCsvWriter::write_row(const BuiltScene& scene, const State& state) {
 
 Status ProbeCsvWriter::on_tick(const BuiltScene& scene, const State& state, const TickFindings&) { return write_row(scene, state); }
 Status ProbeCsvWriter::on_frame(const BuiltScene& scene, const State& state, const TickFindings&) { return write_row(scene, state); }
+
+Expected<std::unique_ptr<ReactionCsvWriter>> ReactionCsvWriter::open(const BuiltScene& scene, const std::string& path) {
+  const Model& m = scene.model;
+  auto w = std::unique_ptr<ReactionCsvWriter>(new ReactionCsvWriter());
+  w->path_ = path;
+  w->out_.open(path, std::ios::trunc);
+  if (!w->out_) return internal_error(path, "cannot open for writing");
+  w->out_ << "time,tick";
+  for (std::size_t r = 0; r < m.fixed_names.size(); ++r) {
+    const std::string& name = m.fixed_names[r];
+    w->out_ << ',' << name << "_fx," << name << "_fy," << name << "_fz";
+    ReactionStats st{.region = name};
+    for (std::int32_t by : m.held_by) st.particles += by == static_cast<std::int32_t>(r) ? 1 : 0;
+    w->stats_.push_back(st);
+  }
+  w->out_ << '\n';
+  return w;
+}
+
+Status ReactionCsvWriter::write_row(const BuiltScene& scene, const State& state, const TickFindings& found) {
+  if (state.tick == last_tick_) return Ok{};
+  last_tick_ = state.tick;
+  std::string row;
+  append_number(row, state_time(scene.model, state));
+  row += ',' + std::to_string(state.tick);
+  for (std::size_t r = 0; r < stats_.size(); ++r) {
+    const Vec3 f = r < found.reactions.size() ? found.reactions[r] : Vec3::Zero();  // zero before the first tick
+    for (int c = 0; c < 3; ++c) row += ',', append_number(row, f[c]);
+    stats_[r].peak = std::max(stats_[r].peak, f.norm());
+    stats_[r].final = f;
+  }
+  row += '\n';
+  out_ << row;
+  if (!out_) return internal_error(path_, "write failed (disk full?)");
+  return Ok{};
+}
+
+Status ReactionCsvWriter::on_tick(const BuiltScene& scene, const State& state, const TickFindings& found) {
+  return write_row(scene, state, found);
+}
+Status ReactionCsvWriter::on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) {
+  return write_row(scene, state, found);
+}
 
 }  // namespace lapsph

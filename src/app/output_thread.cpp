@@ -43,6 +43,7 @@ Status OutputThread::post(const State& state, const TickFindings& found, bool fr
   if (frame) s.contact_points.assign(found.contact_points.begin(), found.contact_points.end());
   s.tool_touches.assign(found.tool_touches.begin(), found.tool_touches.end());
   s.tool_body_impulse.assign(found.tool_body_impulse.begin(), found.tool_body_impulse.end());
+  s.reactions.assign(found.reactions.begin(), found.reactions.end());
   if (scene_.config.task && scene_.config.task->desc.damage.enabled) s.deformation.assign(found.deformation.begin(), found.deformation.end());
   if (s.has_grid) s.grid = *found.contact_grid;
   {
@@ -69,7 +70,7 @@ void OutputThread::run() {
     lock.unlock();
     Status st = Ok{};
     if (!skip) {
-      const TickFindings found{s.contact_points, s.has_grid ? &s.grid : nullptr, s.tool_touches, s.tool_body_impulse, s.deformation};
+      const TickFindings found{s.contact_points, s.has_grid ? &s.grid : nullptr, s.tool_touches, s.tool_body_impulse, s.deformation, s.reactions};
       for (RunObserver* o : observers_) {
         st = s.frame ? o->on_frame(scene_, s.state, found) : o->on_tick(scene_, s.state, found);
         if (!st) break;

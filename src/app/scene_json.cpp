@@ -640,6 +640,7 @@ OutputDesc read_outputs(const std::string& file, const json* j, double haptic_ra
     fail(file, o.at("frame_rate"), "expected a rate that divides simulation.haptic_rate (" + fmt(haptic_rate) +
                                        " Hz) into a whole number of ticks, found " + fmt(d.frame_rate) + " Hz (" + fmt(k) + " ticks)");
   d.probes_csv = o.boolean("probes_csv", d.probes_csv);
+  d.reactions_csv = o.boolean("reactions_csv", d.reactions_csv);
   d.particles_vtk = o.boolean("particles_vtk", d.particles_vtk);
   d.surfaces_vtk = o.boolean("surfaces_vtk", d.surfaces_vtk);
   o.done();

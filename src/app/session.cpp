@@ -99,6 +99,14 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
     observers.push_back(probes.get());
     info.outputs.push_back("probes.csv");
   }
+  std::unique_ptr<ReactionCsvWriter> reactions;
+  if (config.stage_built("reaction_output")) {
+    auto w = ReactionCsvWriter::open(scene, (fs::path(out) / "reactions.csv").string());
+    if (!w) return w.error();
+    reactions = std::move(w.value());
+    observers.push_back(reactions.get());
+    info.outputs.push_back("reactions.csv");
+  }
   // the instruments' recording is read whole before instruments.csv is written (it may be that file)
   std::optional<ReplayDevice> replay;
   const std::string replay_path = options.replay.empty() ? config.haptics.replay : options.replay;
@@ -186,6 +194,7 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
   result.report = run_loop(scene, state, scratch, pool, loop, clock, observers);
   const RunReport& report = result.report;
   probes.reset();  // flush and close probes.csv before the summary says the run is done
+  if (reactions) info.reactions = reactions->stats(), reactions.reset();
   if (instruments) info.instruments = instruments->stats(), instruments.reset();
   info.ended_early = report.ended_early;
   if (live) {

@@ -197,6 +197,10 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   }
   add("probe_output", !cfg.probes.empty() && cfg.outputs.probes_csv,
       cfg.probes.empty() ? "no probes" : (cfg.outputs.probes_csv ? "probes.csv every tick" : "outputs.probes_csv is false"));
+  add("reaction_output", !scene.fixed.empty() && cfg.outputs.reactions_csv,
+      scene.fixed.empty() ? "no fixed regions"
+      : cfg.outputs.reactions_csv ? "reactions.csv every tick: each fixed region's force on its bodies"
+                                  : "outputs.reactions_csv is false");
   add("particle_output", cfg.outputs.particles_vtk, cfg.outputs.particles_vtk ? "VTK series every frame" : "outputs.particles_vtk is false");
   bool any_surface = false;
   for (const BodyInfo& b : cfg.bodies) any_surface |= !b.surface.triangles.empty();
@@ -340,11 +344,18 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
 
   // fixed regions hold their particles along their axes; held along all three, a particle is
   // clamped: inverse mass 0, at rest
+  std::vector<std::int32_t> region_of(static_cast<std::size_t>(m.particle_count()), -1);
   for (const FixedDesc& f : scene.fixed) {
     std::vector<std::int32_t> sel;
     if (Status s = select_or_fail(scene, m, f, sel); !s) return s.error();
-    for (std::int32_t i : sel) m.fixed_axes[i] |= f.axes;
+    for (std::int32_t i : sel) {
+      m.fixed_axes[i] |= f.axes;
+      if (region_of[i] < 0) region_of[i] = static_cast<std::int32_t>(m.fixed_names.size());
+    }
+    m.fixed_names.push_back(f.json_path);
   }
+  for (std::int32_t i = 0; i < m.particle_count(); ++i)
+    if (region_of[i] >= 0) m.held.push_back(i), m.held_by.push_back(region_of[i]);
   for (std::int32_t i = 0; i < m.particle_count(); ++i)
     if (m.fixed_axes[i] == 7) m.clamped[i] = 1, m.inverse_mass[i] = 0.0;
 

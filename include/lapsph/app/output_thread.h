@@ -45,6 +45,7 @@ class OutputThread {
     std::vector<Vec3> contact_points;                               // frames only
     std::vector<std::pair<std::int32_t, std::int32_t>> tool_touches;  // every tick (the task's)
     std::vector<Vec3> tool_body_impulse;                            // every tick (the task's)
+    std::vector<Vec3> reactions;                                    // every tick (reactions.csv)
     std::vector<Mat3> deformation;                                  // every tick when the task scores tissue damage
     SpatialGrid grid;
     bool has_grid = false;

@@ -94,6 +94,7 @@ struct SimulationDesc {
 struct OutputDesc {
   double frame_rate = 50.0;               // Hz of simulated time for frame outputs
   bool probes_csv = true;                 // probes.csv, one row per tick
+  bool reactions_csv = true;              // reactions.csv, one row per tick (scenes with fixed regions)
   bool particles_vtk = true;              // particles.pvd + particles_NNNNNN.vtu per frame
   bool surfaces_vtk = true;               // surfaces.pvd + surfaces_NNNNNN.vtp per frame (organ bodies)
 };

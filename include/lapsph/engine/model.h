@@ -131,6 +131,9 @@ struct Model {
   std::vector<std::int32_t> body_of;    // (n) owning body
   std::vector<std::uint8_t> clamped;    // (n) 1 when inside a fixed region along every axis
   std::vector<std::uint8_t> fixed_axes; // (n) bit a set: held along axis a (7 for clamped particles)
+  std::vector<std::string> fixed_names;  // (fixed regions) as the scene names them: "fixed[k]"
+  std::vector<std::int32_t> held;        // particles held along some axis, increasing
+  std::vector<std::int32_t> held_by;     // (held) the first fixed region that selects each
 
   std::vector<BodyModel> bodies;
   std::vector<LoadModel> loads;

@@ -33,6 +33,10 @@ void drift(const Model& model, double dt, State& state, Scratch& scratch, Thread
 
 // (model.clamped) => (state.position, state.velocity): clamped particles held at rest.
 void apply_constraints(const Model& model, State& state, ThreadPool& pool);
+// (model.held, scratch.force, scratch.volume.sigma) => (scratch.reaction): what each fixed region
+// does to hold its particles, R = -sum of the force on them along their held axes (m a = f + R with
+// a = 0), from the last substep's force (and the split integrator's pressure force)
+void support_reactions(const Model& model, Scratch& scratch);
 
 // Contact (src/engine/contact_grid.cpp, contact.cpp). The grid: (state.position) => (grid).
 void build_grid(const Model& model, const State& state, SpatialGrid& grid);
