@@ -20,6 +20,7 @@ set(LAPSPH_TESTS
   test_energy
   test_extremes
   test_split
+  test_settle
   test_volume
   test_surface
   test_dicom

@@ -30,6 +30,25 @@ const std::string kSecondBody =
 
 }  // namespace
 
+// Settling and tissue-stiff organ contact both take something from the elastic law: without
+// elasticity the build refuses them by field rather than ignoring them.
+TEST(BuildModel, SettleAndTissueContactNeedElasticity) {
+  const std::string off = edit(kBeamScene, "\"materials\"", "\"elasticity\": {\"enabled\": false}, \"materials\"");
+  auto settle = build(edit(off, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -9.81], \"settle\": {\"duration\": 0.1}"));
+  ASSERT_FALSE(settle.ok());
+  EXPECT_EQ(settle.error().path, "simulation.settle");
+  EXPECT_NE(settle.error().message.find("no rest shape to settle to"), std::string::npos) << settle.error().message;
+  auto tissue = build(edit(off, "\"materials\"", "\"contact\": {\"organ_stiffness\": \"tissue\"}, \"materials\""));
+  ASSERT_FALSE(tissue.ok());
+  EXPECT_EQ(tissue.error().path, "contact.organ_stiffness");
+  EXPECT_NE(tissue.error().message.find("give a stiffness in N/m"), std::string::npos) << tissue.error().message;
+  // with elasticity both build, and the model carries the settling in ticks
+  auto on = build(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -9.81], \"settle\": {\"duration\": 0.1, \"damping\": 20}"));
+  ASSERT_TRUE(on.ok()) << on.error().what();
+  EXPECT_EQ(on->model.settle_ticks, 100);
+  EXPECT_EQ(on->model.settle_damping, 20.0);
+}
+
 TEST(BuildModel, BeamParticlesRegionsAndProbe) {
   auto m = build(kBeamScene);
   ASSERT_TRUE(m.ok()) << m.error().what();

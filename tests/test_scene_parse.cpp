@@ -189,6 +189,26 @@ TEST(SceneParse, GravityRamp) {
                "ramp time in s");
 }
 
+// simulation.settle: {"duration": s > 0, "damping": 1/s > 0 [50]}, not with a gravity ramp
+TEST(SceneParse, Settle) {
+  auto with = [](const std::string& v) { return edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -9.81], " + v); };
+  auto s = parse_scene(with(R"("settle": {"duration": 0.4, "damping": 30})"), "beam.json");
+  ASSERT_TRUE(s) << s.error().what();
+  EXPECT_EQ(s->simulation.settle, 0.4);
+  EXPECT_EQ(s->simulation.settle_damping, 30.0);
+  auto d = parse_scene(with(R"("settle": {"duration": 0.2})"), "beam.json");
+  ASSERT_TRUE(d) << d.error().what();
+  EXPECT_EQ(d->simulation.settle_damping, 50.0);
+  EXPECT_EQ(parse_scene(kBeamScene, "beam.json")->simulation.settle, 0.0) << "no settling unless asked";
+  expect_error(with(R"("settle": {"duration": -1})"), "simulation.settle.duration", "settling time in s");
+  expect_error(with(R"("settle": {"damping": 20})"), "simulation.settle.duration", "");
+  expect_error(with(R"("settle": {"duration": 0.1, "damping": 0})"), "simulation.settle.damping", "damping rate in 1/s");
+  expect_error(with(R"("settle": {"duration": 0.1, "dampnig": 20})"), "simulation.settle.dampnig", "");
+  expect_error(with(R"("settle": {"duration": 1000})"), "simulation.settle.duration", "at most 100000 ticks");
+  expect_error(with(R"("settle": 0.4)"), "simulation.settle", "expected an object");
+  expect_error(with(R"("gravity_ramp": 0.1, "settle": {"duration": 0.1})"), "simulation.settle", "use one or the other");
+}
+
 // contact.organ_stiffness: "rigid" (0), "tissue" (kTissue) or N/m per pair, nothing else
 TEST(SceneParse, OrganStiffness) {
   auto with = [](const std::string& v) { return edit(kBeamScene, "\"materials\"", "\"contact\": {\"organ_stiffness\": " + v + "}, \"materials\""); };

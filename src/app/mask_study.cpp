@@ -24,6 +24,7 @@ Expected<MaskStudy> run_mask_study(const SceneDesc& scene, int threads, double f
     if (!built) return built.error();
     const Model* model = &built->model;
     State state = initial_state(*model);
+    if (TickFailure f; !settle(*model, state, pool, f)) return bad_input(scene.file, "simulation.settle", f.message);
     Scratch scratch = make_scratch(*model);
     const std::shared_ptr<RigidWorld> rigid = RigidWorld::create(*model);
     std::vector<Vec3>& force = mask ? study.with_mask : study.without_mask;

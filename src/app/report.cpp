@@ -33,6 +33,9 @@ std::string describe_model(const BuiltScene& scene) {
     s << "probe " << p.name << ": particle " << p.particle << ", " << p.distance << " m from the point\n";
   s << "time: tick " << m.tick_dt << " s (" << 1.0 / m.tick_dt << " Hz), " << config.ticks_total << " ticks, a frame every "
     << config.ticks_per_frame << " ticks\n";
+  if (m.settle_ticks > 0)
+    s << "settle: " << m.settle_ticks << " ticks before tick 0 under whole gravity, instruments at their pose at time 0, damping "
+      << m.settle_damping << " 1/s (a mode of f Hz gets the damping ratio " << m.settle_damping << " / (4 pi f)); then the clock restarts at rest\n";
   const int cfl_substeps = std::isfinite(config.rest_stable_dt) ? static_cast<int>(std::ceil(m.tick_dt / config.rest_stable_dt - 1e-9)) : 1;
   s << "substeps: " << std::max(m.min_substeps_per_tick, cfl_substeps) << " per tick at rest (" << m.min_substeps_per_tick
     << " from max_substep; stable step at rest " << config.rest_stable_dt << " s at CFL " << m.cfl << "), "

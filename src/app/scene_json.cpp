@@ -223,6 +223,17 @@ SimulationDesc read_simulation(const std::string& file, const json* j) {
   }
   d.gravity = o.vec3("gravity", d.gravity);
   d.gravity_ramp = o.non_negative("gravity_ramp", "ramp time in s", d.gravity_ramp);
+  if (const json* settle = o.get("settle")) {
+    Obj so(file, *settle, "simulation.settle");
+    d.settle = so.positive("duration", "settling time in s");
+    if (d.settle * d.haptic_rate > 100000.0)
+      fail(file, so.at("duration"), "expected at most 100000 ticks of settling, found " + fmt(d.settle) + " s at " + fmt(d.haptic_rate) + " Hz");
+    d.settle_damping = so.positive("damping", "damping rate in 1/s", d.settle_damping);
+    so.done();
+    if (d.gravity_ramp > 0.0)
+      fail(file, o.at("settle"), "settling rests the bodies under whole gravity before time 0; a gravity_ramp would take the "
+                                 "gravity away again at time 0: use one or the other");
+  }
   d.cfl = o.positive("cfl", "Courant number", d.cfl);
   if (d.cfl > 1.0) fail(file, o.at("cfl"), "expected a Courant number in (0, 1], found " + fmt(d.cfl));
   d.step_policy = static_cast<StepPolicy>(o.choice("step_policy", {"adapt", "refuse"}, 0));

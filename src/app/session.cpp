@@ -14,6 +14,7 @@
 #include "lapsph/app/progress.h"
 #include "lapsph/app/scene_json.h"
 #include "lapsph/app/task.h"
+#include "lapsph/engine/step.h"
 #include "lapsph/render/image.h"
 #include "lapsph/render/render.h"
 #include "lapsph/version.h"
@@ -84,6 +85,7 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
       options.threads ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   ThreadPool pool(result.threads);
   State state = initial_state(model);
+  if (TickFailure f; !settle(model, state, pool, f)) return bad_input(options.scene, "simulation.settle", f.message);
   Scratch scratch = make_scratch(model);
   result.warnings = config.warnings;
 

@@ -15,6 +15,7 @@
 
 #include "lapsph/app/loop.h"
 #include "lapsph/app/scene_json.h"
+#include "lapsph/engine/step.h"
 #include "lapsph/render/image.h"
 
 namespace fs = std::filesystem;
@@ -58,6 +59,10 @@ Run run_scene(const BuiltScene& built, int threads, RunObserver& observer) {
   State s = initial_state(model);
   Scratch w = make_scratch(model);
   ThreadPool pool(threads);
+  if (TickFailure f; !settle(model, s, pool, f)) {  // before the clock: settling is set-up, not the run
+    r.failure = f.message;
+    return r;
+  }
   SteadyClock clock;
   const auto t0 = std::chrono::steady_clock::now();
   r.report = run_loop(built, s, w, pool, {built.config.ticks_total, false}, clock, {&observer});

@@ -32,6 +32,10 @@ void mark_surface(Model& m) {
 }  // namespace
 
 Status build_contact(const SceneDesc& scene, Model& m, RunConfig& cfg) {
+  if (scene.contact.organ_stiffness == ContactDesc::kTissue && !m.elastic.enabled)
+    return bad_input(scene.file, "contact.organ_stiffness",
+                     "\"tissue\" takes each body's contact stiffness from its elastic law, and elasticity.enabled is false: "
+                     "give a stiffness in N/m, or \"rigid\"");
   for (const InstrumentDesc& d : scene.instruments) {
     Expected<InstrumentModel> tool = build_instrument(scene.file, d);
     if (!tool) return tool.error();

@@ -272,6 +272,8 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   cfg.haptics = scene.haptics;
   m.gravity = scene.simulation.gravity;
   m.gravity_ramp = scene.simulation.gravity_ramp;
+  m.settle_ticks = static_cast<int>(std::lround(scene.simulation.settle * scene.simulation.haptic_rate));
+  m.settle_damping = scene.simulation.settle_damping;
   m.integrator = scene.simulation.integrator;
   m.implicit_tolerance = scene.simulation.implicit_tolerance;
   m.implicit_max_iterations = scene.simulation.implicit_max_iterations;
@@ -415,6 +417,10 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
                      "the stable step at rest, " + num(cfg.rest_stable_dt) + " s, would need more than 20000 substeps per tick; "
                      "use a softer material, a coarser spacing or a lower haptic_rate");
 
+  if (m.settle_ticks > 0 && !m.elastic.enabled)
+    return bad_input(scene.file, "simulation.settle",
+                     "settling rests elastic bodies on their supports; with elasticity.enabled false the bodies only fall "
+                     "(damped), so there is no rest shape to settle to");
   if (Status st = build_contact(scene, m, cfg); !st) return st.error();
   if (const CameraDesc& cam = scene.render.camera; cam.kind == CameraDesc::kLaparoscope && !cam.instrument.empty()) {
     const bool named = std::any_of(m.instruments.begin(), m.instruments.end(), [&](const InstrumentModel& t) { return t.name == cam.instrument; });

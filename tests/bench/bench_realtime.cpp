@@ -36,8 +36,12 @@ struct Run {
 // Steps a model as the loop does and reports wall time per simulated time.
 void step_and_report(benchmark::State& st, const Model& m, RigidWorld* rigid, int threads) {
   State s = initial_state(m);
-  Scratch w = make_scratch(m);
   ThreadPool pool(threads);
+  if (TickFailure f; !settle(m, s, pool, f)) {  // as `lapsph run` starts: settled, when the scene says so
+    st.SkipWithError(f.message.c_str());
+    return;
+  }
+  Scratch w = make_scratch(m);
   std::int64_t ticks = 0;
   for (auto _ : st) {
     const Controls c = scripted_controls(m, state_time(m, s));
@@ -56,6 +60,10 @@ void step_and_report(benchmark::State& st, const Model& m, RigidWorld* rigid, in
       w.volume.iterations_total > 0 ? static_cast<double>(w.volume.iterations_total) /
                                           static_cast<double>(w.timers.calls[static_cast<int>(StageId::kVolumeSolve)])
                                     : 0.0;
+  // where a tick's time goes: ms per tick in the three costly stages
+  for (auto [id, name] : {std::pair{StageId::kElasticity, "elastic_ms"}, std::pair{StageId::kVolumeSolve, "volume_ms"},
+                          std::pair{StageId::kContact, "contact_ms"}})
+    st.counters[name] = ticks ? 1e3 * w.timers.seconds[static_cast<int>(id)] / static_cast<double>(ticks) : 0.0;
   // seconds per tick over tick_dt: benchmark's own time per iteration, as a ratio
   st.counters["ms_per_sim_ms"] = benchmark::Counter(static_cast<double>(ticks) * m.tick_dt,
                                                     benchmark::Counter::kIsRate | benchmark::Counter::kInvert);

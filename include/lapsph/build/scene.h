@@ -86,6 +86,8 @@ struct SimulationDesc {
   int implicit_max_iterations = 100;  // split: CG iterations per substep at most
   Vec3 gravity = Vec3(0.0, 0.0, -9.81);   // m/s^2
   double gravity_ramp = 0.0;              // s: gravity grows linearly from zero over this long
+  double settle = 0.0;                    // s stepped before time 0 to rest under gravity (0: none)
+  double settle_damping = 50.0;           // 1/s: mass damping while settling
   double cfl = 0.3;                       // stable dt = cfl * spacing / p-wave speed (times the measured scale)
   StabilityGuard stability = StabilityGuard::kAuto;  // where the guard's limit comes from
   StepPolicy step_policy = StepPolicy::kAdapt;

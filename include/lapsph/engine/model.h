@@ -122,6 +122,8 @@ struct Model {
   int implicit_max_iterations = 100;  // kSplit: CG iterations per substep at most
   Vec3 gravity = Vec3::Zero();      // m/s^2
   double gravity_ramp = 0.0;        // s: gravity grows linearly from zero over this long (0: whole from the start)
+  int settle_ticks = 0;             // ticks stepped before tick 0, to rest under gravity (src/engine/settle.cpp)
+  double settle_damping = 0.0;      // 1/s: the mass damping while settling
 
   // particles (n = rest_position.size())
   std::vector<Vec3> rest_position;      // (n) X, m

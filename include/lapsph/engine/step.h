@@ -17,6 +17,13 @@ class RigidWorld;  // include/lapsph/engine/rigid.h
 void step_tick(const Model& model, const Controls& controls, State& state, Scratch& scratch,
                ThreadPool& pool, RigidWorld* rigid);
 
+// Settling before tick 0 (src/engine/settle.cpp): Model::settle_ticks ticks with whole gravity, the
+// instruments at their pose at time 0 and mass damping Model::settle_damping, then the clock back
+// at tick 0 and the velocities as they were. Nothing when settle_ticks is 0. False, with the
+// failure (its message names simulation.settle), when the settling blew up.
+// (model, state) => (state)
+bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& failure);
+
 // Stage functions, one file each; each comment says what it reads and what it writes.
 
 // (model, controls, state.velocity) => (scratch.force): gravity, distributed loads, damping -c m v.

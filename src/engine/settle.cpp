@@ -1,0 +1,41 @@
+// Stage: settling before tick 0 (simulation.settle).
+//
+// An organ is built in its CT shape, which is its shape in the scanner, not at rest under the
+// scene's gravity and supports: released at tick 0 it would drop and ring for a second or more,
+// and a trainee's first touch would meet a vibrating liver. Settling steps the model for
+// Model::settle_ticks ticks first, with
+//   - whole gravity (no ramp: the scene refuses settle with gravity_ramp),
+//   - the instruments held at their pose at time 0,
+//   - mass-proportional damping at Model::settle_damping, which damps the slow (sag and bending)
+//     modes that ring longest: a mode of angular frequency w gets the damping ratio c / (2 w),
+// and then restarts the clock at tick 0 with the bodies' initial velocities. The run starts
+// from the settled shape, so its probes and forces measure what the instruments do.
+#include "lapsph/engine/rigid.h"
+#include "lapsph/engine/step.h"
+
+namespace lapsph {
+
+bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& failure) {
+  if (model.settle_ticks <= 0) return true;
+  Model settling = model;
+  settling.elastic.settings.damping = model.settle_damping;
+  settling.gravity_ramp = 0.0;
+  const std::shared_ptr<RigidWorld> rigid = RigidWorld::create(settling);  // null without instruments
+  Scratch scratch = make_scratch(settling);
+  const Controls hold = scripted_controls(settling, 0.0);
+  const State start = state;
+  for (int k = 0; k < model.settle_ticks; ++k) {
+    step_tick(settling, hold, state, scratch, pool, rigid.get());
+    if (scratch.failure.failed) {
+      failure = scratch.failure;
+      failure.message = "simulation.settle: at settling tick " + std::to_string(k) + " of " + std::to_string(model.settle_ticks) + ": " +
+                        failure.message;
+      return false;
+    }
+  }
+  state.tick = 0;
+  state.velocity = start.velocity;  // at rest, or the bodies' initial velocities
+  return true;
+}
+
+}  // namespace lapsph
