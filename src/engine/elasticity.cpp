@@ -72,12 +72,13 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
       const Mat3 F = Mat3::Identity() + displacement_gradient(e, w.displacement, i) * e.correction[i];
+      const Mat3 C = F.transpose() * F;  // formed once: the law, the step's modulus and the check read it
       const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
       // near or past inversion: the law at the clamped stretches plus the linear continuation
       double modulus = 0.0;
       Mat3 P;
       if (split) {
-        const SplitStress sp = split_stress(law, F, measure);
+        const SplitStress sp = split_stress(law, F, C, measure);
         const Mat3 gradient = volume_measure_gradient(volume_measure(law), F);
         const ClampedDeformation clamped = clamp_deformation(F, e.settings.inversion_clamp, law.rest_wave_modulus());
         if (!clamped.clamped) {
@@ -97,7 +98,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       w.piola_b[i] = padded(P * e.correction[i]);
       w.wave_modulus[i] = modulus;
       const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
-      w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && strain(F, StrainMeasure::kGreen).norm() < kAbsurdStrain);
+      w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).norm() < kAbsurdStrain);
     }
   }, ThreadPool::kHeavyGrain);
 

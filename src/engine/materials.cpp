@@ -21,15 +21,25 @@ std::string pa(double v) {
 // eta of eq. 10 and its derivative with respect to tr(eps)
 double organ_eta(const MaterialLaw& law, double tr) { return 4.0 * law.l1 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr) + 4.0 * law.l2; }
 double organ_eta_slope(const MaterialLaw& law, double tr) { return 8.0 * law.l1 * law.l3 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr); }
+// both from one exponential
+struct OrganEta {
+  double eta, slope;
+};
+OrganEta organ_eta_and_slope(const MaterialLaw& law, double tr) {
+  const double grow = 4.0 * law.l1 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr);
+  return {grow + 4.0 * law.l2, 2.0 * law.l3 * grow};
+}
 
 constexpr double kMinJ = 0.05;
 
 // The stable step of a total-Lagrangian scheme is set by the reference tangent dP/dF, which for
 // S = C(eps) eps grows like the square of the largest stretch, plus the initial-stress term |S|:
 // a cheap, slightly conservative estimate from the diagonal of C = F^T F.
+double reference_wave_modulus_of_c(double material_tangent, const Mat3& C, const Mat3& S) {
+  return material_tangent * std::max(1.0, C.diagonal().maxCoeff()) + S.norm();
+}
 double reference_wave_modulus(double material_tangent, const Mat3& F, const Mat3& S) {
-  const double stretch2 = (F.transpose() * F).diagonal().maxCoeff();
-  return material_tangent * std::max(1.0, stretch2) + S.norm();
+  return reference_wave_modulus_of_c(material_tangent, F.transpose() * F, S);
 }  // the hyperelastic law is evaluated at J >= kMinJ (inversion guard)
 
 }  // namespace
@@ -195,6 +205,10 @@ Mat3 volume_measure_gradient(VolumeMeasure kind, const Mat3& F) {
 }
 
 SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure) {
+  return split_stress(law, F, F.transpose() * F, measure);
+}
+
+SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure) {
   // the paper's strain has tr eps = 2 tr E exactly (tr G G^T = tr G^T G), so its volumetric part is
   // a function of tr E too, with the chain factor c
   const double c = measure == StrainMeasure::kPaper ? 2.0 : 1.0;
@@ -202,25 +216,24 @@ SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
   SplitStress out;
   switch (law.model) {
     case MaterialModel::kHookean: {  // S = lambda tr(eps) I + 2 mu eps
-      const double t = c * volume_measure_value(VolumeMeasure::kGreenTrace, F);
+      const double t = c * 0.5 * (C.trace() - 3.0);  // c tr E
       out.pressure = c * law.lambda * t;
       out.tangent = std::max(c * c * law.lambda, floor);
-      out.rest = 2.0 * law.mu * strain(F, measure);
-      out.rest_wave_modulus = reference_wave_modulus(2.0 * c * law.mu, F, out.rest + out.pressure * Mat3::Identity());
+      out.rest = 2.0 * law.mu * (measure == StrainMeasure::kGreen ? Mat3(0.5 * (C - Mat3::Identity())) : strain(F, measure));
+      out.rest_wave_modulus = reference_wave_modulus_of_c(2.0 * c * law.mu, C, out.rest + out.pressure * Mat3::Identity());
       return out;
     }
     case MaterialModel::kOrganPaper: {  // S = eta(tr eps) tr(eps) I + 2 mu eps, eqs. 8-10
-      const double t = c * volume_measure_value(VolumeMeasure::kGreenTrace, F);
-      const double eta = organ_eta(law, t);
-      out.pressure = c * eta * t;
-      out.tangent = std::max(c * c * (eta + t * organ_eta_slope(law, t)), floor);
-      out.rest = 2.0 * law.mu * strain(F, measure);
-      out.rest_wave_modulus = reference_wave_modulus(2.0 * c * law.mu, F, out.rest + out.pressure * Mat3::Identity());
+      const double t = c * 0.5 * (C.trace() - 3.0);
+      const OrganEta eta = organ_eta_and_slope(law, t);
+      out.pressure = c * eta.eta * t;
+      out.tangent = std::max(c * c * (eta.eta + t * eta.slope), floor);
+      out.rest = 2.0 * law.mu * (measure == StrainMeasure::kGreen ? Mat3(0.5 * (C - Mat3::Identity())) : strain(F, measure));
+      out.rest_wave_modulus = reference_wave_modulus_of_c(2.0 * c * law.mu, C, out.rest + out.pressure * Mat3::Identity());
       return out;
     }
     case MaterialModel::kOrganHyperelastic: {  // the isochoric terms explicit, K/2 (J - 1)^2 implicit
       const Mat3 I = Mat3::Identity();
-      const Mat3 C = F.transpose() * F;
       const double detF = F.determinant();
       const double J = std::max(detF, kMinJ);
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);

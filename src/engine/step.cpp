@@ -212,7 +212,7 @@ Scratch make_scratch(const Model& model) {
     v.normal.assign(n, Vec4::Zero());
     v.c.assign(model.elastic.neighbor.size(), Vec4f::Zero());
     v.e.assign(model.elastic.neighbor.size(), Vec4f::Zero());
-    v.q.assign(n, Vec4::Zero()), v.y.assign(n, Vec4::Zero()), v.velocity.assign(n, Vec4::Zero());
+    v.q.assign(n, Vec4::Zero()), v.y.assign(n, Vec4f::Zero()), v.velocity.assign(n, Vec4f::Zero());
     v.direction_velocity.assign(n, Vec4f::Zero());
     for (auto* a : {&v.diagonal_mass, &v.diagonal, &v.sigma, &v.r, &v.z, &v.p, &v.Ap}) a->assign(n, 0.0);
   }

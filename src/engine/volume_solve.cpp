@@ -17,7 +17,6 @@
 // bits for any thread count.
 #include <algorithm>
 #include <cmath>
-#include <type_traits>
 
 #include "lapsph/engine/elastic.h"
 
@@ -68,42 +67,47 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   const std::int64_t n = m.particle_count();
   const auto& nb = e.neighbor_begin;
 
-  // the velocity change per unit dt that pressures p cause: M^-1 f_vol(p)
-  // (held along held axes, and along the instrument's normal where it pushes: M^-1 (I - n n^T))
-  auto velocity_of = [&](const std::vector<double>& p, std::int64_t k) {
-    const Vec4 y = v.inverse_mass[k].cwiseProduct(volumetric_force4(e, v, p, k));
+  // M^-1 f of a volumetric force f, held along held axes, and along the instrument's normal where it
+  // pushes: M^-1 (I - n n^T) f
+  auto held_velocity = [&](const Vec4& f, std::int64_t k) {
+    const Vec4 y = v.inverse_mass[k].cwiseProduct(f);
     const Vec4& nk = v.normal[k];
     return (nk.array() == 0.0).all() ? y : Vec4(y - y.dot(nk) * nk);
   };
-  // (J y)_i = sum_j c_ij . (y_j - y_i), two sums (even and odd pairs) for the adds' latency; in the
-  // precision of y: double for the right-hand side, float for the iterations' directions, whose
-  // rounding (1e-7) is far below the solve's tolerance, and which halves the bytes each pair reads
-  auto divergence = [&](const auto& y, std::int64_t i) {
-    using V = std::decay_t<decltype(y[0])>;
-    using Scalar = typename V::Scalar;
-    V d0 = V::Zero(), d1 = V::Zero();
-    const V yi = y[i];
+  // (J y)_i = sum_j c_ij . (y_j - y_i), two sums (even and odd pairs) for the adds' latency, in float:
+  // the rounding (1e-7 of the velocities) is far below the solve's tolerance, and a pair reads half
+  // the bytes
+  auto divergence = [&](const std::vector<Vec4f>& y, std::int64_t i) {
+    Vec4f d0 = Vec4f::Zero(), d1 = Vec4f::Zero();
+    const Vec4f yi = y[i];
     std::int32_t a = nb[i];
     for (; a + 1 < nb[i + 1]; a += 2) {
-      d0 += v.c[a].template cast<Scalar>().cwiseProduct(y[e.neighbor[a]] - yi);
-      d1 += v.c[a + 1].template cast<Scalar>().cwiseProduct(y[e.neighbor[a + 1]] - yi);
+      d0 += v.c[a].cwiseProduct(y[e.neighbor[a]] - yi);
+      d1 += v.c[a + 1].cwiseProduct(y[e.neighbor[a + 1]] - yi);
     }
-    if (a < nb[i + 1]) d0 += v.c[a].template cast<Scalar>().cwiseProduct(y[e.neighbor[a]] - yi);
+    if (a < nb[i + 1]) d0 += v.c[a].cwiseProduct(y[e.neighbor[a]] - yi);
     return static_cast<double>((d0 + d1).sum());
   };
+  // the velocity after the kick; a particle the instrument pushed moves with the instrument along its
+  // normal: as the contact left it, not as the explicit kick would take it into the instrument
+  auto kicked_velocity = [&](std::int64_t k) {
+    Vec4 u;
+    u << s.velocity[k], 0.0;
+    const Vec4& nk = v.normal[k];
+    if (!nk.isZero()) u -= ((dt * m.inverse_mass[k]) * w.force[k]).dot(nk.head<3>()) * nk;
+    return u;
+  };
 
-  // from sigma0, the current pressure: u = v* + dt M^-1 f_vol(sigma0), and the Jacobi diagonal
+  // from sigma0, the current pressure: y = v* + dt M^-1 f_vol(sigma0), and the Jacobi diagonal
   for_particles(pool, n, [&](std::int64_t k) {
     v.sigma[k] = v.pressure[k];
     v.diagonal[k] = e.volume[k] / v.tangent[k] + dt * dt * v.diagonal_mass[k];
-    // a particle the instrument pushed moves with the instrument along its normal: as the contact
-    // left it, not as the explicit kick would take it into the instrument
-    v.velocity[k] << s.velocity[k], 0.0;
-    const Vec4& nk = v.normal[k];
-    if (!nk.isZero()) v.velocity[k] -= ((dt * m.inverse_mass[k]) * w.force[k]).dot(nk.head<3>()) * nk;
+    const Vec4 f = volumetric_force4(e, v, v.pressure, k);  // of sigma0 (sigma's neighbours are not all set yet)
+    const Vec4 u = kicked_velocity(k);
+    v.velocity[k] = u.cast<float>();
+    v.y[k] = (u + dt * held_velocity(f, k)).cast<float>();
   });
-  for_particles(pool, n, [&](std::int64_t k) { v.y[k] = v.velocity[k] + dt * velocity_of(v.sigma, k); });
-  // r = b - A sigma0 = dt V J u (the V k^-1 sigma0 terms cancel), b = V k^-1 sigma0 + dt V J v*
+  // r = b - A sigma0 = dt V J y (the V k^-1 sigma0 terms cancel), b = V k^-1 sigma0 + dt V J v*
   double bz = 0.0;
   double rz = blocked_sum(pool, n, v.partial, v.partial2, bz, [&](std::int64_t i, double& b_part) {
     const double Vi = e.volume[i];
@@ -120,7 +124,9 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   int it = 0;
   double unused = 0.0;
   for (; it < m.implicit_max_iterations && rz > tol2 * bz; ++it) {
-    for_particles(pool, n, [&](std::int64_t k) { v.direction_velocity[k] = velocity_of(v.p, k).cast<float>(); });
+    for_particles(pool, n, [&](std::int64_t k) {
+      v.direction_velocity[k] = held_velocity(volumetric_force4(e, v, v.p, k), k).cast<float>();
+    });
     const double pAp = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
       const double Vi = e.volume[i];
       const double Ap = Vi * v.p[i] / v.tangent[i] - dt * dt * Vi * divergence(v.direction_velocity, i);

@@ -118,6 +118,8 @@ struct SplitStress {
   double rest_wave_modulus = 0.0;  // the explicit part's p-wave modulus, Pa (sets the split step)
 };
 SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure);
+// ... with C = F^T F already formed (the force pass forms it once per particle)
+SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure);
 
 // The volume measure t of F and dt/dF.
 double volume_measure_value(VolumeMeasure kind, const Mat3& F);

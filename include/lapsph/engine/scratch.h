@@ -77,7 +77,7 @@ struct VolumeSolveScratch {
   std::vector<double> diagonal_mass; // (n) V_i^2 sum_k |dt_i/dx_k|^2 / m_k: the dt^2 part of the Jacobi diagonal
   std::vector<double> diagonal;      // (n) Jacobi preconditioner
   std::vector<double> sigma, r, z, p, Ap;  // (n) conjugate gradients
-  std::vector<Vec4> y, velocity;     // (n) M^-1 f_vol of a pressure field; the velocity after the kick, padded
+  std::vector<Vec4f> y, velocity;    // (n) the velocity with sigma0's force; the velocity after the kick (float, padded)
   std::vector<Vec4f> direction_velocity;  // (n) M^-1 f_vol of the search direction p (float, see volume_solve.cpp)
   std::vector<double> partial, partial2;  // per reduction block
   int iterations_last_tick = 0;      // over the tick's substeps
