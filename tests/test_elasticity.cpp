@@ -261,3 +261,25 @@ TEST(UniaxialCube, LiverTractionMatchesTheTable) {
     EXPECT_LT(std::abs(top.y()), 1e-9 * std::abs(right.x()));
   }
 }
+
+// The named laws on the same SPH cube, in tension and compression: the traction across the mid-plane
+// of the affine uniaxial state is the law's P11 to 1e-6 (the flux is exact for an affine state, as
+// above), and the law's P11 is its closed form (test_materials), so the SPH cube carries it too.
+TEST(UniaxialCube, NamedLawsCarryTheirUniaxialStress) {
+  const double dx = 0.005, side = 12 * dx;
+  for (const std::string law_text : {std::string(R"({"model": "neo_hookean", "youngs_modulus": 10000, "poisson_ratio": 0.49, "density": 1000})"),
+                                     std::string(R"({"model": "mooney_rivlin", "c10": 2000, "c01": 500, "bulk_modulus": 250000, "density": 1000})"),
+                                     std::string(R"({"model": "st_venant_kirchhoff", "youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})")}) {
+    Block b = make_block(12, 12, 12, dx, law_text);
+    const MaterialLaw& law = b.model.elastic.laws[0];
+    for (double a : {0.85, 1.15}) {
+      const Uniaxial u = uniaxial(law, a);
+      Scratch w = forces_at(b.model, affine(b.model, u.F));
+      Vec3 right = Vec3::Zero();
+      for (int i = 0; i < b.model.particle_count(); ++i)
+        if (b.model.rest_position[i].x() > 0) right += w.force[i];
+      const double P11 = -right.x() / (side * side);
+      EXPECT_NEAR(P11, u.P11, 1e-6 * std::abs(u.P11)) << law_text << " at a = " << a;
+    }
+  }
+}

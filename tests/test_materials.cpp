@@ -231,3 +231,77 @@ TEST(InversionClamp, TheCompressedDirectionPushesBackThroughInversionForEveryLaw
   EXPECT_GT(normal_stress(cases[1].law, Vec3(0.5, 0.5, 0.5), 0.0), 0.0) << "the paper law as written pulls in";
   EXPECT_LT(normal_stress(cases[1].law, Vec3(0.5, 0.5, 0.5), 0.6), 0.0) << "clamped, it pushes back";
 }
+
+// The named laws a biomechanics user expects. Neo-Hookean from E and nu, Mooney-Rivlin from its
+// constants, both with U(J) = K/4 (J^2 - 1 - 2 ln J).
+namespace {
+MaterialLaw neo_hookean(double E, double nu) {
+  MaterialDesc d;
+  d.model = MaterialModel::kNeoHookean;
+  d.c10 = E / (4.0 * (1.0 + nu)), d.bulk_modulus = E / (3.0 * (1.0 - 2.0 * nu)), d.density = 1000;
+  return material_law(d);
+}
+MaterialLaw mooney_rivlin(double c10, double c01, double K) {
+  MaterialDesc d;
+  d.model = MaterialModel::kMooneyRivlin;
+  d.c10 = c10, d.c01 = c01, d.bulk_modulus = K, d.density = 1000;
+  return material_law(d);
+}
+}  // namespace
+
+// Uniaxial stress, tension and compression, against the incompressible closed forms
+//   neo-Hookean    P11 = 2 c10 (a - a^-2)
+//   Mooney-Rivlin  P11 = 2 (a - a^-2) (c10 + c01 / a)
+// The laws here are compressible with K = 500 mu (nu = 0.499) and K = 1000 mu: the lateral stretch
+// then leaves J within 0.1 % of 1, and the stress within 1 % of the incompressible value (the bar).
+TEST(Materials, NamedLawsMatchTheirUniaxialClosedForms) {
+  const MaterialLaw nh = neo_hookean(10000, 0.499), mr = mooney_rivlin(2000, 500, 1000 * 2 * 2500);
+  EXPECT_NEAR(nh.rest_shear_modulus(), 10000 / (2 * 1.499), 1e-9);
+  EXPECT_NEAR(mr.rest_shear_modulus(), 5000, 1e-9);
+  for (double a : {0.8, 0.9, 0.97, 1.03, 1.1, 1.25}) {
+    const Uniaxial u = uniaxial(nh, a), v = uniaxial(mr, a);
+    const double nh_closed = 2 * nh.c10 * (a - 1 / (a * a));
+    const double mr_closed = 2 * (a - 1 / (a * a)) * (mr.c10 + mr.c01 / a);
+    EXPECT_NEAR(u.P11, nh_closed, 0.01 * std::abs(nh_closed)) << "neo-Hookean at a = " << a;
+    EXPECT_NEAR(v.P11, mr_closed, 0.01 * std::abs(mr_closed)) << "Mooney-Rivlin at a = " << a;
+    EXPECT_NEAR(u.J, 1.0, 1e-3);
+    EXPECT_NEAR(v.J, 1.0, 1e-3);
+  }
+}
+
+// Both are hyperelastic: S = 2 dW/dC, so P is the derivative of W (central differences), also at a
+// strongly compressed F; and they are stress-free at rest.
+TEST(Materials, NamedLawsStressIsTheDerivativeOfTheEnergy) {
+  for (const MaterialLaw& law : {neo_hookean(10000, 0.45), mooney_rivlin(2000, 500, 50000)}) {
+    EXPECT_LT(second_piola_stress(law, Mat3::Identity(), StrainMeasure::kGreen).norm(), 1e-9);
+    Mat3 squeezed = kGeneralF;
+    squeezed.col(0) *= 0.4;
+    for (const Mat3& F : {kGeneralF, squeezed}) {
+      const Mat3 P = F * second_piola_stress(law, F, StrainMeasure::kGreen);
+      const Mat3 Pn = numerical_piola(law, F);
+      EXPECT_LT((P - Pn).norm(), 1e-6 * P.norm()) << "law " << static_cast<int>(law.model);
+    }
+  }
+}
+
+// Laterally confined compression F = diag(a, 1, 1): a law that resists inversion pushes back harder
+// the further it is squeezed, all the way; St.Venant-Kirchhoff's nominal stress turns back towards zero
+// (it reaches zero at a = 0: the collapse its name is known for), so that is a material collapse, not
+// a step too long.
+TEST(Materials, NeoHookeanResistsInversionWhereStVenantKirchhoffCollapses) {
+  const MaterialLaw nh = neo_hookean(10000, 0.3), mr = mooney_rivlin(2000, 500, 20000), svk = hookean(10000, 0.3);
+  auto P11 = [](const MaterialLaw& law, double a) {
+    const Mat3 F = Vec3(a, 1, 1).asDiagonal();
+    return (F * second_piola_stress(law, F, StrainMeasure::kGreen))(0, 0);
+  };
+  for (double a = 0.95; a > 0.1; a -= 0.05) {
+    EXPECT_LT(P11(nh, a), P11(nh, a + 0.05)) << "a = " << a;
+    EXPECT_LT(P11(mr, a), P11(mr, a + 0.05)) << "a = " << a;
+  }
+  EXPECT_GT(P11(svk, 0.2), P11(svk, 0.6)) << "St.Venant-Kirchhoff softens past a = 1/sqrt(3)";
+  // the energy to squeeze from a = 0.5 to 0.1: neo-Hookean's grows 8x (without bound as a -> 0),
+  // St.Venant-Kirchhoff's 1.7x (it tends to a finite value at a = 0)
+  auto W = [](const MaterialLaw& law, double a) { return strain_energy_density(law, Mat3(Vec3(a, 1, 1).asDiagonal()), StrainMeasure::kGreen); };
+  EXPECT_GT(W(nh, 0.1), 5 * W(nh, 0.5));
+  EXPECT_LT(W(svk, 0.1), 2 * W(svk, 0.5));
+}

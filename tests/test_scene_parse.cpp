@@ -209,6 +209,32 @@ TEST(SceneParse, Settle) {
   expect_error(with(R"("gravity_ramp": 0.1, "settle": {"duration": 0.1})"), "simulation.settle", "use one or the other");
 }
 
+// The named laws: neo_hookean from E and nu, mooney_rivlin from c10, c01 and K, st_venant_kirchhoff
+// (hookean under its own name); an unstable set of constants is refused by its key.
+TEST(SceneParse, NamedLaws) {
+  auto with = [](const std::string& law) {
+    return edit(kBeamScene, R"({"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000})", law);
+  };
+  auto nh = parse_scene(with(R"({"model": "neo_hookean", "youngs_modulus": 12000, "poisson_ratio": 0.4, "density": 1000})"), "beam.json");
+  ASSERT_TRUE(nh) << nh.error().what();
+  EXPECT_EQ(nh->materials[0].model, MaterialModel::kNeoHookean);
+  EXPECT_NEAR(nh->materials[0].c10, 12000 / (4 * 1.4), 1e-9);
+  EXPECT_NEAR(nh->materials[0].bulk_modulus, 12000 / (3 * 0.2), 1e-6);
+  auto mr = parse_scene(with(R"({"model": "mooney_rivlin", "c10": 2000, "c01": 500, "bulk_modulus": 2e5, "density": 1000})"), "beam.json");
+  ASSERT_TRUE(mr) << mr.error().what();
+  EXPECT_EQ(mr->materials[0].model, MaterialModel::kMooneyRivlin);
+  EXPECT_EQ(mr->materials[0].c01, 500.0);
+  auto svk = parse_scene(with(R"({"model": "st_venant_kirchhoff", "youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})"), "beam.json");
+  ASSERT_TRUE(svk) << svk.error().what();
+  EXPECT_EQ(svk->materials[0].model, MaterialModel::kHookean);
+  expect_error(with(R"({"model": "neo_hookean", "poisson_ratio": 0.4, "density": 1000})"), "materials.soft.youngs_modulus", "");
+  expect_error(with(R"({"model": "neo_hookean", "youngs_modulus": 1e4, "poisson_ratio": 0.5, "density": 1000})"), "materials.soft.poisson_ratio",
+               "expected a Poisson ratio in (-1, 0.5)");
+  expect_error(with(R"({"model": "mooney_rivlin", "c10": 100, "c01": -300, "bulk_modulus": 2e5, "density": 1000})"), "materials.soft.c10",
+               "unstable in shear");
+  expect_error(with(R"({"model": "mooney_rivlin", "c10": 100, "c01": 0, "density": 1000})"), "materials.soft.bulk_modulus", "");
+}
+
 // contact.organ_stiffness: "rigid" (0), "tissue" (kTissue) or N/m per pair, nothing else
 TEST(SceneParse, OrganStiffness) {
   auto with = [](const std::string& v) { return edit(kBeamScene, "\"materials\"", "\"contact\": {\"organ_stiffness\": " + v + "}, \"materials\""); };

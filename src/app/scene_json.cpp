@@ -246,7 +246,27 @@ MaterialDesc read_material(Obj& o, const std::string& name) {
   const std::string& file = o.file();
   MaterialDesc m;
   m.name = name;
-  m.model = static_cast<MaterialModel>(o.choice("model", {"hookean", "organ_paper", "organ_hyperelastic"}, 0));
+  // st_venant_kirchhoff is hookean under its own name (the same law: S = lambda tr E I + 2 mu E)
+  const int model = o.choice("model", {"hookean", "organ_paper", "organ_hyperelastic", "neo_hookean", "mooney_rivlin", "st_venant_kirchhoff"}, 0);
+  m.model = model == 5 ? MaterialModel::kHookean : static_cast<MaterialModel>(model);
+  if (m.model == MaterialModel::kNeoHookean || m.model == MaterialModel::kMooneyRivlin) {
+    if (m.model == MaterialModel::kNeoHookean) {  // from E and nu: c10 = mu / 2, K = E / (3 (1 - 2 nu))
+      m.youngs_modulus = o.positive("youngs_modulus", "Young's modulus in Pa");
+      m.poisson_ratio = o.number("poisson_ratio");
+      if (!(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5))
+        fail(file, o.at("poisson_ratio"), "expected a Poisson ratio in (-1, 0.5), found " + fmt(m.poisson_ratio));
+      m.c10 = m.youngs_modulus / (4.0 * (1.0 + m.poisson_ratio));
+      m.bulk_modulus = m.youngs_modulus / (3.0 * (1.0 - 2.0 * m.poisson_ratio));
+    } else {
+      m.c10 = o.number("c10");
+      m.c01 = o.number("c01");
+      m.bulk_modulus = o.positive("bulk_modulus", "bulk modulus in Pa");
+    }
+    m.density = o.positive("density", "density in kg/m^3");
+    if (auto problem = check_material(material_law(m)))
+      fail(file, o.at(problem->parameter), problem->parameter + " " + problem->message);
+    return m;
+  }
   if (m.model == MaterialModel::kHookean) {
     m.youngs_modulus = o.positive("youngs_modulus", "Young's modulus in Pa");
     m.poisson_ratio = o.number("poisson_ratio");

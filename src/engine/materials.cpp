@@ -42,6 +42,12 @@ double reference_wave_modulus(double material_tangent, const Mat3& F, const Mat3
   return reference_wave_modulus_of_c(material_tangent, F.transpose() * F, S);
 }  // the hyperelastic law is evaluated at J >= kMinJ (inversion guard)
 
+// The Mooney-Rivlin family's volumetric energy U(J) = K/4 (J^2 - 1 - 2 ln J), its pressure dU/dJ and
+// tangent d2U/dJ2 (both grow without bound as J -> 0: the law resists inversion).
+double mooney_volume_energy(double K, double J) { return 0.25 * K * (J * J - 1.0 - 2.0 * std::log(J)); }
+double mooney_pressure(double K, double J) { return 0.5 * K * (J - 1.0 / J); }
+double mooney_pressure_tangent(double K, double J) { return 0.5 * K * (1.0 + 1.0 / (J * J)); }
+
 }  // namespace
 
 MaterialLaw material_law(const MaterialDesc& d) {
@@ -52,6 +58,7 @@ MaterialLaw material_law(const MaterialDesc& d) {
   law.mu = d.youngs_modulus / (2.0 * (1.0 + d.poisson_ratio));
   law.l1 = d.lambda1, law.l2 = d.lambda2, law.l3 = d.lambda3;
   law.bulk = d.bulk_modulus;
+  law.c10 = d.c10, law.c01 = d.c01;
   if (law.model == MaterialModel::kOrganPaper) {
     law.mu = -2.0 * law.l2;  // eq. 9
     law.lambda = organ_eta(law, 0.0);  // eq. 10 at rest
@@ -60,9 +67,11 @@ MaterialLaw material_law(const MaterialDesc& d) {
 }
 
 double MaterialLaw::rest_shear_modulus() const {
+  if (model == MaterialModel::kNeoHookean || model == MaterialModel::kMooneyRivlin) return 2.0 * (c10 + c01);
   return model == MaterialModel::kOrganHyperelastic ? 2.0 * (l1 * l3 + l2) : mu;
 }
 double MaterialLaw::rest_bulk_modulus() const {
+  if (model == MaterialModel::kNeoHookean || model == MaterialModel::kMooneyRivlin) return bulk;
   return model == MaterialModel::kOrganHyperelastic ? bulk : lambda + 2.0 / 3.0 * mu;
 }
 double MaterialLaw::rest_wave_modulus() const { return rest_bulk_modulus() + 4.0 / 3.0 * rest_shear_modulus(); }
@@ -85,6 +94,13 @@ std::optional<MaterialProblem> check_material(const MaterialLaw& law) {
       if (!(G > 0.0))
         return MaterialProblem{"lambda2", "gives the small-strain shear modulus 2 (lambda1 lambda3 + lambda2) = " + pa(G) +
                                               ", which is not positive: the material is unstable in shear"};
+      if (!(K > 0.0)) return MaterialProblem{"bulk_modulus", "gives the bulk modulus " + pa(K) + ", which is not positive"};
+      return std::nullopt;
+    case MaterialModel::kNeoHookean:
+    case MaterialModel::kMooneyRivlin:
+      if (!(G > 0.0))
+        return MaterialProblem{law.model == MaterialModel::kNeoHookean ? "youngs_modulus" : "c10",
+                               "gives the small-strain shear modulus 2 (c10 + c01) = " + pa(G) + ", which is not positive: the material is unstable in shear"};
       if (!(K > 0.0)) return MaterialProblem{"bulk_modulus", "gives the bulk modulus " + pa(K) + ", which is not positive"};
       return std::nullopt;
   }
@@ -130,6 +146,20 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
       return 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
              law.bulk * J * (J - 1.0) * Cinv;
     }
+    case MaterialModel::kNeoHookean:
+    case MaterialModel::kMooneyRivlin: {  // S = 2 dW/dC with Ibar1 = J^-2/3 I1, Ibar2 = J^-4/3 I2
+      const Mat3 C = F.transpose() * F;
+      const double J = std::max(F.determinant(), kMinJ);
+      const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
+      const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
+      const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
+      if (wave_modulus) {
+        const double tangent = std::max(law.bulk, mooney_pressure_tangent(law.bulk, J)) + 8.0 / 3.0 * (std::abs(law.c10) + std::abs(law.c01));
+        *wave_modulus = tangent * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()});
+      }
+      return 2.0 * law.c10 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * law.c01 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
+             J * mooney_pressure(law.bulk, J) * Cinv;
+    }
   }
   return Mat3::Zero();
 }
@@ -150,6 +180,14 @@ double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasur
       const double j23 = std::pow(J, -2.0 / 3.0);
       return law.l1 * (std::exp(law.l3 * (j23 * I1 - 3.0)) - 1.0) + law.l2 * (j23 * j23 * I2 - 3.0) +
              0.5 * law.bulk * (J - 1.0) * (J - 1.0);
+    }
+    case MaterialModel::kNeoHookean:
+    case MaterialModel::kMooneyRivlin: {
+      const Mat3 C = F.transpose() * F;
+      const double J = std::max(F.determinant(), kMinJ);
+      const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
+      const double j23 = std::pow(J, -2.0 / 3.0);
+      return law.c10 * (j23 * I1 - 3.0) + law.c01 * (j23 * j23 * I2 - 3.0) + mooney_volume_energy(law.bulk, J);
     }
   }
   return 0.0;
@@ -188,7 +226,9 @@ Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure mea
 }
 
 VolumeMeasure volume_measure(const MaterialLaw& law) {
-  return law.model == MaterialModel::kOrganHyperelastic ? VolumeMeasure::kJacobian : VolumeMeasure::kGreenTrace;
+  const bool jacobian = law.model == MaterialModel::kOrganHyperelastic || law.model == MaterialModel::kNeoHookean ||
+                        law.model == MaterialModel::kMooneyRivlin;
+  return jacobian ? VolumeMeasure::kJacobian : VolumeMeasure::kGreenTrace;
 }
 
 double volume_measure_value(VolumeMeasure kind, const Mat3& F) {
@@ -244,6 +284,21 @@ SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, S
       out.pressure = law.bulk * (J - 1.0);
       out.tangent = std::max(law.bulk, floor);
       const double shear = 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
+      out.rest_wave_modulus = shear * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()}) +
+                              std::abs(out.pressure) * std::max(1.0, Cinv.diagonal().maxCoeff());
+      return out;
+    }
+    case MaterialModel::kNeoHookean:
+    case MaterialModel::kMooneyRivlin: {  // the isochoric terms explicit, U(J) implicit
+      const Mat3 I = Mat3::Identity();
+      const double J = std::max(F.determinant(), kMinJ);
+      const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
+      const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
+      const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
+      out.rest = 2.0 * law.c10 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * law.c01 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv);
+      out.pressure = mooney_pressure(law.bulk, J);
+      out.tangent = std::max(mooney_pressure_tangent(law.bulk, J), floor);
+      const double shear = 8.0 / 3.0 * (std::abs(law.c10) + std::abs(law.c01));
       out.rest_wave_modulus = shear * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()}) +
                               std::abs(out.pressure) * std::max(1.0, Cinv.diagonal().maxCoeff());
       return out;

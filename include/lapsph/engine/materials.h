@@ -25,7 +25,11 @@ enum class MaterialModel {
   kHookean,           // St.Venant-Kirchhoff from E and nu: S = lambda tr(E) I + 2 mu E
   kOrganPaper,        // the paper's organ tensor, eqs. 8-10, as printed: S = C(eps) eps
   kOrganHyperelastic, // energy-consistent form of the same law, stress-free at rest
+  kNeoHookean,        // compressible neo-Hookean: W = c10 (I1bar - 3) + U(J)
+  kMooneyRivlin,      // W = c10 (I1bar - 3) + c01 (I2bar - 3) + U(J)
 };
+// U(J) = K/4 (J^2 - 1 - 2 ln J) for the two: K at small strain, and it grows without bound as J -> 0,
+// so these laws resist inversion (St.Venant-Kirchhoff's energy does not: it collapses in compression).
 
 struct MaterialDesc {
   std::string name;
@@ -33,7 +37,8 @@ struct MaterialDesc {
   double youngs_modulus = 0.0;   // hookean: E, Pa
   double poisson_ratio = 0.0;    // hookean: nu, in (-1, 0.5)
   double lambda1 = 0.0, lambda2 = 0.0, lambda3 = 0.0;  // organ: Table 1 coefficients (Pa, Pa, -)
-  double bulk_modulus = 0.0;     // organ_hyperelastic: K, Pa
+  double bulk_modulus = 0.0;     // organ_hyperelastic, neo_hookean, mooney_rivlin: K, Pa
+  double c10 = 0.0, c01 = 0.0;   // neo_hookean (c01 = 0), mooney_rivlin: Pa; small-strain shear modulus 2 (c10 + c01)
   double density = 0.0;          // rho, kg/m^3
 };
 
@@ -55,6 +60,7 @@ struct MaterialLaw {
   MaterialModel model = MaterialModel::kHookean;
   double lambda = 0.0, mu = 0.0;              // hookean Lame constants, Pa
   double l1 = 0.0, l2 = 0.0, l3 = 0.0, bulk = 0.0;
+  double c10 = 0.0, c01 = 0.0;                // neo-Hookean, Mooney-Rivlin, Pa
   double density = 0.0;
 
   // Small-strain moduli at rest, Pa: shear, bulk, and the p-wave modulus lambda + 2 mu.
@@ -107,7 +113,8 @@ Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure mea
 // scalar function of one volume measure t of F, P_vol = pressure * dt/dF, integrated implicitly;
 // the rest of the stress is integrated explicitly and sets the step.
 //   hookean, organ_paper:  t = tr E (Green), dt/dF = F            (S_vol = pressure I)
-//   organ_hyperelastic:    t = J = det F,    dt/dF = cof F = J F^-T (S_vol = pressure J C^-1)
+//   organ_hyperelastic, neo_hookean, mooney_rivlin:
+//                          t = J = det F,    dt/dF = cof F = J F^-T (S_vol = pressure J C^-1)
 enum class VolumeMeasure { kGreenTrace, kJacobian };
 VolumeMeasure volume_measure(const MaterialLaw& law);
 
