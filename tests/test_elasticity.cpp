@@ -267,7 +267,7 @@ TEST(UniaxialCube, LiverTractionMatchesTheTable) {
 // above), and the law's P11 is its closed form (test_materials), so the SPH cube carries it too.
 TEST(UniaxialCube, NamedLawsCarryTheirUniaxialStress) {
   const double dx = 0.005, side = 12 * dx;
-  for (const std::string law_text : {std::string(R"({"model": "neo_hookean", "youngs_modulus": 10000, "poisson_ratio": 0.49, "density": 1000})"),
+  for (const std::string& law_text : {std::string(R"({"model": "neo_hookean", "youngs_modulus": 10000, "poisson_ratio": 0.49, "density": 1000})"),
                                      std::string(R"({"model": "mooney_rivlin", "c10": 2000, "c01": 500, "bulk_modulus": 250000, "density": 1000})"),
                                      std::string(R"({"model": "st_venant_kirchhoff", "youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})")}) {
     Block b = make_block(12, 12, 12, dx, law_text);

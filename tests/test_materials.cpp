@@ -305,3 +305,20 @@ TEST(Materials, NeoHookeanResistsInversionWhereStVenantKirchhoffCollapses) {
   EXPECT_GT(W(nh, 0.1), 5 * W(nh, 0.5));
   EXPECT_LT(W(svk, 0.1), 2 * W(svk, 0.5));
 }
+
+// A blow-up's advice: the law gave way (St.Venant-Kirchhoff past its compression peak at a stretch of
+// 1/sqrt(3) = 0.577, or inverted; the paper's tensor where eta < 0, tr eps < -0.276 for the liver) or
+// the step did (every other case, the laws that resist inversion included).
+TEST(Materials, ACollapseIsToldFromAStepTooLong) {
+  const MaterialLaw svk = hookean(10000, 0.3), nh = neo_hookean(10000, 0.3);
+  const MaterialLaw paper = organ(MaterialModel::kOrganPaper, kLiverPreset);
+  auto squeezed = [](double a) { return Mat3(Vec3(a, 1, 1).asDiagonal()); };
+  EXPECT_EQ(material_collapse(svk, squeezed(0.6), StrainMeasure::kGreen), "");
+  EXPECT_NE(material_collapse(svk, squeezed(0.55), StrainMeasure::kGreen).find("St.Venant-Kirchhoff collapsed"), std::string::npos);
+  EXPECT_NE(material_collapse(svk, squeezed(-0.2), StrainMeasure::kGreen).find("smallest stretch here -0.2"), std::string::npos)
+      << "an inverted F: the stretch is given with its sign";
+  EXPECT_EQ(material_collapse(nh, squeezed(0.05), StrainMeasure::kGreen), "") << "neo-Hookean resists all the way";
+  EXPECT_EQ(material_collapse(paper, squeezed(0.9), StrainMeasure::kGreen), "");  // tr E = -0.095
+  EXPECT_NE(material_collapse(paper, squeezed(0.5), StrainMeasure::kGreen).find("eta(tr eps) is negative"), std::string::npos);  // tr E = -0.375
+  EXPECT_EQ(material_collapse(svk, Mat3::Constant(std::nan("")), StrainMeasure::kGreen), "");
+}

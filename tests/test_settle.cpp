@@ -101,6 +101,8 @@ TEST(Settle, SettlingIsDeterministicAcrossThreadCounts) {
 
 // A settling that blows up is reported as the settling's, by field: gravity of 2000 g crushes the
 // soft beam against its clamp, and with the inversion clamp off an inverted particle stops the run.
+// The beam is St.Venant-Kirchhoff (hookean), which collapses when squeezed that hard: the message
+// says so and names the law that would not, rather than asking for a shorter step.
 TEST(Settle, ABlowUpWhileSettlingNamesTheField) {
   std::string text = edit(beam(R"(, "settle": {"duration": 0.5})", 0.0), "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -20000]");
   text = edit(text, "\"elasticity\": {", "\"elasticity\": {\"inversion_clamp\": 0, ");
@@ -110,5 +112,7 @@ TEST(Settle, ABlowUpWhileSettlingNamesTheField) {
   TickFailure failure;
   ASSERT_FALSE(settle(b.model, s, pool, failure));
   EXPECT_EQ(failure.message.rfind("simulation.settle: at settling tick ", 0), 0u) << failure.message;
-  EXPECT_NE(failure.message.find("blew up"), std::string::npos) << failure.message;
+  EXPECT_NE(failure.message.find("the material gave way: St.Venant-Kirchhoff collapsed"), std::string::npos) << failure.message;
+  EXPECT_NE(failure.message.find("\"neo_hookean\""), std::string::npos) << failure.message;
+  EXPECT_EQ(failure.message.find("reduce simulation.cfl"), std::string::npos) << "a shorter step is not the cure: " << failure.message;
 }

@@ -1,6 +1,8 @@
 // Constitutive laws (see include/lapsph/engine/materials.h).
 #include "lapsph/engine/materials.h"
 
+#include "lapsph/engine/error.h"
+
 #include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
@@ -223,6 +225,26 @@ Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure mea
   const Mat3 P = c.F * second_piola_stress(law, c.F, measure, wave_modulus) + c.extra_piola;
   if (wave_modulus) *wave_modulus = std::max(*wave_modulus, law.rest_wave_modulus());
   return P;
+}
+
+std::string material_collapse(const MaterialLaw& law, const Mat3& F, StrainMeasure measure) {
+  if (!F.allFinite()) return "";
+  if (law.model == MaterialModel::kHookean) {
+    const Vec3 s = Eigen::JacobiSVD<Mat3>(F).singularValues();
+    if (F.determinant() > 0.0 && s.minCoeff() >= 1.0 / std::sqrt(3.0)) return "";
+    return "St.Venant-Kirchhoff collapsed: its stress against compression peaks at a stretch of 0.58 and falls back to "
+           "zero at 0 (smallest stretch here " + format_number(F.determinant() > 0.0 ? s.minCoeff() : -s.minCoeff(), 3) +
+           "), so a shorter step does not help; use \"neo_hookean\", whose volume term resists inversion, or keep "
+           "elasticity.inversion_clamp above 0";
+  }
+  if (law.model == MaterialModel::kOrganPaper) {
+    const double tr = strain(F, measure).trace();
+    if (!(organ_eta(law, tr) < 0.0)) return "";
+    return "the paper's tensor collapsed: its bulk stiffness eta(tr eps) is negative at tr eps = " + format_number(tr, 3) +
+           ", so a shorter step does not help; use \"organ_hyperelastic\" (the energy-consistent form), or keep "
+           "elasticity.inversion_clamp above 0";
+  }
+  return "";
 }
 
 VolumeMeasure volume_measure(const MaterialLaw& law) {

@@ -117,6 +117,16 @@ bool bound_tool_travel(const Model& m, const Controls& c, const State& s, Scratc
   return true;
 }
 
+// What to do about a particle that broke at F: the law gave way (material_collapse), or the step was
+// too long for the stiffness it reached.
+std::string blow_up_advice(const Model& m, std::int32_t i, const Mat3& F) {
+  const ElasticModel& e = m.elastic;
+  const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
+  const std::string collapse = material_collapse(law, F, e.settings.strain);
+  if (!collapse.empty()) return "the material gave way: " + collapse;
+  return "the simulation blew up; reduce simulation.cfl or max_substep, or add elasticity.damping";
+}
+
 // The first particle the last force pass marked as broken, with what was wrong.
 bool check_deformation(const Model& m, const State& s, Scratch& w) {
   if (!m.elastic.enabled) return true;
@@ -126,9 +136,7 @@ bool check_deformation(const Model& m, const State& s, Scratch& w) {
     std::string what = !F.allFinite() ? "a non-finite deformation gradient"
                        : F.determinant() <= 0.0 ? "an inverted deformation gradient (det F = " + num(F.determinant()) + ")"
                                                 : "a Green strain of norm " + num(strain(F, StrainMeasure::kGreen).norm());
-    fail(w, false, i,
-         "tick " + std::to_string(s.tick) + ": particle " + std::to_string(i) + " has " + what +
-             ": the simulation blew up; reduce simulation.cfl or max_substep, or add elasticity.damping");
+    fail(w, false, i, "tick " + std::to_string(s.tick) + ": particle " + std::to_string(i) + " has " + what + ": " + blow_up_advice(m, i, F));
     return false;
   }
   return true;
@@ -166,8 +174,7 @@ bool resplit_tick(const Model& m, const State& s, Scratch& w, int k, double dt, 
     fail(w, false, stiffest,
          "tick " + std::to_string(s.tick) + ": particle " + std::to_string(stiffest) + " stiffened mid-tick (det F = " + num(F.determinant()) +
              ", Green strain of norm " + num(strain(F, StrainMeasure::kGreen).norm()) + ") to a stable step of " + num(limit) +
-             " s, which needs more than " + std::to_string(kMaxSubstepsPerTick) +
-             " substeps: the simulation blew up; reduce simulation.cfl or max_substep, or add elasticity.damping");
+             " s, which needs more than " + std::to_string(kMaxSubstepsPerTick) + " substeps: " + blow_up_advice(m, stiffest, F));
     return false;
   }
   seg.first = k + 1, seg.start = start, seg.n = k + 1 + static_cast<int>(needed);

@@ -109,6 +109,12 @@ ClampedDeformation clamp_deformation(const Mat3& F, double clamp, double rest_wa
 Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double inversion_clamp,
                         double* wave_modulus = nullptr);
 
+// Why a particle at F broke, when the law itself gave way rather than the time step: what to tell a
+// user whose run blew up there. St.Venant-Kirchhoff past its compression peak (smallest stretch
+// below 1/sqrt(3), or inverted), the paper's tensor where eta(tr eps) < 0. "" when the law still
+// resists at F (or F is not finite): then the step is to blame.
+std::string material_collapse(const MaterialLaw& law, const Mat3& F, StrainMeasure measure);
+
 // The split integrator's view of a law (README Physics notes 7): the stiff volumetric part is a
 // scalar function of one volume measure t of F, P_vol = pressure * dt/dF, integrated implicitly;
 // the rest of the stress is integrated explicitly and sets the step.
