@@ -138,6 +138,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       }
       const Vec4 q = Hi * e.vgrad_sum[i];
       v.q[i] = q;
+      v.q_f[i] = q.cast<float>();
       const double qn = q.dot(v.normal[i]);
       v.diagonal_mass[i] = e.volume[i] * e.volume[i] *
                            std::max(0.0, diag.sum() - held + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);

@@ -221,7 +221,9 @@ Scratch make_scratch(const Model& model) {
     v.e.assign(model.elastic.neighbor.size(), Vec4f::Zero());
     v.q.assign(n, Vec4::Zero()), v.y.assign(n, Vec4f::Zero()), v.velocity.assign(n, Vec4f::Zero());
     v.direction_velocity.assign(n, Vec4f::Zero());
-    for (auto* a : {&v.diagonal_mass, &v.diagonal, &v.sigma, &v.r, &v.z, &v.p, &v.Ap}) a->assign(n, 0.0);
+    v.q_f.assign(n, Vec4f::Zero()), v.volume_inverse_mass_f.assign(n, Vec4f::Zero());
+    v.p_f.assign(n, 0.0f);
+    for (auto* a : {&v.diagonal_mass, &v.inverse_diagonal, &v.compliance, &v.sigma, &v.r, &v.z, &v.p, &v.Ap}) a->assign(n, 0.0);
   }
   if (model.integrator == IntegratorKind::kRK2) {
     s.start_position.assign(n, Vec3::Zero());

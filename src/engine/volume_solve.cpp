@@ -17,6 +17,7 @@
 // bits for any thread count.
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "lapsph/engine/elastic.h"
 
@@ -51,6 +52,60 @@ double blocked_sum(ThreadPool& pool, std::int64_t n, std::vector<double>& partia
   return total;
 }
 
+// The two neighbour sums of a CG iteration, two pairs to an eight-float vector (GCC/Clang vector
+// extensions: one AVX register, or two SSE ones). A pair's c_ij and e_ij are four floats with a zero
+// fourth lane, stored one after the other, so two pairs are one 32-byte load.
+using Lanes4 = float __attribute__((vector_size(16)));
+using Lanes8 = float __attribute__((vector_size(32)));
+
+Lanes4 load4(const Vec4f& x) {
+  Lanes4 v;
+  std::memcpy(&v, x.data(), 16);
+  return v;
+}
+// two pairs' four floats side by side (in registers: through memory, the 32-byte load would wait)
+Lanes8 join(Lanes4 lo, Lanes4 hi) { return __builtin_shufflevector(lo, hi, 0, 1, 2, 3, 4, 5, 6, 7); }
+Lanes8 load8(const Vec4f* x) {  // two consecutive pairs: one 32-byte load
+  Lanes8 v;
+  std::memcpy(&v, x->data(), 32);
+  return v;
+}
+
+// (J y)_i = sum_j c_ij . (y_j - y_i) in float, four pairs an iteration in two sums
+double divergence8(const std::int32_t* nb, const std::int32_t* neighbor, const Vec4f* c, const Vec4f* y, std::int64_t i) {
+  const Lanes4 yi4 = load4(y[i]);
+  const Lanes8 yi = join(yi4, yi4);
+  Lanes8 acc0 = {}, acc1 = {};
+  std::int32_t a = nb[i];
+  const std::int32_t end = nb[i + 1];
+  for (; a + 3 < end; a += 4) {
+    const Lanes8 y0 = join(load4(y[neighbor[a]]), load4(y[neighbor[a + 1]]));
+    const Lanes8 y1 = join(load4(y[neighbor[a + 2]]), load4(y[neighbor[a + 3]]));
+    acc0 += load8(c + a) * (y0 - yi);
+    acc1 += load8(c + a + 2) * (y1 - yi);
+  }
+  const Lanes8 acc = acc0 + acc1;
+  Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
+  for (; a < end; ++a) sum += load4(c[a]) * (load4(y[neighbor[a]]) - yi4);  // the last one to three pairs
+  return static_cast<double>((sum[0] + sum[1]) + (sum[2] + sum[3]));
+}
+
+// sum_j p_j e_kj over k's neighbours in float (the search direction's force without V_k and q_k)
+Vec4f gather8(const std::int32_t* nb, const std::int32_t* neighbor, const Vec4f* e, const float* p, std::int64_t k) {
+  Lanes8 acc0 = {}, acc1 = {};
+  std::int32_t a = nb[k];
+  const std::int32_t end = nb[k + 1];
+  for (; a + 3 < end; a += 4) {
+    const float p0 = p[neighbor[a]], p1 = p[neighbor[a + 1]], p2 = p[neighbor[a + 2]], p3 = p[neighbor[a + 3]];
+    acc0 += load8(e + a) * Lanes8{p0, p0, p0, p0, p1, p1, p1, p1};
+    acc1 += load8(e + a + 2) * Lanes8{p2, p2, p2, p2, p3, p3, p3, p3};
+  }
+  const Lanes8 acc = acc0 + acc1;
+  Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
+  for (; a < end; ++a) sum += load4(e[a]) * p[neighbor[a]];
+  return Vec4f(sum[0], sum[1], sum[2], sum[3]);
+}
+
 template <class Fn>
 void for_particles(ThreadPool& pool, std::int64_t n, Fn&& fn) {
   pool.parallel_for(n, [&](std::int64_t begin, std::int64_t end) {
@@ -74,19 +129,10 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
     const Vec4& nk = v.normal[k];
     return (nk.array() == 0.0).all() ? y : Vec4(y - y.dot(nk) * nk);
   };
-  // (J y)_i = sum_j c_ij . (y_j - y_i), two sums (even and odd pairs) for the adds' latency, in float:
-  // the rounding (1e-7 of the velocities) is far below the solve's tolerance, and a pair reads half
-  // the bytes
+  // (J y)_i in float: the rounding (1e-7 of the velocities) is far below the solve's tolerance, and a
+  // pair reads half the bytes
   auto divergence = [&](const std::vector<Vec4f>& y, std::int64_t i) {
-    Vec4f d0 = Vec4f::Zero(), d1 = Vec4f::Zero();
-    const Vec4f yi = y[i];
-    std::int32_t a = nb[i];
-    for (; a + 1 < nb[i + 1]; a += 2) {
-      d0 += v.c[a].cwiseProduct(y[e.neighbor[a]] - yi);
-      d1 += v.c[a + 1].cwiseProduct(y[e.neighbor[a + 1]] - yi);
-    }
-    if (a < nb[i + 1]) d0 += v.c[a].cwiseProduct(y[e.neighbor[a]] - yi);
-    return static_cast<double>((d0 + d1).sum());
+    return divergence8(nb.data(), e.neighbor.data(), v.c.data(), y.data(), i);
   };
   // the velocity after the kick; a particle the instrument pushed moves with the instrument along its
   // normal: as the contact left it, not as the explicit kick would take it into the instrument
@@ -101,7 +147,8 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   // from sigma0, the current pressure: y = v* + dt M^-1 f_vol(sigma0), and the Jacobi diagonal
   for_particles(pool, n, [&](std::int64_t k) {
     v.sigma[k] = v.pressure[k];
-    v.diagonal[k] = e.volume[k] / v.tangent[k] + dt * dt * v.diagonal_mass[k];
+    v.compliance[k] = e.volume[k] / v.tangent[k];
+    v.inverse_diagonal[k] = 1.0 / (v.compliance[k] + dt * dt * v.diagonal_mass[k]);
     const Vec4 f = volumetric_force4(e, v, v.pressure, k);  // of sigma0 (sigma's neighbours are not all set yet)
     const Vec4 u = kicked_velocity(k);
     v.velocity[k] = u.cast<float>();
@@ -112,11 +159,12 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   double rz = blocked_sum(pool, n, v.partial, v.partial2, bz, [&](std::int64_t i, double& b_part) {
     const double Vi = e.volume[i];
     const double r = dt * Vi * divergence(v.y, i);
-    const double b = Vi * v.pressure[i] / v.tangent[i] + dt * Vi * divergence(v.velocity, i);
+    const double b = v.compliance[i] * v.pressure[i] + dt * Vi * divergence(v.velocity, i);
     v.r[i] = r;
-    v.z[i] = r / v.diagonal[i];
+    v.z[i] = r * v.inverse_diagonal[i];
     v.p[i] = v.z[i];
-    b_part = b * b / v.diagonal[i];
+    v.p_f[i] = static_cast<float>(v.p[i]);
+    b_part = b * b * v.inverse_diagonal[i];
     return r * v.z[i];
   });
 
@@ -124,12 +172,17 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   int it = 0;
   double unused = 0.0;
   for (; it < m.implicit_max_iterations && rz > tol2 * bz; ++it) {
-    for_particles(pool, n, [&](std::int64_t k) {
-      v.direction_velocity[k] = held_velocity(volumetric_force4(e, v, v.p, k), k).cast<float>();
+    for_particles(pool, n, [&](std::int64_t k) {  // M^-1 f_vol(p) in float, held along held axes
+      const Vec4f g = gather8(nb.data(), e.neighbor.data(), v.e.data(), v.p_f.data(), k);
+      v.direction_velocity[k] = v.volume_inverse_mass_f[k].cwiseProduct(v.p_f[k] * v.q_f[k] + g);
     });
+    for (const std::int32_t k : v.pushed) {  // ... and along the instrument's normal: (I - n n^T)
+      const Vec4f nk = v.normal[k].cast<float>();
+      v.direction_velocity[k] -= v.direction_velocity[k].dot(nk) * nk;
+    }
     const double pAp = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
       const double Vi = e.volume[i];
-      const double Ap = Vi * v.p[i] / v.tangent[i] - dt * dt * Vi * divergence(v.direction_velocity, i);
+      const double Ap = v.compliance[i] * v.p[i] - dt * dt * Vi * divergence(v.direction_velocity, i);
       v.Ap[i] = Ap;
       return v.p[i] * Ap;
     });
@@ -138,13 +191,13 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
     const double rz_next = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
       v.sigma[i] += alpha * v.p[i];
       v.r[i] -= alpha * v.Ap[i];
-      v.z[i] = v.r[i] / v.diagonal[i];
+      v.z[i] = v.r[i] * v.inverse_diagonal[i];
       return v.r[i] * v.z[i];
     }, ThreadPool::kTrivialGrain);
     const double beta = rz_next / rz;
     rz = rz_next;
     pool.parallel_for(n, [&](std::int64_t b0, std::int64_t b1) {
-      for (std::int64_t i = b0; i < b1; ++i) v.p[i] = v.z[i] + beta * v.p[i];
+      for (std::int64_t i = b0; i < b1; ++i) v.p[i] = v.z[i] + beta * v.p[i], v.p_f[i] = static_cast<float>(v.p[i]);
     });
   }
   v.iterations_last_tick += it;
@@ -179,6 +232,11 @@ void prepare_volumetric(const Model& m, const State& s, Scratch& w) {
     } else {
       v.normal[j] << s.tool_contact_normal[c], 0.0;
     }
+  }
+  v.pushed.clear();
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    v.volume_inverse_mass_f[i] = (m.elastic.volume[i] * v.inverse_mass[i]).cast<float>();
+    if (!v.normal[i].isZero()) v.pushed.push_back(i);
   }
 }
 

@@ -53,6 +53,7 @@ void step_and_report(benchmark::State& st, const Model& m, RigidWorld* rigid, in
     ++ticks;
   }
   st.counters["particles"] = m.particle_count();
+  st.counters["neighbours"] = m.particle_count() ? static_cast<double>(m.elastic.neighbor.size()) / static_cast<double>(m.particle_count()) : 0.0;
   st.counters["substeps_per_tick"] = ticks ? static_cast<double>(w.timers.calls[static_cast<int>(StageId::kConstraints)]) /
                                                  static_cast<double>(ticks)
                                            : 0.0;
@@ -107,7 +108,7 @@ void BM_LiverCube(benchmark::State& st) {
 
 }  // namespace
 
-BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1, 2}, {2}, {0, 5500}})->ArgNames({"variant", "threads", "liver"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1, 2}, {1, 2}, {0, 5500}})->ArgNames({"variant", "threads", "liver"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
 // 10^3, 17^3, 27^3, 46^3 particles: about 1k, 5k, 20k and 100k
 BENCHMARK(BM_LiverCube)->ArgsProduct({{10, 17, 27, 46}, {0, 1, 2}, {2}})->ArgNames({"edge", "variant", "threads"})->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK_MAIN();

@@ -74,8 +74,13 @@ struct VolumeSolveScratch {
   std::vector<Vec4> normal;          // (n) State::tool_contact's normal, zero elsewhere: held along it
   std::vector<Vec4f> c, e;           // (nnz) H_i d_ij and H_j d_ij, padded (float: the solve's tolerance is far coarser)
   std::vector<Vec4> q;               // (n) H_i g_i, padded
+  std::vector<Vec4f> q_f;            // (n) q in float, for the CG iterations
+  std::vector<Vec4f> volume_inverse_mass_f;  // (n) V_i times inverse_mass, float
+  std::vector<std::int32_t> pushed;  // the particles with a nonzero normal, in order
+  std::vector<float> p_f;            // (n) the search direction p, float
+  std::vector<double> compliance;    // (n) V_i / k_i
   std::vector<double> diagonal_mass; // (n) V_i^2 sum_k |dt_i/dx_k|^2 / m_k: the dt^2 part of the Jacobi diagonal
-  std::vector<double> diagonal;      // (n) Jacobi preconditioner
+  std::vector<double> inverse_diagonal;  // (n) Jacobi preconditioner: 1 / A_ii
   std::vector<double> sigma, r, z, p, Ap;  // (n) conjugate gradients
   std::vector<Vec4f> y, velocity;    // (n) the velocity with sigma0's force; the velocity after the kick (float, padded)
   std::vector<Vec4f> direction_velocity;  // (n) M^-1 f_vol of the search direction p (float, see volume_solve.cpp)
