@@ -102,7 +102,50 @@ TEST(BuildModel, ProbeOutsideItsBody) {
   auto m = build(edit(kBeamScene, "\"point\": [0.045, 0.005, 0.005]", "\"point\": [0.2, 0, 0]"));
   ASSERT_FALSE(m.ok());
   EXPECT_EQ(m.error().path, "probes[0].point");
-  EXPECT_NE(m.error().message.find("expected a point inside body \"beam\""), std::string::npos) << m.error().message;
+  EXPECT_NE(m.error().message.find("expected a point in or on body \"beam\""), std::string::npos) << m.error().message;
+  EXPECT_NE(m.error().message.find("the probe reads the particles within 0.02 m"), std::string::npos) << m.error().message;
+}
+
+// A probe is interpolated from the particles within the skinning kernel's support (weights summing
+// to 1, as the display surface's eq. 12), not read off its nearest particle: a point between
+// particles reads a linear displacement field exactly where its neighbourhood is symmetric, any
+// point reads a translation exactly, and a point on the surface, away from every particle, is a probe.
+TEST(BuildModel, ProbeIsInterpolatedFromTheParticlesAroundIt) {
+  // (0.01, 0, 0) lies halfway between the particle layers x = 0.005 and 0.015, at the centre of four
+  // particles across; (0.05, 0.02, 0.02) is the beam's far corner, 8.7 mm from its nearest particle
+  const std::string between = edit(kBeamScene, "\"point\": [0.045, 0.005, 0.005]", "\"point\": [0.01, 0, 0]");
+  const std::string corner = edit(kBeamScene, "\"point\": [0.045, 0.005, 0.005]", "\"point\": [0.05, 0.02, 0.02]");
+  for (const std::string& text : {between, corner}) {
+    auto m = build(text);
+    ASSERT_TRUE(m.ok()) << m.error().what();
+    const ProbeModel& p = m->config.probes.at(0);
+    ASSERT_GE(p.particles.size(), 4u);
+    double total = 0.0;
+    for (double w : p.weights) {
+      EXPECT_GT(w, 0.0);
+      total += w;
+    }
+    EXPECT_NEAR(total, 1.0, 1e-14);
+    const std::vector<Vec3>& rest = m->model.rest_position;
+    const Vec3 t(0.003, -0.002, 0.001);
+    std::vector<Vec3> moved = rest;
+    for (Vec3& x : moved) x += t;
+    EXPECT_LT((probe_displacement(p, rest, moved) - t).norm(), 1e-15);
+  }
+  auto m = build(between);
+  ASSERT_TRUE(m.ok());
+  const ProbeModel& p = m->config.probes.at(0);
+  EXPECT_NEAR(p.distance, std::sqrt(0.005 * 0.005 * 3), 1e-12) << "no particle at the point";
+  Mat3 G;
+  G << 0.01, 0.02, -0.01, 0.03, -0.02, 0.01, 0.0, 0.01, 0.02;
+  const std::vector<Vec3>& rest = m->model.rest_position;
+  std::vector<Vec3> moved = rest;
+  for (std::size_t i = 0; i < moved.size(); ++i) moved[i] += G * rest[i];
+  const Vec3 u = probe_displacement(p, rest, moved);
+  EXPECT_LT((u - G * p.point).norm(), 1e-12 * (G * p.point).norm()) << u.transpose();
+  // the nearest particle alone would read the field 7 % of the point's displacement away
+  const Vec3 nearest = G * rest[static_cast<std::size_t>(p.particle)];
+  EXPECT_GT((nearest - G * p.point).norm(), 0.05 * (G * p.point).norm());
 }
 
 TEST(BuildModel, SpacingTooFineForMemoryIsRefusedWithTheEstimate) {

@@ -124,7 +124,7 @@ TEST(ProbeOutput, OneRowPerTickWithDisplacement) {
     State s = initial_state(b.built.model);
     ASSERT_TRUE((*w)->on_frame(b.built, s, {}).ok());
     s.tick = 1;
-    s.position[b.built.config.probes[0].particle].z() -= 0.003;
+    for (Vec3& x : s.position) x.z() -= 0.003;  // the probe interpolates: a translation reads exactly
     ASSERT_TRUE((*w)->on_tick(b.built, s, {}).ok());
     ASSERT_TRUE((*w)->on_frame(b.built, s, {}).ok()) << "a frame on the same tick writes no second row";
   }

@@ -107,7 +107,10 @@ TEST(Render, GpuSkinningMatchesTheCpuPath) {
     const std::vector<Vec3> rest(m->model.rest_position.begin() + body.first, m->model.rest_position.begin() + body.first + body.count);
     const std::vector<Vec3> moved(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
     std::vector<Vec3> exact, cpu_x, cpu_n, gpu_x, gpu_n;
-    skin_vertices(info.skin, info.surface.vertices, rest, moved, {}, exact);
+    std::vector<Vec3> scratch;
+    std::vector<Mat3> F;
+    skinning_deformation(m->model, static_cast<std::int32_t>(k), state.position, scratch, F);
+    skin_vertices(info.skin, info.surface.vertices, rest, moved, F, exact);
     ASSERT_TRUE((*cpu)->read_surface(organ, cpu_x, cpu_n));
     ASSERT_TRUE((*gpu)->read_surface(organ, gpu_x, gpu_n));
     ++organ;
@@ -123,7 +126,7 @@ TEST(Render, GpuSkinningMatchesTheCpuPath) {
       worst_angle = std::max(worst_angle, ang);
     }
     EXPECT_GT(moved_most, 2e-3) << "the field moves the surface, so skinning is tested";
-    EXPECT_LT(worst, 2e-6) << body.name << ": GPU-skinned vertices against eq. 12 in double";
+    EXPECT_LT(worst, 2e-6) << body.name << ": GPU-skinned vertices against order-1 skinning in double";
     EXPECT_LT(worst_angle, 1e-3) << body.name << ": GPU normals against the CPU's";
   }
   EXPECT_GT(organ, 0u);
@@ -246,6 +249,50 @@ TEST(Render, BadResolutionAndMissingShadersAreRefused) {
   ASSERT_FALSE(r);
   EXPECT_NE(r.error().what().find("organ.vert"), std::string::npos) << r.error().what();
   EXPECT_NE(r.error().what().find("missing shader file"), std::string::npos) << r.error().what();
+}
+
+// The frames' surfaces follow a rigid rotation of the organs exactly with order-1 skinning (each
+// vertex's offset from a particle turned by the particle's F, which the corrected gradient gives as
+// the rotation itself), on the CPU and the GPU; the paper's eq. 12 (skinning_order 0) leaves the
+// vertices behind by millimetres at 20 degrees, as the issue measured.
+TEST(Render, OrderOneSkinningFollowsARigidRotation) {
+  setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
+  auto m = build(kSceneDir + "/default.json", 160, 120);
+  ASSERT_TRUE(m) << m.error().what();
+  const Mat3 R = Eigen::AngleAxisd(20.0 * M_PI / 180.0, Vec3(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
+  const Vec3 centre(0.05, 0.15, 0.38), t(0.004, -0.002, 0.003);
+  State state;
+  state.position = m->model.rest_position;
+  for (Vec3& x : state.position) x = centre + R * (x - centre) + t;
+  state.velocity.assign(state.position.size(), Vec3::Zero());
+  for (int order : {1, 0}) {
+    for (RenderDesc::Skinning where : {RenderDesc::kCpuSkinning, RenderDesc::kGpuSkinning}) {
+      RenderDesc d = m->config.render;
+      d.skinning_order = order, d.skinning = where;
+      auto r = Renderer::create(*m, d, default_shader_dir());
+      ASSERT_TRUE(r) << r.error().what();
+      Image img;
+      ASSERT_TRUE((*r)->render(*m, state, img));
+      std::size_t organ = 0;
+      for (std::size_t k = 0; k < m->model.bodies.size(); ++k) {
+        const BodyInfo& info = m->config.bodies[k];
+        if (info.surface.triangles.empty()) continue;
+        std::vector<Vec3> x, n;
+        ASSERT_TRUE((*r)->read_surface(organ++, x, n));
+        ASSERT_EQ(x.size(), info.surface.vertices.size());
+        double worst = 0.0;
+        for (std::size_t v = 0; v < x.size(); ++v) worst = std::max(worst, (x[v] - (centre + R * (info.surface.vertices[v] - centre) + t)).norm());
+        const char* name = where == RenderDesc::kCpuSkinning ? "CPU" : "GPU";
+        if (order == 1) {
+          // the vertex buffer holds floats: positions near 0.4 m round to 3e-8 m (the CPU skins in
+          // double and uploads; the GPU also sums about 15 float terms)
+          EXPECT_LT(worst, where == RenderDesc::kCpuSkinning ? 1e-7 : 2e-6) << name << ", body " << k;
+        } else {
+          EXPECT_GT(worst, 1e-3) << name << ", body " << k << ": eq. 12 lags under rotation";
+        }
+      }
+    }
+  }
 }
 
 // A missing compute shader is named when the scene asks for GPU skinning.

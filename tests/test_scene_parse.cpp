@@ -314,6 +314,12 @@ TEST(SceneParse, RenderSkinningContactsAndSurfaceBlur) {
   EXPECT_FALSE(defaults->render.contacts);
   EXPECT_EQ(defaults->bodies[0].organ->blur_voxels, 1.0);
   expect_error(edit(scene, "\"gpu\"", "\"vulkan\""), "render.skinning", "vulkan");
+  // skinning order: 1 (each particle's F) unless the scene asks for the paper's eq. 12
+  EXPECT_EQ(defaults->render.skinning_order, 1);
+  auto order0 = parse_scene(edit(scene, "\"skinning\": \"gpu\"", "\"skinning_order\": 0"), "scenes/ok.json");
+  ASSERT_TRUE(order0) << order0.error().what();
+  EXPECT_EQ(order0->render.skinning_order, 0);
+  expect_error(edit(scene, "\"skinning\": \"gpu\"", "\"skinning_order\": 2"), "render.skinning_order", "expected 0 (eq. 12) or 1 (with each particle's F), found 2");
   expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": 12"), "bodies[0].surface.blur_voxels", "from 0 (the binary mask) to 10 voxels, found 12");
   expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": -1"), "bodies[0].surface.blur_voxels", "found -1");
 }

@@ -29,7 +29,7 @@ Status ProbeCsvWriter::write_row(const BuiltScene& scene, const State& state) {
   append_number(row, state_time(model, state));
   row += ',' + std::to_string(state.tick);
   for (const ProbeModel& p : config.probes) {
-    const Vec3 u = state.position[p.particle] - model.rest_position[p.particle];
+    const Vec3 u = probe_displacement(p, model.rest_position, state.position);
     for (int c = 0; c < 3; ++c) row += ',', append_number(row, u[c]);
   }
   row += '\n';

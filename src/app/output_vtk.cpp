@@ -50,8 +50,10 @@ Status write_vtu(const std::string& path, const Model& model, const State& state
 Status write_surfaces_vtp(const std::string& path, const BuiltScene& scene, const State& state) {
   const Model& model = scene.model;
   const RunConfig& config = scene.config;
-  // every organ's display surface, skinned to its particles by eq. 12 (u_v = sum_j w_vj u_j)
-  std::vector<Vec3> points, displacement, skinned, rest, moved;
+  // every organ's display surface, skinned to its particles as the frames are (render.skinning_order:
+  // 1 with each particle's F, 0 by eq. 12, u_v = sum_j w_vj u_j)
+  std::vector<Vec3> points, displacement, skinned, rest, moved, scratch;
+  std::vector<Mat3> deformation;
   std::vector<std::array<std::int64_t, 3>> triangles;
   std::vector<std::int32_t> body_of_triangle;
   for (std::size_t b = 0; b < model.bodies.size(); ++b) {
@@ -60,7 +62,9 @@ Status write_surfaces_vtp(const std::string& path, const BuiltScene& scene, cons
     if (info.surface.triangles.empty()) continue;
     rest.assign(model.rest_position.begin() + body.first, model.rest_position.begin() + body.first + body.count);
     moved.assign(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
-    skin_vertices(info.skin, info.surface.vertices, rest, moved, {}, skinned);
+    if (config.render.skinning_order == 1) skinning_deformation(model, static_cast<std::int32_t>(b), state.position, scratch, deformation);
+    else deformation.clear();
+    skin_vertices(info.skin, info.surface.vertices, rest, moved, deformation, skinned);
     const auto offset = static_cast<std::int64_t>(points.size());
     for (std::size_t v = 0; v < skinned.size(); ++v) points.push_back(skinned[v]), displacement.push_back(skinned[v] - info.surface.vertices[v]);
     for (const auto& t : info.surface.triangles) {

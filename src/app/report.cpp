@@ -30,7 +30,8 @@ std::string describe_model(const BuiltScene& scene) {
     s << "load " << l << ": " << m.loads[l].particles.size() << " particles, total force (" << m.loads[l].total_force.x()
       << ", " << m.loads[l].total_force.y() << ", " << m.loads[l].total_force.z() << ") N\n";
   for (const ProbeModel& p : config.probes)
-    s << "probe " << p.name << ": particle " << p.particle << ", " << p.distance << " m from the point\n";
+    s << "probe " << p.name << ": interpolated from " << p.particles.size() << " particles (the nearest, " << p.particle << ", "
+      << p.distance << " m from the point)\n";
   s << "time: tick " << m.tick_dt << " s (" << 1.0 / m.tick_dt << " Hz), " << config.ticks_total << " ticks, a frame every "
     << config.ticks_per_frame << " ticks\n";
   if (m.settle_ticks > 0)

@@ -446,6 +446,11 @@ RenderDesc read_render(const std::string& file, const json* j) {
   }
   d.organs = o.boolean("organs", d.organs);
   d.skinning = static_cast<RenderDesc::Skinning>(o.choice("skinning", {"cpu", "gpu"}, 0));
+  if (o.get("skinning_order")) {
+    const double order = o.number("skinning_order");
+    if (order != 0.0 && order != 1.0) fail(file, o.at("skinning_order"), "expected 0 (eq. 12) or 1 (with each particle's F), found " + fmt(order));
+    d.skinning_order = static_cast<int>(order);
+  }
   d.particles = static_cast<RenderDesc::ParticleView>(o.choice("particles", {"none", "strain", "stress"}, 0));
   d.grid = o.boolean("grid", d.grid);
   d.force_arrow = o.boolean("force_arrow", d.force_arrow);

@@ -36,7 +36,7 @@ constexpr double kBeamTick = 0.005;     // s: the beams tick at 200 Hz
 class SceneRecorder final : public RunObserver {
  public:
   Status on_tick(const BuiltScene& b, const State& s, const TickFindings&) override {
-    for (const ProbeModel& p : b.config.probes) u.push_back(s.position[p.particle] - b.model.rest_position[p.particle]);
+    for (const ProbeModel& p : b.config.probes) u.push_back(probe_displacement(p, b.model.rest_position, s.position));
     if (!s.tools.empty()) peak_force = std::max(peak_force, s.tools[0].contact_force.norm());
     ++ticks;
     return Ok{};

@@ -376,22 +376,31 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
     m.loads.push_back(std::move(load));
   }
 
-  // probes: the rest particle nearest to the point, which must lie inside the body
+  // probes: interpolated from the body's particles within the skinning kernel's support (spiky, h =
+  // kProbeSupport spacings, as the display surface's default), so the point must lie in the body or
+  // on its surface: within h of a particle
+  constexpr double kProbeSupport = 2.0;
   for (const ProbeDesc& p : scene.probes) {
     const int b = body_index(m, p.body);
     const BodyModel& body = m.bodies[static_cast<std::size_t>(b)];
+    const Kernel kernel{KernelKind::kSpiky, kProbeSupport * body.spacing};
     ProbeModel probe;
     probe.name = p.name;
-    double best = std::numeric_limits<double>::infinity();
+    probe.point = p.point;
+    double best = std::numeric_limits<double>::infinity(), total = 0.0;
     for (std::int32_t i = body.first; i < body.first + body.count; ++i) {
-      const double d2 = (m.rest_position[i] - p.point).squaredNorm();
-      if (d2 < best) best = d2, probe.particle = i;
+      const double d = (m.rest_position[i] - p.point).norm();
+      if (d < best) best = d, probe.particle = i;
+      const double W = kernel.value(d);
+      if (W > 0.0) probe.particles.push_back(i), probe.weights.push_back(W), total += W;
     }
-    probe.distance = std::sqrt(best);
-    if (probe.distance > body.spacing)
+    probe.distance = best;
+    if (probe.particles.empty())
       return bad_input(scene.file, p.json_path + ".point",
-                       "expected a point inside body \"" + p.body + "\", found (" + num(p.point.x()) + ", " + num(p.point.y()) +
-                           ", " + num(p.point.z()) + "), " + num(probe.distance) + " m from its nearest particle");
+                       "expected a point in or on body \"" + p.body + "\", found (" + num(p.point.x()) + ", " + num(p.point.y()) +
+                           ", " + num(p.point.z()) + "), " + num(probe.distance) + " m from its nearest particle (the probe reads the particles within " +
+                           num(kernel.h) + " m)");
+    for (double& w : probe.weights) w /= total;
     cfg.probes.push_back(probe);
   }
 

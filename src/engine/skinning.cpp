@@ -3,7 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
+#include "lapsph/engine/elastic.h"
 #include "lapsph/engine/spatial_grid.h"
 
 namespace lapsph {
@@ -68,6 +70,31 @@ void skin_vertices(const SkinWeights& w, const std::vector<Vec3>& rest_vertices,
       x += w.weight[a] * (particles[j] + deformation[j] * (rest_vertices[v] - rest_particles[j]));
     }
     out[v] = x;
+  }
+}
+
+void skinning_deformation(const Model& model, std::int32_t body, const std::vector<Vec3>& position, std::vector<Vec3>& displacement,
+                          std::vector<Mat3>& deformation) {
+  const BodyModel& b = model.bodies[static_cast<std::size_t>(body)];
+  deformation.assign(static_cast<std::size_t>(b.count), Mat3::Identity());
+  const ElasticModel& e = model.elastic;
+  if (!e.enabled || e.neighbor_begin.empty()) return;
+  displacement.resize(position.size());
+  for (std::size_t i = 0; i < position.size(); ++i) displacement[i] = position[i] - model.rest_position[i];
+  for (std::int32_t j = 0; j < b.count; ++j) {
+    // a particle whose neighbours do not span 3D (a few on thin edges, or one left alone by the
+    // sampling) has no F of its own: it takes the F of the body's nearest particle that has one
+    const auto i = static_cast<std::size_t>(b.first + j);
+    std::int32_t from = b.first + j;
+    if (e.rank[i] < 3) {
+      double best = std::numeric_limits<double>::infinity();
+      for (std::int32_t k = b.first; k < b.first + b.count; ++k) {
+        const double d = (model.rest_position[static_cast<std::size_t>(k)] - model.rest_position[i]).squaredNorm();
+        if (e.rank[static_cast<std::size_t>(k)] == 3 && d < best) best = d, from = k;
+      }
+      if (e.rank[static_cast<std::size_t>(from)] < 3) continue;  // none in the body: the identity (eq. 12 for it)
+    }
+    deformation[static_cast<std::size_t>(j)] = deformation_gradient(e, displacement, from);
   }
 }
 

@@ -76,18 +76,25 @@ struct OrganMesh {
   GLuint vao = 0, vbo = 0, ebo = 0;  // vbo: position and normal per vertex (6 floats)
   GLsizei indices = 0;
   Vec3 color = Vec3::Ones();
-  std::vector<Vec3> rest_particles, moved, skinned, normals;
+  std::vector<Vec3> rest_particles, moved, skinned, normals, displacement_scratch;
+  std::vector<Mat3> deformation;   // order-1 skinning: each particle's F this frame
   std::vector<float> interleaved;  // position, normal
   // GPU skinning: the skin weights, rest vertices and vertex-triangle adjacency as shader storage;
-  // only the particles' displacements (4 floats each) are uploaded per frame
-  GLuint rest_ssbo = 0, begin_ssbo = 0, particle_ssbo = 0, weight_ssbo = 0, displacement_ssbo = 0, tri_begin_ssbo = 0, tri_list_ssbo = 0;
-  std::vector<float> displacement;
+  // only each particle's affine map (12 floats) is uploaded per frame
+  GLuint rest_ssbo = 0, begin_ssbo = 0, particle_ssbo = 0, weight_ssbo = 0, affine_ssbo = 0, tri_begin_ssbo = 0, tri_list_ssbo = 0;
+  std::vector<float> affine;
 };
 
-// CPU skinning (eq. 12) and area-weighted vertex normals, interleaved for upload.
+// Each particle's F for order-1 skinning (none for order 0, eq. 12).
+void skinning_maps(const Model& model, std::int32_t body, const State& state, int order, OrganMesh& o) {
+  if (order == 1) skinning_deformation(model, body, state.position, o.displacement_scratch, o.deformation);
+  else o.deformation.clear();
+}
+
+// CPU skinning (order 1, or eq. 12) and area-weighted vertex normals, interleaved for upload.
 void skin_on_cpu(const BodyModel& body, const BodyInfo& info, const State& state, OrganMesh& o) {
   o.moved.assign(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
-  skin_vertices(info.skin, info.surface.vertices, o.rest_particles, o.moved, {}, o.skinned);
+  skin_vertices(info.skin, info.surface.vertices, o.rest_particles, o.moved, o.deformation, o.skinned);
   o.normals.assign(o.skinned.size(), Vec3::Zero());
   for (const auto& t : info.surface.triangles) {
     const Vec3 n = (o.skinned[t[1]] - o.skinned[t[0]]).cross(o.skinned[t[2]] - o.skinned[t[0]]);
@@ -130,16 +137,23 @@ void upload_skin_storage(const BodyModel& body, const BodyInfo& info, OrganMesh&
     for (std::int32_t v : info.surface.triangles[t]) tri_list[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(t);
   o.rest_ssbo = storage_buffer(rest), o.begin_ssbo = storage_buffer(begin), o.particle_ssbo = storage_buffer(particle);
   o.weight_ssbo = storage_buffer(weight), o.tri_begin_ssbo = storage_buffer(tri_begin), o.tri_list_ssbo = storage_buffer(tri_list);
-  o.displacement.assign(4 * static_cast<std::size_t>(body.count), 0.0f);
-  o.displacement_ssbo = storage_buffer(o.displacement, GL_STREAM_DRAW);
+  o.affine.assign(12 * static_cast<std::size_t>(body.count), 0.0f);
+  o.affine_ssbo = storage_buffer(o.affine, GL_STREAM_DRAW);
 }
 
-// GPU skinning, CPU side: each particle's displacement u_j = x_j - X_j (in double, then to float).
-void displacement_for_gpu(const BodyModel& body, const State& state, OrganMesh& o) {
+// GPU skinning, CPU side: each particle's affine map x_v = X_v + A_j X_v + a_j, with A_j = F_j - I
+// and a_j = u_j - A_j X_j (order 1; A_j = 0 for eq. 12), as three rows (A_j row k | a_j,k), in double
+// and then to float.
+void affine_for_gpu(const BodyModel& body, const State& state, OrganMesh& o) {
   for (std::int32_t j = 0; j < body.count; ++j) {
-    const Vec3 u = state.position[static_cast<std::size_t>(body.first + j)] - o.rest_particles[static_cast<std::size_t>(j)];
-    float* f = &o.displacement[4 * static_cast<std::size_t>(j)];
-    f[0] = static_cast<float>(u.x()), f[1] = static_cast<float>(u.y()), f[2] = static_cast<float>(u.z()), f[3] = 0.0f;
+    const auto jj = static_cast<std::size_t>(j);
+    const Vec3 u = state.position[static_cast<std::size_t>(body.first + j)] - o.rest_particles[jj];
+    const Mat3 A = o.deformation.empty() ? Mat3::Zero() : Mat3(o.deformation[jj] - Mat3::Identity());
+    const Vec3 a = u - A * o.rest_particles[jj];
+    float* f = &o.affine[12 * jj];
+    for (int k = 0; k < 3; ++k)
+      f[4 * k] = static_cast<float>(A(k, 0)), f[4 * k + 1] = static_cast<float>(A(k, 1)), f[4 * k + 2] = static_cast<float>(A(k, 2)),
+      f[4 * k + 3] = static_cast<float>(a[k]);
   }
 }
 
@@ -183,7 +197,7 @@ struct Renderer::Impl {
     if (!context || !context->make_current()) return;
     for (InstrumentMesh& i : instruments) glDeleteBuffers(1, &i.vbo), glDeleteBuffers(1, &i.ebo), glDeleteVertexArrays(1, &i.vao);
     for (OrganMesh& o : organs) {
-      for (GLuint* b : {&o.vbo, &o.ebo, &o.rest_ssbo, &o.begin_ssbo, &o.particle_ssbo, &o.weight_ssbo, &o.displacement_ssbo, &o.tri_begin_ssbo, &o.tri_list_ssbo})
+      for (GLuint* b : {&o.vbo, &o.ebo, &o.rest_ssbo, &o.begin_ssbo, &o.particle_ssbo, &o.weight_ssbo, &o.affine_ssbo, &o.tri_begin_ssbo, &o.tri_list_ssbo})
         if (*b) glDeleteBuffers(1, b);
       glDeleteVertexArrays(1, &o.vao);
     }
@@ -220,7 +234,8 @@ void add_cube(std::vector<float>& lines, const Vec3& lo, double h) {
 void skin_organs(Renderer::Impl& r, const BuiltScene& scene, const State& state, bool gpu_skinning) {
   for (OrganMesh& o : r.organs) {
     const BodyModel& body = scene.model.bodies[static_cast<std::size_t>(o.body)];
-    if (gpu_skinning) displacement_for_gpu(body, state, o);
+    skinning_maps(scene.model, o.body, state, r.desc.skinning_order, o);
+    if (gpu_skinning) affine_for_gpu(body, state, o);
     else skin_on_cpu(body, scene.config.bodies[static_cast<std::size_t>(o.body)], state, o);
   }
 }
@@ -344,18 +359,18 @@ double upload(Renderer::Impl& r, const BuiltScene& scene, const RenderDesc& d, b
       glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(o.interleaved.size() * sizeof(float)), o.interleaved.data(), GL_STREAM_DRAW);
       continue;
     }
-    // GPU skinning: the displacements up, then one pass for positions and one for normals, which
+    // GPU skinning: the affine maps up, then one pass for positions and one for normals, which
     // write the vertex buffer the draw reads
     const auto t_dispatch = Clock::now();
     const auto vertices = static_cast<GLuint>(scene.config.bodies[static_cast<std::size_t>(o.body)].surface.vertices.size());
-    glBindBuffer(GL_SHADER_STORAGE_BUFFER, o.displacement_ssbo);
-    glBufferSubData(GL_SHADER_STORAGE_BUFFER, 0, static_cast<GLsizeiptr>(o.displacement.size() * sizeof(float)), o.displacement.data());
+    glBindBuffer(GL_SHADER_STORAGE_BUFFER, o.affine_ssbo);
+    glBufferSubData(GL_SHADER_STORAGE_BUFFER, 0, static_cast<GLsizeiptr>(o.affine.size() * sizeof(float)), o.affine.data());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 0, o.vbo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 1, o.rest_ssbo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 2, o.begin_ssbo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 3, o.particle_ssbo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 4, o.weight_ssbo);
-    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, o.displacement_ssbo);
+    glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 5, o.affine_ssbo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 6, o.ebo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 7, o.tri_begin_ssbo);
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 8, o.tri_list_ssbo);

@@ -28,11 +28,27 @@ struct BodyInfo {
   Vec3 color = Vec3::Ones();    // display colour, linear RGB
 };
 
+// A probe reads the displacement at a rest point of a body, interpolated from the particles within
+// the skinning kernel's support, with its weights: u = sum_j w_j u_j, the weights summing to 1 (the
+// display surface's eq. 12), so a point between particles or on the surface reads the motion there.
 struct ProbeModel {
   std::string name;
-  std::int32_t particle = -1;  // nearest rest particle of the probed body
-  double distance = 0.0;       // from the requested point to that particle, m
+  Vec3 point = Vec3::Zero();      // rest position, m
+  std::int32_t particle = -1;     // nearest rest particle of the probed body (global index)
+  double distance = 0.0;          // from the point to that particle, m
+  std::vector<std::int32_t> particles;  // global indices of the interpolating particles
+  std::vector<double> weights;    // their weights, summing to 1
 };
+
+// The probe's displacement from rest in `position` (the State's), m.
+inline Vec3 probe_displacement(const ProbeModel& p, const std::vector<Vec3>& rest_position, const std::vector<Vec3>& position) {
+  Vec3 u = Vec3::Zero();
+  for (std::size_t a = 0; a < p.particles.size(); ++a) {
+    const auto j = static_cast<std::size_t>(p.particles[a]);
+    u += p.weights[a] * (position[j] - rest_position[j]);
+  }
+  return u;
+}
 
 // One pipeline stage and whether this scene builds it. The engine's stages carry the names of
 // stage_name() (include/lapsph/engine/scratch.h); the outputs and the renderer follow them.

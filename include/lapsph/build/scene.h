@@ -144,6 +144,9 @@ struct RenderDesc {
   // where the surfaces are skinned (eq. 12): on the CPU, or in compute shaders that write the
   // vertex buffer (bench/bench_render.cpp measures both)
   enum Skinning { kCpuSkinning, kGpuSkinning } skinning = kCpuSkinning;
+  // organ surfaces in frames and surfaces.vtp: 1 carries each vertex's offset from a particle by the
+  // particle's F (exact for rigid and affine motion), 0 is the paper's eq. 12 (translations only)
+  int skinning_order = 1;
   bool grid = false;                // debug: the occupied cells of a uniform grid of the particles (paper Fig. 4)
   bool force_arrow = false;         // debug: each load's force at its particles' centre, each instrument's contact force
   bool contacts = false;            // debug: organ particles touching an instrument, drawn through everything

@@ -10,6 +10,7 @@
 
 #include "lapsph/engine/kernels.h"
 #include "lapsph/engine/materials.h"
+#include "lapsph/engine/model.h"
 
 namespace lapsph {
 
@@ -28,5 +29,11 @@ SkinWeights compute_skin_weights(const std::vector<Vec3>& rest_vertices, const s
 // Deformed vertices. `deformation` may be empty (order 0, eq. 12) or hold each particle's F (order 1).
 void skin_vertices(const SkinWeights& w, const std::vector<Vec3>& rest_vertices, const std::vector<Vec3>& rest_particles,
                    const std::vector<Vec3>& particles, const std::vector<Mat3>& deformation, std::vector<Vec3>& out);
+
+// The F of each particle of `body` (in the body's order) for order-1 skinning, from `position`
+// (the State's): eq. 4 with the correction, as the force pass forms it, so a rigid motion gives its
+// rotation exactly; the identity for a body without elasticity. `displacement` is scratch.
+void skinning_deformation(const Model& model, std::int32_t body, const std::vector<Vec3>& position, std::vector<Vec3>& displacement,
+                          std::vector<Mat3>& deformation);
 
 }  // namespace lapsph
