@@ -93,6 +93,22 @@ TEST(Session, ABadSceneIsAnErrorNamingTheFieldAndWritesNothing) {
   EXPECT_FALSE(fs::exists(dir / "out")) << "nothing is written for an invalid scene";
 }
 
+// A blow-up while settling stops `lapsph run` before tick 0 with the field named once, and as the
+// run's own blow-ups are: lapsph's failure (exit 1), not the scene's.
+TEST(Session, ASettlingBlowUpNamesTheFieldOnce) {
+  std::string text = test::edit(test::kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -20000], \"settle\": {\"duration\": 0.5}");
+  text = test::edit(text, "\"materials\"", "\"elasticity\": {\"inversion_clamp\": 0}, \"materials\"");
+  const fs::path dir = scene_file("settle_blowup", text);
+  std::ostringstream log, warn;
+  auto session = run_session(options(dir), log, warn);
+  ASSERT_FALSE(session);
+  EXPECT_EQ(session.error().path, "simulation.settle");
+  EXPECT_EQ(session.error().message.rfind("at settling tick ", 0), 0u) << session.error().message;
+  const std::string what = session.error().what();
+  EXPECT_EQ(what.find("simulation.settle"), what.rfind("simulation.settle")) << what;
+  EXPECT_EQ(session.error().kind, ErrorKind::kInternal) << "a blow-up, not a malformed scene";
+}
+
 }  // namespace
 
 // The supports' reactions (reactions.csv, summary.json "reactions"): a 3 x 2 x 2 cm block (96

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "lapsph/engine/rigid.h"
 #include "lapsph/engine/step.h"
 #include "test_scenes.h"
 
@@ -97,6 +98,39 @@ TEST(Settle, SettlingIsDeterministicAcrossThreadCounts) {
   EXPECT_EQ(hash[0], hash[2]);
   State fresh = initial_state(b.model);
   EXPECT_NE(hash[0], state_hash(fresh)) << "settling moved the beam";
+}
+
+// An instrument that already presses the tissue at time 0 holds it down while it settles, and the
+// run then starts with the pad pressed, but with none of what the instrument felt while settling:
+// no force, no ramp-in under way, full gain. The first tick then feels the press afresh.
+TEST(Settle, InstrumentsStartTheRunWithoutTheSettlingsHapticState) {
+  const std::string text = edit(edit(kPressScene, "{\"time\": 0, \"insertion\": 0.093}", "{\"time\": 0, \"insertion\": 0.097}"),
+                                "\"gravity\": [0, 0, -9.81]}", "\"gravity\": [0, 0, -9.81], \"settle\": {\"duration\": 0.05}}");
+  auto scene = parse_scene(text, "press.json");
+  ASSERT_TRUE(scene) << scene.error().what();
+  auto b = build_scene(*scene);
+  ASSERT_TRUE(b) << b.error().what();
+  const Model& m = b->model;
+  ThreadPool pool(1);
+  State s = initial_state(m);
+  TickFailure failure;
+  ASSERT_TRUE(settle(m, s, pool, failure)) << failure.message;
+  ASSERT_EQ(s.tools.size(), 1u);
+  const ToolState& t = s.tools[0];
+  EXPECT_EQ(t.contact_force, Vec3::Zero());
+  EXPECT_EQ(t.haptic_force, Vec3::Zero());
+  EXPECT_EQ(t.engaged, -1.0);
+  EXPECT_EQ(t.gain, 1.0);
+  EXPECT_EQ(t.contacts, 0);
+  double pressed = 0.0;  // the pad is still pressed in under the probe
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) pressed = std::min(pressed, s.position[i].z() - m.rest_position[i].z());
+  EXPECT_LT(pressed, -5e-4);
+  Scratch w = make_scratch(m);
+  std::shared_ptr<RigidWorld> rigid = RigidWorld::create(m);
+  step_tick(m, scripted_controls(m, 0.0), s, w, pool, rigid.get());
+  ASSERT_FALSE(w.failure.failed) << w.failure.message;
+  EXPECT_GT(s.tools[0].contacts, 0) << "the first tick touches the pad";
+  EXPECT_GT(s.tools[0].contact_force.norm(), 0.0);
 }
 
 // A settling that blows up is reported as the settling's, by field: gravity of 2000 g crushes the

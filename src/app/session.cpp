@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <string_view>
 #include <thread>
 
 #include "lapsph/app/haptics.h"
@@ -85,7 +86,14 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
       options.threads ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   ThreadPool pool(result.threads);
   State state = initial_state(model);
-  if (TickFailure f; !settle(model, state, pool, f)) return bad_input(options.scene, "simulation.settle", f.message);
+  if (TickFailure f; !settle(model, state, pool, f)) {
+    // the field is the error's path: the message goes without it; a blow-up is lapsph's failure
+    // (exit 1), as in the run, unless the scene asked for what failed
+    constexpr std::string_view kField = "simulation.settle: ";
+    Error e = bad_input(options.scene, "simulation.settle", f.message.starts_with(kField) ? f.message.substr(kField.size()) : f.message);
+    if (!f.bad_input) e.kind = ErrorKind::kInternal;
+    return e;
+  }
   Scratch scratch = make_scratch(model);
   result.warnings = config.warnings;
 

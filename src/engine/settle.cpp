@@ -35,6 +35,13 @@ bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& fai
   }
   state.tick = 0;
   state.velocity = start.velocity;  // at rest, or the bodies' initial velocities
+  // the instruments keep their pose and their grasps; what they felt while the tissue settled
+  // (force, ramp-in, gain, counts) is not the run's
+  for (std::size_t t = 0; t < state.tools.size(); ++t) {
+    const ToolControls pose = state.tools[t].controls;
+    state.tools[t] = start.tools[t];
+    state.tools[t].controls = pose;
+  }
   return true;
 }
 
