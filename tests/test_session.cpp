@@ -109,6 +109,47 @@ TEST(Session, ASettlingBlowUpNamesTheFieldOnce) {
   EXPECT_EQ(session.error().kind, ErrorKind::kInternal) << "a blow-up, not a malformed scene";
 }
 
+// A replayed recording that starts somewhere else than the scene's keyframes (a live session, say)
+// has the tissue settle under the recording's first pose, not the keyframes': here the recording
+// holds the probe 4 mm deeper, pressing the pad from time 0, and tick 0 of the replay already shows
+// the pad pressed as the recording's own tick 0 did (within 10 %: the replayed scene's instrument
+// starts from its own keyframe and reaches the recording's pose in the first settling tick).
+TEST(Session, SettlingHoldsTheInstrumentsWhereARecordingStarts) {
+  std::string scene = test::edit(test::kPressScene, "\"gravity\": [0, 0, -9.81]}", "\"gravity\": [0, 0, -9.81], \"settle\": {\"duration\": 0.05}}");
+  scene = test::edit(scene, "\"outputs\": {\"probes_csv\": false", "\"probes\": [{\"name\": \"top\", \"body\": \"pad\", \"point\": [0, 0, -0.0015]}], \"outputs\": {\"probes_csv\": true");
+  scene = test::edit(scene, "\"duration\": 0.15", "\"duration\": 0.005");
+  const std::string deeper = test::edit(scene, "{\"time\": 0, \"insertion\": 0.093}", "{\"time\": 0, \"insertion\": 0.097}");
+  auto tick0_uz = [](const fs::path& csv) {
+    std::ifstream in(csv);
+    std::string header, row;
+    std::getline(in, header), std::getline(in, row);
+    return std::stod(row.substr(row.rfind(',') + 1));
+  };
+  const fs::path rec_dir = scene_file("settle_rec", deeper);
+  std::ostringstream log, warn;
+  auto recorded = run_session(options(rec_dir), log, warn);
+  ASSERT_TRUE(recorded) << recorded.error().what();
+  const double pressed = tick0_uz(rec_dir / "out" / "probes.csv");
+  const fs::path dir = scene_file("settle_replay", scene);
+  auto keyframes = run_session(options(dir), log, warn);
+  ASSERT_TRUE(keyframes) << keyframes.error().what();
+  const double free = tick0_uz(dir / "out" / "probes.csv");
+  EXPECT_LT(pressed, free - 5e-4) << "the deeper pose presses the pad while it settles";
+  SessionOptions o = options(dir);
+  o.replay = (rec_dir / "out" / "instruments.csv").string();
+  auto replayed = run_session(o, log, warn);
+  ASSERT_TRUE(replayed) << replayed.error().what();
+  EXPECT_NEAR(tick0_uz(dir / "out" / "probes.csv"), pressed, 0.1 * std::abs(pressed)) << "settled under the recording's first pose";
+  // replayed on the scene that made it, the settling and the run repeat the recorded bits
+  SessionOptions same = options(rec_dir);
+  same.out = (rec_dir / "replay").string();
+  same.replay = o.replay;
+  auto again = run_session(same, log, warn);
+  ASSERT_TRUE(again) << again.error().what();
+  EXPECT_EQ(tick0_uz(rec_dir / "replay" / "probes.csv"), pressed);
+  EXPECT_EQ(again->report.final_hash, recorded->report.final_hash);
+}
+
 }  // namespace
 
 // The supports' reactions (reactions.csv, summary.json "reactions"): a 3 x 2 x 2 cm block (96

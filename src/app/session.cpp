@@ -86,14 +86,6 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
       options.threads ? options.threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   ThreadPool pool(result.threads);
   State state = initial_state(model);
-  if (TickFailure f; !settle(model, state, pool, f)) {
-    // the field is the error's path: the message goes without it; a blow-up is lapsph's failure
-    // (exit 1), as in the run, unless the scene asked for what failed
-    constexpr std::string_view kField = "simulation.settle: ";
-    Error e = bad_input(options.scene, "simulation.settle", f.message.starts_with(kField) ? f.message.substr(kField.size()) : f.message);
-    if (!f.bad_input) e.kind = ErrorKind::kInternal;
-    return e;
-  }
   Scratch scratch = make_scratch(model);
   result.warnings = config.warnings;
 
@@ -199,6 +191,17 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
   SteadyClock clock;
   const bool realtime = options.realtime || live;
   HapticDevice* driver = replay ? static_cast<HapticDevice*>(&*replay) : live.get();
+  // the tissue settles under the instruments where the driver starts them (a recording's first row)
+  std::vector<ToolControls> first_pose;
+  const bool driver_places = driver && !model.instruments.empty() && driver->start(model, 0, first_pose);
+  if (TickFailure f; !settle(model, state, pool, f, driver_places ? &first_pose : nullptr)) {
+    // the field is the error's path: the message goes without it; a blow-up is lapsph's failure
+    // (exit 1), as in the run, unless the scene asked for what failed
+    constexpr std::string_view kField = "simulation.settle: ";
+    Error e = bad_input(options.scene, "simulation.settle", f.message.starts_with(kField) ? f.message.substr(kField.size()) : f.message);
+    if (!f.bad_input) e.kind = ErrorKind::kInternal;
+    return e;
+  }
   LoopOptions loop{config.ticks_total, realtime, driver, realtime};
   if (task && config.task->desc.end_run) loop.stop = task->decided_flag();
   result.report = run_loop(scene, state, scratch, pool, loop, clock, observers);

@@ -5,7 +5,8 @@
 // and a trainee's first touch would meet a vibrating liver. Settling steps the model for
 // Model::settle_ticks ticks first, with
 //   - whole gravity (no ramp: the scene refuses settle with gravity_ramp),
-//   - the instruments held at their pose at time 0,
+//   - the instruments held where the run will start them (the driver's pose, or the keyframes' at
+//     time 0),
 //   - mass-proportional damping at Model::settle_damping, which damps the slow (sag and bending)
 //     modes that ring longest: a mode of angular frequency w gets the damping ratio c / (2 w),
 // and then restarts the clock at tick 0 with the bodies' initial velocities. The run starts
@@ -15,14 +16,17 @@
 
 namespace lapsph {
 
-bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& failure) {
+bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& failure, const std::vector<ToolControls>* pose) {
   if (model.settle_ticks <= 0) return true;
   Model settling = model;
   settling.elastic.settings.damping = model.settle_damping;
   settling.gravity_ramp = 0.0;
   const std::shared_ptr<RigidWorld> rigid = RigidWorld::create(settling);  // null without instruments
   Scratch scratch = make_scratch(settling);
-  const Controls hold = scripted_controls(settling, 0.0);
+  Controls hold = scripted_controls(settling, 0.0);
+  // the driver's pose (the first settling tick moves the instruments there from their built pose, as
+  // the run that made a recording moved them to its first row: its replay settles the same bits)
+  if (pose && pose->size() == state.tools.size()) hold.tool_end = *pose;
   const State start = state;
   for (int k = 0; k < model.settle_ticks; ++k) {
     step_tick(settling, hold, state, scratch, pool, rigid.get());

@@ -18,11 +18,13 @@ void step_tick(const Model& model, const Controls& controls, State& state, Scrat
                ThreadPool& pool, RigidWorld* rigid);
 
 // Settling before tick 0 (src/engine/settle.cpp): Model::settle_ticks ticks with whole gravity, the
-// instruments at their pose at time 0 and mass damping Model::settle_damping, then the clock back
-// at tick 0 and the velocities as they were. Nothing when settle_ticks is 0. False, with the
-// failure (its message names simulation.settle), when the settling blew up.
+// instruments held at `pose` (one per instrument: where the run's driver starts them, a
+// recording's first row) or else at the keyframes' pose at time 0, and mass damping
+// Model::settle_damping, then the clock back at tick 0 and the velocities as they were. Nothing
+// when settle_ticks is 0. False, with the failure (its message names simulation.settle), when the
+// settling blew up.
 // (model, state) => (state)
-bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& failure);
+bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& failure, const std::vector<ToolControls>* pose = nullptr);
 
 // Stage functions, one file each; each comment says what it reads and what it writes.
 
