@@ -42,9 +42,9 @@ bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& fai
   // the instruments keep their pose and their grasps; what they felt while the tissue settled
   // (force, ramp-in, gain, counts) is not the run's
   for (std::size_t t = 0; t < state.tools.size(); ++t) {
-    const ToolControls pose = state.tools[t].controls;
+    const ToolControls settled = state.tools[t].controls;
     state.tools[t] = start.tools[t];
-    state.tools[t].controls = pose;
+    state.tools[t].controls = settled;
   }
   return true;
 }
