@@ -16,8 +16,17 @@ if [ "$kind" = asan ]; then
   # frames again), running every README example, and the task stage's longer scene runs (its metrics,
   # scene format and one run of each goal kind stay). They run in the Release suite.
   asan_skip='^(Task\.(PressingTooHardFailsForTheForce|TouchingAForbiddenStructureFails|NeverReachingTheTargetFailsOnTheTimeLimitOrUnfinished|TheSessionWritesScoreJsonAndAReplayScoresTheSameBits)|Cli\.(GoldenImagesRenderHeadlessAndMatch|FreeCameraForReplayFromAnotherViewpoint|EveryReadmeExampleValidatesAndRuns)|Session\.RealtimeRendersOnTheOutputThreadTheSamePixels|Split\.InstrumentForceDoesNotDependOnTheSubsteps|Split\.DeterministicAcrossThreadsAndResumable|Determinism\.(ElasticHashesAgreeAcrossThreadCounts|SameThreadCountSameHash|HashesAgreeAcrossThreadCounts))$'
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    ctest --test-dir build-asan --output-on-failure -j "$(nproc)" -LE slow -E "$asan_skip"
+  export ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1
+  log=build-asan/asan-tests.log
+  if ! ctest --test-dir build-asan --output-on-failure -j "$(nproc)" -LE slow -E "$asan_skip" --output-log "$log"; then
+    # LeakSanitizer's own tracer sometimes crashes while it stops the threads at exit (llvmpipe's
+    # among them): "Tracer caught signal 11 ... LeakSanitizer has encountered a fatal error", after
+    # the test itself passed (google/sanitizers#1353). Only then are the failed tests run once more;
+    # a test that really fails fails again.
+    grep -q "LeakSanitizer has encountered a fatal error" "$log" || exit 1
+    echo "test.sh: LeakSanitizer's tracer crashed in the run above; running the failed tests once more"
+    ctest --test-dir build-asan --output-on-failure --rerun-failed
+  fi
 else
   ctest --test-dir build --output-on-failure -j "$(nproc)"
 fi
