@@ -119,10 +119,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
       const Mat43& Hi = v.gradient[i];
-      // the held-normal part of the diagonal has its own sum: taken off one lane of `diag` inside the
-      // loop, each pair's adds would wait on the last pair's through memory
       Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero(), diag = Vec4::Zero();
-      double held = 0.0;
       for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
         const std::int32_t j = e.neighbor[a];
         const Vec3& d = e.vgrad[a];
@@ -133,19 +130,31 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
         v.c[a] = c.cast<float>();
         v.e[a] = (Hj * d).cast<float>();
         diag += c.cwiseAbs2().cwiseProduct(v.inverse_mass[j]);
-        const double cn = c.dot(v.normal[j]);  // held along an instrument's normal (zero elsewhere)
-        held += v.inverse_mass[j][0] * cn * cn;
       }
       const Vec4 q = Hi * e.vgrad_sum[i];
       v.q[i] = q;
       v.q_f[i] = q.cast<float>();
       const double qn = q.dot(v.normal[i]);
       v.diagonal_mass[i] = e.volume[i] * e.volume[i] *
-                           std::max(0.0, diag.sum() - held + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);
+                           std::max(0.0, diag.sum() + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);
       const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + fx + fy + fz;
       w.force[i] += e.volume[i] * f.head<3>();
     }
   }, ThreadPool::kHeavyGrain);
+  // A neighbour j that an instrument pushes is held along its normal n_j: the diagonal loses
+  // M_j^-1 (c_ij . n_j)^2. Few particles are pushed, so this runs over them (in order: the same bits
+  // for any thread count) rather than as a dot product in every pair of the loop above. Neighbours
+  // are mutual (one support radius per body), so j's list names the i whose lists hold j.
+  for (const std::int32_t j : v.pushed) {
+    for (std::int32_t b = e.neighbor_begin[j]; b < e.neighbor_begin[j + 1]; ++b) {
+      const std::int32_t i = e.neighbor[b];
+      for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+        if (e.neighbor[a] != j) continue;
+        const double cn = (v.gradient[i] * e.vgrad[a]).dot(v.normal[j]);
+        v.diagonal_mass[i] = std::max(0.0, v.diagonal_mass[i] - e.volume[i] * e.volume[i] * v.inverse_mass[j][0] * cn * cn);
+      }
+    }
+  }
 }
 
 double elastic_energy(const Model& m, const Scratch& w) {
