@@ -34,6 +34,7 @@ set(LAPSPH_TESTS
   test_report
   test_igtl
   test_scenarios
+  test_uniaxial
 )
 foreach(t ${LAPSPH_ENGINE_TESTS})
   add_executable(${t} ${t}.cpp)
@@ -64,6 +65,7 @@ foreach(t ${LAPSPH_TESTS})
 endforeach()
 add_dependencies(test_cli lapsph)
 add_dependencies(test_tradeoff lapsph)
+add_dependencies(test_uniaxial lapsph)
 target_link_libraries(test_volume PRIVATE ZLIB::ZLIB)
 # the OpenIGTLink client (3D Slicer's side of the link)
 target_include_directories(test_igtl SYSTEM PRIVATE ${OpenIGTLink_INCLUDE_DIRS})

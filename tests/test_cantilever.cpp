@@ -64,7 +64,11 @@ TEST(Cantilever, SmallDeflectionConvergesToBeamTheory) {
     const char* options;
     double bound_at_6;
   };
-  for (const Mode& mode : {Mode{"corrected", "", 0.20}, Mode{"seed (uncorrected)", R"(, "correction": false, "volumes": "kernel_sum")", 0.12}}) {
+  // The quadratic correction (README Physics notes 9), measured +10.4 % at 4 across and +5.5 % at 6:
+  // what is left is mostly the particles' midpoint rule for the section's second moment (I is
+  // short by 1/n^2: +2.9 % at 6) and the beam's shear (+0.6 % at L/t = 10).
+  for (const Mode& mode : {Mode{"corrected", "", 0.20}, Mode{"seed (uncorrected)", R"(, "correction": false, "volumes": "kernel_sum")", 0.12},
+                           Mode{"quadratic correction", R"(, "correction": "quadratic")", 0.07}}) {
     double error[2];
     const int across[2] = {4, 6};
     for (int k = 0; k < 2; ++k) {

@@ -43,6 +43,47 @@ TEST(PatchTest, AffineFieldIsReproducedExactlyWithCorrection) {
   EXPECT_LT(max_force(w, deep), 1e-10 * force_scale(b.model));
 }
 
+// The quadratic correction reads the gradient of quadratic fields exactly, at surface particles as
+// well (the linear correction misses it by O(h) there), and keeps affine fields exact. A field
+// u = A X + (X^T H_k X)/2 per component k has grad u = A + [H_k X]_k; with the linear correction the
+// worst particle is off by about H h.
+TEST(PatchTest, QuadraticCorrectionReadsQuadraticFieldsAtTheSurface) {
+  auto worst_error = [](const std::string& elasticity, bool quadratic_field) {
+    Block b = make_block(8, 8, 8, 0.01, kSoft, elasticity);
+    // mixed terms only (bending's u_x = -k x z is one): a face's neighbours lie on two layers, on
+    // which z^2 is a linear field, so a face cannot read d2u/dz2 and the correction leaves it out
+    const Mat3 H[3] = {(Mat3() << 0, 1, 0, 1, 0, 3, 0, 3, 0).finished(), (Mat3() << 0, 0, 2, 0, 0, 1, 2, 1, 0).finished(),
+                       (Mat3() << 0, 1, 1, 1, 0, -2, 1, -2, 0).finished()};
+    std::vector<Vec3> x;
+    for (const Vec3& X : b.model.rest_position) {
+      Vec3 u = kA * X;
+      if (quadratic_field)
+        for (int k = 0; k < 3; ++k) u[k] += 0.5 * X.dot(H[k] * X);
+      x.push_back(X + u);
+    }
+    Scratch w = forces_at(b.model, x);
+    double worst = 0;
+    for (int i = 0; i < b.model.particle_count(); ++i) {
+      if (b.model.elastic.rank[i] < 3) continue;
+      const Vec3& X = b.model.rest_position[i];
+      Mat3 grad = kA;
+      if (quadratic_field)
+        for (int k = 0; k < 3; ++k) grad.row(k) += (H[k] * X).transpose();
+      worst = std::max(worst, (w.deformation[i] - Mat3::Identity() - grad).norm());
+    }
+    return worst;
+  };
+  const double linear_affine = worst_error(R"({"correction": "linear"})", false);
+  const double quad_affine = worst_error(R"({"correction": "quadratic"})", false);
+  const double linear_quadratic = worst_error(R"({"correction": "linear"})", true);
+  const double quad_quadratic = worst_error(R"({"correction": "quadratic"})", true);
+  std::printf("  affine field: worst |F - I - grad u| %.1e linear, %.1e quadratic; quadratic field: %.1e linear, %.1e quadratic\n",
+              linear_affine, quad_affine, linear_quadratic, quad_quadratic);
+  EXPECT_LT(quad_affine, 1e-12);
+  EXPECT_GT(linear_quadratic, 1e-3) << "the linear correction misses the quadratic part at the surface (H h is about 0.03)";
+  EXPECT_LT(quad_quadratic, 1e-10);
+}
+
 // Without it, the spiky kernel at h = 2 dx misses grad u (README Physics notes 3: about 0.77 A in the interior
 // with the paper's kernel-sum volumes, much worse at surfaces): why the correction is on by default.
 // The lattice sum of the spiky kernel is 1.236 (test_kernels), so kernel-sum volumes are dx^3 / 1.236

@@ -48,11 +48,14 @@ double kinetic(const Model& m, const State& s) {
 }  // namespace
 
 // f = -dE/dx checked by central differences on a random configuration of a corrected block with a
-// boundary (where B varies): this is what makes the gather form of eqs. 6-7 energy-consistent.
+// boundary (where B varies): this is what makes the gather form of eqs. 6-7 energy-consistent. With
+// the quadratic correction a pair's coefficients are not antisymmetric, and the force reads each
+// pair's reverse coefficient: checked the same way.
 TEST(EnergyConsistency, ElasticForceIsMinusTheEnergyGradient) {
+  for (const char* correction : {R"({"correction": "linear"})", R"({"correction": "quadratic"})"})
   for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
                                R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
-    Block b = make_block(5, 4, 4, 0.01, material);
+    Block b = make_block(5, 4, 4, 0.01, material, correction);
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> jitter(-4e-4, 4e-4);
     std::vector<Vec3> x = b.model.rest_position;
@@ -69,7 +72,7 @@ TEST(EnergyConsistency, ElasticForceIsMinusTheEnergyGradient) {
         scale = std::max(scale, std::abs(w.force[i][c]));
       }
     }
-    std::printf("  %s: max |f + dE/dx| / max |f| = %.2e\n", material, worst / scale);
+    std::printf("  %s %s: max |f + dE/dx| / max |f| = %.2e\n", correction, material, worst / scale);
     // measured 1.2e-9 (hookean) and 2.8e-10: the central difference's rounding floor, eps |E| / e;
     // a missing or wrong term is off by far more
     EXPECT_LT(worst, 3e-9 * scale);

@@ -342,6 +342,29 @@ TEST(MaterialChecks, SceneNamesTheParameterAndTheModulus) {
   EXPECT_NE(t.error().message.find("-6000 Pa"), std::string::npos) << t.error().message;
 }
 
+// elasticity.correction: true (the default order, linear), false, or its order by name.
+TEST(SceneParse, CorrectionIsABooleanOrItsOrderByName) {
+  const std::string scene = R"({"format": "lapsph-scene", "version": 1, "elasticity": {"correction": "quadratic"},
+    "materials": {"m": {"youngs_modulus": 1e4, "poisson_ratio": 0.3, "density": 1000}},
+    "bodies": [{"name": "b", "material": "m", "spacing": 0.01, "shape": {"type": "sphere", "center": [0,0,0], "radius": 0.03}}]})";
+  auto quadratic = parse_scene(scene, "c.json");
+  ASSERT_TRUE(quadratic) << quadratic.error().what();
+  EXPECT_TRUE(quadratic->elasticity.correction);
+  EXPECT_EQ(quadratic->elasticity.correction_order, 2);
+  auto linear = parse_scene(edit(scene, R"("quadratic")", R"("linear")"), "c.json");
+  ASSERT_TRUE(linear) << linear.error().what();
+  EXPECT_EQ(linear->elasticity.correction_order, 1);
+  auto off = parse_scene(edit(scene, R"("quadratic")", "false"), "c.json");
+  ASSERT_TRUE(off) << off.error().what();
+  EXPECT_FALSE(off->elasticity.correction);
+  auto on = parse_scene(edit(scene, R"("quadratic")", "true"), "c.json");
+  ASSERT_TRUE(on) << on.error().what();
+  EXPECT_TRUE(on->elasticity.correction);
+  EXPECT_EQ(on->elasticity.correction_order, 1);
+  expect_error(edit(scene, R"("quadratic")", R"("cubic")"), "elasticity.correction", R"(expected one of "linear", "quadratic", found "cubic")");
+  expect_error(edit(scene, R"("quadratic")", "2"), "elasticity.correction", R"(expected true, false, "linear" or "quadratic", found number 2)");
+}
+
 // The volume's crop box and the inversion clamp: read as given, with their defaults, and bounded.
 TEST(SceneParse, CropBoxAndInversionClamp) {
   const std::string scene = R"({"format": "lapsph-scene", "version": 1,

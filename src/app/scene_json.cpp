@@ -324,7 +324,14 @@ ElasticityDesc read_elasticity(const std::string& file, const json* j) {
   d.support = o.positive("support", "ratio of kernel support to spacing", d.support);
   if (d.support < 1.2 || d.support > 5.0)
     fail(file, o.at("support"), "expected a support between 1.2 and 5 spacings (a particle needs neighbours, and cost grows as its cube), found " + fmt(d.support));
-  d.correction = o.boolean("correction", d.correction);
+  // true (the default order), false (none), or the order by name
+  if (const json* c = o.get("correction"); c && c->is_string()) {
+    d.correction_order = o.choice("correction", {"linear", "quadratic"}) + 1;
+  } else if (c && !c->is_boolean()) {
+    fail(file, o.at("correction"), "expected true, false, \"linear\" or \"quadratic\", found " + found(*c));
+  } else {
+    d.correction = o.boolean("correction", d.correction);
+  }
   d.kernel_sum_volumes = o.choice("volumes", {"lattice", "kernel_sum"}, 0) == 1;
   d.strain = static_cast<StrainMeasure>(o.choice("strain", {"green", "paper"}, 0));
   d.hourglass = o.non_negative("hourglass", "penalty coefficient", d.hourglass);
@@ -908,6 +915,7 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
     LoadDesc d;
     read_region(l, d, body_names);
     d.force = l.vec3("force");
+    d.distribution = static_cast<LoadDesc::Distribution>(l.choice("distribution", {"volume", "traction"}, 0));
     d.start = l.non_negative("start", "time in s", 0.0);
     d.ramp = l.non_negative("ramp", "duration in s", 0.0);
     l.done();

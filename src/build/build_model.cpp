@@ -209,6 +209,50 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
                      : cfg.outputs.surfaces_vtk ? "skinned organ surfaces (eq. 12), VTK series every frame" : "outputs.surfaces_vtk is false");
 }
 
+
+// A traction load (loads[].distribution "traction"): the uniform traction t on the face the region
+// selects, shared as the nodal forces that balance the homogeneous state it causes. Under a uniform
+// stress P the elastic force is f_i = V_i P v_i with v_i = B_i g_i + sum_j B_j d'_ij (the force
+// pass, elasticity.cpp), nonzero only within a support of a surface; with P = t n^T for a face of
+// outward normal n, the load f_i = t V_i (n . v_i) / A (sum_i -V_i v_i = A n) makes that state the
+// discrete equilibrium. Spread by volume over the face layer instead, the load meets a boundary
+// layer whose second row of particles pulls the other way, and the block is not homogeneous. The
+// weights cover the selected particles and their neighbours; some are negative.
+Status traction_weights(const std::string& file, const std::string& path, const Model& m, LoadModel& load) {
+  const ElasticModel& e = m.elastic;
+  if (!e.enabled) return bad_input(file, path + ".distribution", "\"traction\" needs elasticity: its shares come from the SPH operator");
+  std::vector<std::int32_t> near = load.particles;
+  for (const std::int32_t i : load.particles)
+    for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) near.push_back(e.neighbor[a]);
+  std::sort(near.begin(), near.end());
+  near.erase(std::unique(near.begin(), near.end()), near.end());
+  const Vec3* force_coefficient = e.vgrad_force.empty() ? e.vgrad.data() : e.vgrad_force.data();
+  std::vector<Vec3> v(near.size(), Vec3::Zero());
+  Vec3 normal = Vec3::Zero();
+  double scale = 0.0;
+  for (std::size_t k = 0; k < near.size(); ++k) {
+    const std::int32_t i = near[k];
+    Vec3 sum = e.correction[i] * e.vgrad_sum[i];
+    for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) sum += e.correction[e.neighbor[a]] * force_coefficient[a];
+    v[k] = sum;
+    normal -= e.volume[i] * sum;
+    scale += e.volume[i] * sum.norm();
+  }
+  if (!(normal.norm() > 1e-3 * scale))
+    return bad_input(file, path + ".region", "\"traction\" needs the particles of one face of a body, and the region selects " +
+                                                 std::to_string(load.particles.size()) + " whose surface normals cancel (no face, or a whole body)");
+  normal.normalize();
+  load.particles.clear(), load.weight.clear();
+  double total = 0.0;
+  for (std::size_t k = 0; k < near.size(); ++k) {
+    const double w = -e.volume[near[k]] * normal.dot(v[k]);
+    if (std::abs(w) <= 1e-12 * scale) continue;  // the interior: no share
+    load.particles.push_back(near[k]), load.weight.push_back(w), total += w;
+  }
+  for (double& w : load.weight) w /= total;  // total = the face's area
+  return Ok{};
+}
+
 }  // namespace
 
 std::uint64_t available_memory_bytes() {
@@ -408,6 +452,9 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   m.cfl = scene.simulation.cfl;
   m.step_policy = scene.simulation.step_policy;
   precompute_elastic(m, scene.elasticity, scene.materials);
+  for (std::size_t l = 0; l < scene.loads.size(); ++l)
+    if (scene.loads[l].distribution == LoadDesc::Distribution::kTraction)
+      if (Status s = traction_weights(scene.file, scene.loads[l].json_path, m, m.loads[l]); !s) return s.error();
   const StabilityGuard guard = scene.simulation.stability != StabilityGuard::kAuto ? scene.simulation.stability
                                : m.integrator == IntegratorKind::kSplit         ? StabilityGuard::kMeasured
                                                                                 : StabilityGuard::kEstimate;

@@ -7,6 +7,7 @@
 // rank-deficient: eigenvalues below kRankTolerance * the largest are dropped by the pseudo-inverse,
 // so the directions a neighbourhood cannot see keep F = I instead of inventing a strain.
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 
@@ -17,6 +18,7 @@ namespace lapsph {
 namespace {
 
 constexpr double kRankTolerance = 1e-2;
+constexpr double kQuadraticRankTolerance = 1e-6;  // of S's largest eigenvalue (below: a quadratic the neighbours cannot tell from a linear field)
 
 // Neighbours of every particle of one body within h, by the uniform grid of its rest positions
 // (cells of edge h, so the 27 cells around a particle hold all of them).
@@ -33,6 +35,82 @@ void find_neighbors(const Model& m, const BodyModel& body, double h, std::vector
     });
     std::sort(list.begin(), list.end());  // a fixed order: sums over neighbours are reproducible
   }
+}
+
+// The quadratic (second-order) correction, for particles whose neighbourhood spans all three axes.
+// Bonet-Lok's corrected gradient is the linear least-squares fit of u_j - u_i over the neighbours
+// with weights w_j = V_j (-W'(r)/r): a_j = M^-1 w_j X_ji, with M = sum_j w_j X_ji X_ji^T. Where the
+// neighbourhood is one-sided (a free surface, a clamp face), the quadratic part of u leaks into that
+// fit: in bending, the outer fibre's strain is read at the neighbourhood's centre, inside the body,
+// and the beam is too soft. Fitting the six quadratic monomials Q_j of X_ji as well, and keeping the
+// linear part, gives the gradient exactly for every quadratic field (README Physics notes 9):
+//   Gamma = M^-1 sum_j w_j X_ji Q_j^T,  Qp_j = Q_j - Gamma^T X_ji,  S = sum_j w_j Qp_j Qp_j^T
+//   a_j = M^-1 w_j X_ji - Gamma S^+ w_j Qp_j
+// A full, symmetric neighbourhood has Gamma = 0: the interior keeps Bonet-Lok's gradient. Where the
+// neighbours lie on two layers only, a quadratic such as z^2 equals a linear field there: S^+ drops
+// that direction, and linear fields stay exact whatever S's rank.
+// F_i = I + sum_j (u_j - u_i) a_j^T is stored as vgrad[a] = M a_j (so F = I + G B as before), and
+// the force -dE/dx of the energy sum_i V_i W(F_i) then needs each pair's reverse coefficient:
+// f_i = V_i (P_i B_i g_i + sum_k P_k B_k d'_ik) with d'_ik = -(V_k / V_i) vgrad(k -> i).
+void quadratic_correction(const Model& m, ElasticModel& e) {
+  const std::int32_t n = m.particle_count();
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  using Mat36 = Eigen::Matrix<double, 3, 6>;
+  using Vec6 = Eigen::Matrix<double, 6, 1>;
+  auto monomials = [](const Vec3& X) {
+    Vec6 q;
+    q << X.x() * X.x(), X.x() * X.y(), X.x() * X.z(), X.y() * X.y(), X.y() * X.z(), X.z() * X.z();
+    return q;
+  };
+  std::vector<Vec3> coefficient = e.vgrad;  // F's per-pair coefficient (Bonet-Lok where unchanged)
+  for (std::int32_t i = 0; i < n; ++i) {
+    if (e.rank[i] < 3) continue;
+    const std::int32_t begin = e.neighbor_begin[i], end = e.neighbor_begin[i + 1];
+    Mat3 M = Mat3::Zero();
+    Mat36 LQ = Mat36::Zero();
+    for (std::int32_t a = begin; a < end; ++a) {
+      const Vec3 X = m.rest_position[e.neighbor[a]] - m.rest_position[i];
+      const double w = e.vgrad[a].dot(X) / X.squaredNorm();  // V_j (-W'/r): d_ij = w X_ji
+      M += w * X * X.transpose();
+      LQ += w * X * monomials(X).transpose();
+    }
+    const Mat3 Minv = M.inverse();
+    const Mat36 Gamma = Minv * LQ;
+    Mat6 S = Mat6::Zero();
+    for (std::int32_t a = begin; a < end; ++a) {
+      const Vec3 X = m.rest_position[e.neighbor[a]] - m.rest_position[i];
+      const double w = e.vgrad[a].dot(X) / X.squaredNorm();
+      const Vec6 qp = monomials(X) - Gamma.transpose() * X;
+      S += w * qp * qp.transpose();
+    }
+    // S is symmetric positive semi-definite: its SVD is its eigendecomposition
+    const Eigen::JacobiSVD<Mat6> svd(S, Eigen::ComputeFullU);
+    const Vec6 sigma = svd.singularValues();  // descending
+    Mat6 Sinv = Mat6::Zero();
+    for (int c = 0; c < 6; ++c)
+      if (sigma[0] > 0.0 && sigma[c] > kQuadraticRankTolerance * sigma[0]) Sinv += svd.matrixU().col(c) * svd.matrixU().col(c).transpose() / sigma[c];
+    const Mat36 K = Gamma * Sinv;
+    Vec3 sum = Vec3::Zero();
+    for (std::int32_t a = begin; a < end; ++a) {
+      const Vec3 X = m.rest_position[e.neighbor[a]] - m.rest_position[i];
+      const double w = e.vgrad[a].dot(X) / X.squaredNorm();
+      const Vec3 coeff = w * (Minv * X - K * (monomials(X) - Gamma.transpose() * X));  // a_j
+      coefficient[a] = M * coeff;  // B_i = M^-1 is applied in the force pass
+      sum += coefficient[a];
+    }
+    e.vgrad_sum[i] = sum;
+  }
+  // the force's reverse coefficients: pair (i, k) in i's list reads k's coefficient for i
+  e.vgrad_force.resize(e.neighbor.size());
+  for (std::int32_t i = 0; i < n; ++i) {
+    for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+      const std::int32_t k = e.neighbor[a];
+      const auto first = e.neighbor.begin() + e.neighbor_begin[k], last = e.neighbor.begin() + e.neighbor_begin[k + 1];
+      const auto back = std::lower_bound(first, last, i);  // neighbours are mutual and sorted
+      e.vgrad_force[a] = -(e.volume[k] / e.volume[i]) * coefficient[static_cast<std::size_t>(back - e.neighbor.begin())];
+    }
+  }
+  e.vgrad = std::move(coefficient);
 }
 
 }  // namespace
@@ -105,6 +183,7 @@ void precompute_elastic(Model& m, const ElasticityDesc& settings, const std::vec
     e.rank[i] = static_cast<std::int8_t>(rank);
     if (e.settings.correction) e.correction[i] = pinv;
   }
+  if (e.settings.correction && e.settings.correction_order == 2) quadratic_correction(m, e);
 }
 
 }  // namespace lapsph

@@ -43,12 +43,12 @@ Mat43 padded(const Mat3& M) {
   return out;
 }
 
-// sum_j M_j d_ij over i's neighbours, M padded (P B for the force)
-Vec4 gather_products(const ElasticModel& e, const std::vector<Mat43>& M, std::int64_t i) {
+// sum_j M_j d'_ij over i's neighbours, M padded (P B for the force), d' the force's coefficients
+Vec4 gather_products(const ElasticModel& e, const Vec3* force_coefficient, const std::vector<Mat43>& M, std::int64_t i) {
   Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero();
   for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
     const Mat43& Mj = M[e.neighbor[a]];
-    const Vec3& d = e.vgrad[a];
+    const Vec3& d = force_coefficient[a];
     fx += Mj.col(0) * d.x(), fy += Mj.col(1) * d.y(), fz += Mj.col(2) * d.z();
   }
   return fx + fy + fz;
@@ -106,10 +106,12 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   //       = V_i (P_i B_i g_i + sum_j P_j B_j V_j grad W_ij),  g_i = sum_j V_j grad W_ij precomputed
   // The split integrator's operator comes out of the same loop: c_ij = H_i d_ij, e_ij = H_j d_ij,
   // q_i = H_i g_i and the mass part of the Jacobi diagonal (src/engine/volume_solve.cpp).
+  // d'_ij, the force's coefficient: d_ij itself but with the quadratic correction (see model.h)
+  const Vec3* force_coefficient = e.vgrad_force.empty() ? e.vgrad.data() : e.vgrad_force.data();
   if (!split) {
     pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
       for (std::int64_t i = begin; i < end; ++i) {
-        const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + gather_products(e, w.piola_b, i);
+        const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + gather_products(e, force_coefficient, w.piola_b, i);
         w.force[i] += e.volume[i] * f.head<3>();
       }
     }, ThreadPool::kHeavyGrain);
@@ -122,13 +124,13 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero(), diag = Vec4::Zero();
       for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
         const std::int32_t j = e.neighbor[a];
-        const Vec3& d = e.vgrad[a];
+        const Vec3 &d = e.vgrad[a], &df = force_coefficient[a];
         const Mat43& PBj = w.piola_b[j];
-        fx += PBj.col(0) * d.x(), fy += PBj.col(1) * d.y(), fz += PBj.col(2) * d.z();
+        fx += PBj.col(0) * df.x(), fy += PBj.col(1) * df.y(), fz += PBj.col(2) * df.z();
         const Vec4 c = Hi * d;
         const Mat43& Hj = v.gradient[j];
         v.c[a] = c.cast<float>();
-        v.e[a] = (Hj * d).cast<float>();
+        v.e[a] = (Hj * df).cast<float>();
         diag += c.cwiseAbs2().cwiseProduct(v.inverse_mass[j]);
       }
       const Vec4 q = Hi * e.vgrad_sum[i];

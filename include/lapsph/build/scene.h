@@ -66,6 +66,9 @@ struct FixedDesc : RegionSelection {
 // A total force spread over the selected particles in proportion to their volume.
 struct LoadDesc : RegionSelection {
   Vec3 force = Vec3::Zero();     // total, N
+  // kVolume: shared by the selected particles by volume. kTraction: a uniform traction on the face
+  // the region selects, shared as the discretisation's nodal forces of that traction (build_model.cpp)
+  enum class Distribution { kVolume, kTraction } distribution = Distribution::kVolume;
   double start = 0.0;            // s: zero before
   double ramp = 0.0;             // s: linear rise from start to start+ramp (0 = step)
 };

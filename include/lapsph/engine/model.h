@@ -34,6 +34,7 @@ struct ElasticityDesc {
   KernelKind kernel = KernelKind::kSpiky;
   double support = 2.0;          // kernel support radius h in units of each body's spacing
   bool correction = true;        // Bonet-Lok kernel-gradient correction
+  int correction_order = 1;      // 1: Bonet-Lok (linear fields exact); 2: quadratic fields exact too
   bool kernel_sum_volumes = false;  // V = m / rho with rho = sum_j m_j W_ij (the paper) instead of dx^3
   StrainMeasure strain = StrainMeasure::kGreen;
   double hourglass = 0.0;        // zero-energy mode penalty (Ganzenmueller 2015), dimensionless
@@ -73,7 +74,10 @@ struct ElasticModel {
   std::vector<Kernel> kernel;               // (bodies) support h = settings.support * spacing
   std::vector<std::int32_t> neighbor_begin; // (n + 1)
   std::vector<std::int32_t> neighbor;       // (nnz) j
-  std::vector<Vec3> vgrad;                  // (nnz) V_j grad W(X_i - X_j), the d_ij of eq. 7
+  std::vector<Vec3> vgrad;                  // (nnz) V_j grad W(X_i - X_j), the d_ij of eq. 7 (F's coefficient)
+  // (nnz) the force's coefficient of pair (i, j), -(V_j / V_i) times j's vgrad for i; empty when it is
+  // vgrad itself (the kernel's gradient is antisymmetric: all but the quadratic correction)
+  std::vector<Vec3> vgrad_force;
   std::vector<double> vw;                   // (nnz) V_j W(|X_i - X_j|), for XSPH and hourglass control
   std::vector<Vec3> vgrad_sum;              // (n) sum_j V_j grad W(X_i - X_j): zero in the interior
   std::vector<int> material_of_body;        // (bodies) index into laws
