@@ -63,12 +63,16 @@ TEST(Cantilever, SmallDeflectionConvergesToBeamTheory) {
     const char* name;
     const char* options;
     double bound_at_6;
+    bool converging;  // still far from the reference at 4 across, so 6 must be markedly closer
   };
-  // The quadratic correction (README Physics notes 9), measured +10.4 % at 4 across and +5.5 % at 6:
-  // what is left is mostly the particles' midpoint rule for the section's second moment (I is
-  // short by 1/n^2: +2.9 % at 6) and the beam's shear (+0.6 % at L/t = 10).
-  for (const Mode& mode : {Mode{"corrected", "", 0.20}, Mode{"seed (uncorrected)", R"(, "correction": false, "volumes": "kernel_sum")", 0.12},
-                           Mode{"quadratic correction", R"(, "correction": "quadratic")", 0.07}}) {
+  // The quadratic correction (README Physics notes 9), measured +11.1 % at 4 across and +6.0 % at
+  // 6: what is left is mostly the particles' midpoint rule for the section's second moment (I is
+  // short by 1/n^2: +2.9 % at 6). With the second-order quadrature (Physics notes 11) as well:
+  // +2.4 % and +1.7 %, near the 3D beam's own shear compliance (+0.6 % over Euler-Bernoulli at
+  // L/t = 10), so it is bounded, not asked to halve.
+  for (const Mode& mode : {Mode{"corrected", "", 0.20, true}, Mode{"seed (uncorrected)", R"(, "correction": false, "volumes": "kernel_sum")", 0.12, true},
+                           Mode{"quadratic correction", R"(, "correction": "quadratic")", 0.07, true},
+                           Mode{"quadratic + second-order quadrature", R"(, "correction": "quadratic", "quadrature": "second_order")", 0.025, false}}) {
     double error[2];
     const int across[2] = {4, 6};
     for (int k = 0; k < 2; ++k) {
@@ -77,20 +81,31 @@ TEST(Cantilever, SmallDeflectionConvergesToBeamTheory) {
       std::printf("  small deflection, %s, %d across: %.4e m vs P L^3/(3EI) = %.4e m, error %+.1f %%\n", mode.name, across[k], d, exact,
                   100 * error[k]);
     }
-    EXPECT_LT(std::abs(error[1]), 0.6 * std::abs(error[0])) << mode.name << ": refinement must reduce the error markedly";
+    if (mode.converging) EXPECT_LT(std::abs(error[1]), 0.6 * std::abs(error[0])) << mode.name << ": refinement must reduce the error markedly";
+    else EXPECT_LT(std::abs(error[0]), 0.04) << mode.name << " at 4 across";
     EXPECT_LT(std::abs(error[1]), mode.bound_at_6) << mode.name;
   }
 }
 
 // The elastica (tip load, alpha = P L^2 / (E I)): tip y/L = 0.3017 at alpha 1, 0.7138 at alpha 5.
-// At 6 across, measured 14 % and 6 % high; the tolerances bound those with margin for the solve.
+// At 6 across, measured 14 % and 6 % high with the linear correction; the tolerances bound those
+// with margin for the solve. With the quadratic correction and second-order quadrature, +1.7 % and
+// +1.8 %: within the 2 % asked at 10 across, at 6 (asserted: 2.5 %).
 TEST(Cantilever, LargeDeflectionFollowsTheElastica) {
-  const double alpha[2] = {1, 5}, table[2] = {0.3017, 0.7138}, tolerance[2] = {0.18, 0.09};
-  for (int k = 0; k < 2; ++k) {
-    const double P = alpha[k] * kE * kI / (kL * kL);
-    const double y = settled_deflection(run(cantilever(6, P, 50, 0.5, 0.1))) / kL;
-    std::printf("  elastica alpha %.0f: tip y/L = %.4f vs %.4f, error %+.1f %%\n", alpha[k], y, table[k], 100 * (y / table[k] - 1));
-    EXPECT_NEAR(y, table[k], tolerance[k] * table[k]);
+  const double alpha[2] = {1, 5}, table[2] = {0.3017, 0.7138};
+  struct Mode {
+    const char* name;
+    const char* options;
+    double tolerance[2];
+  };
+  for (const Mode& mode : {Mode{"linear correction", "", {0.18, 0.09}},
+                           Mode{"quadratic + second-order quadrature", R"(, "correction": "quadratic", "quadrature": "second_order")", {0.025, 0.025}}}) {
+    for (int k = 0; k < 2; ++k) {
+      const double P = alpha[k] * kE * kI / (kL * kL);
+      const double y = settled_deflection(run(cantilever(6, P, 50, 0.5, 0.1, mode.options))) / kL;
+      std::printf("  elastica alpha %.0f, %s: tip y/L = %.4f vs %.4f, error %+.1f %%\n", alpha[k], mode.name, y, table[k], 100 * (y / table[k] - 1));
+      EXPECT_NEAR(y, table[k], mode.tolerance[k] * table[k]) << mode.name;
+    }
   }
 }
 

@@ -52,7 +52,8 @@ double kinetic(const Model& m, const State& s) {
 // the quadratic correction a pair's coefficients are not antisymmetric, and the force reads each
 // pair's reverse coefficient: checked the same way.
 TEST(EnergyConsistency, ElasticForceIsMinusTheEnergyGradient) {
-  for (const char* correction : {R"({"correction": "linear"})", R"({"correction": "quadratic"})"})
+  for (const char* correction : {R"({"correction": "linear"})", R"({"correction": "quadratic"})",
+                                  R"({"correction": "quadratic", "quadrature": "second_order"})"})
   for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
                                R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
     Block b = make_block(5, 4, 4, 0.01, material, correction);

@@ -342,7 +342,8 @@ TEST(MaterialChecks, SceneNamesTheParameterAndTheModulus) {
   EXPECT_NE(t.error().message.find("-6000 Pa"), std::string::npos) << t.error().message;
 }
 
-// elasticity.correction: true (the default order, linear), false, or its order by name.
+// elasticity.correction: true (the default order, linear), false, or its order by name; and the
+// quadrature that needs the quadratic one.
 TEST(SceneParse, CorrectionIsABooleanOrItsOrderByName) {
   const std::string scene = R"({"format": "lapsph-scene", "version": 1, "elasticity": {"correction": "quadratic"},
     "materials": {"m": {"youngs_modulus": 1e4, "poisson_ratio": 0.3, "density": 1000}},
@@ -363,6 +364,13 @@ TEST(SceneParse, CorrectionIsABooleanOrItsOrderByName) {
   EXPECT_EQ(on->elasticity.correction_order, 1);
   expect_error(edit(scene, R"("quadratic")", R"("cubic")"), "elasticity.correction", R"(expected one of "linear", "quadratic", found "cubic")");
   expect_error(edit(scene, R"("quadratic")", "2"), "elasticity.correction", R"(expected true, false, "linear" or "quadratic", found number 2)");
+  // the second-order quadrature reads the strain's gradient from the quadratic fit
+  auto second = parse_scene(edit(scene, R"("quadratic")", R"("quadratic", "quadrature": "second_order")"), "c.json");
+  ASSERT_TRUE(second) << second.error().what();
+  EXPECT_TRUE(second->elasticity.second_order_quadrature);
+  EXPECT_FALSE(quadratic->elasticity.second_order_quadrature);
+  expect_error(edit(scene, R"("quadratic")", R"("linear", "quadrature": "second_order")"), "elasticity.quadrature", R"(needs "correction": "quadratic")");
+  expect_error(edit(scene, R"("quadratic")", R"("quadratic", "quadrature": "gauss")"), "elasticity.quadrature", R"(expected one of "midpoint", "second_order")");
 }
 
 // The volume's crop box and the inversion clamp: read as given, with their defaults, and bounded.

@@ -332,6 +332,9 @@ ElasticityDesc read_elasticity(const std::string& file, const json* j) {
   } else {
     d.correction = o.boolean("correction", d.correction);
   }
+  d.second_order_quadrature = o.choice("quadrature", {"midpoint", "second_order"}, 0) == 1;
+  if (d.second_order_quadrature && !(d.correction && d.correction_order == 2))
+    fail(file, o.at("quadrature"), "\"second_order\" needs \"correction\": \"quadratic\", whose quadratic fit gives the strain's gradient");
   d.kernel_sum_volumes = o.choice("volumes", {"lattice", "kernel_sum"}, 0) == 1;
   d.strain = static_cast<StrainMeasure>(o.choice("strain", {"green", "paper"}, 0));
   d.hourglass = o.non_negative("hourglass", "penalty coefficient", d.hourglass);

@@ -138,7 +138,8 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   } else {
     std::ostringstream r;
     r << "total-Lagrangian SPH, " << kernel_name(el.kernel) << " kernel, h = " << el.support << " spacings, "
-      << m.elastic.neighbor.size() << " neighbour pairs, " << (el.correction ? "Bonet-Lok corrected" : "uncorrected")
+      << m.elastic.neighbor.size() << " neighbour pairs, " << (!el.correction ? "uncorrected" : el.correction_order == 2 ? "quadratic correction" : "Bonet-Lok corrected")
+      << (el.second_order_quadrature ? ", second-order quadrature" : "")
       << ", " << (el.strain == StrainMeasure::kGreen ? "Green strain" : "the paper's strain as printed")
       << (el.xsph > 0 ? ", XSPH" : "") << (el.damping > 0 ? ", damped" : "") << "; stable step at rest "
       << cfg.rest_stable_dt << " s";
@@ -455,8 +456,11 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   for (std::size_t l = 0; l < scene.loads.size(); ++l)
     if (scene.loads[l].distribution == LoadDesc::Distribution::kTraction)
       if (Status s = traction_weights(scene.file, scene.loads[l].json_path, m, m.loads[l]); !s) return s.error();
+  // auto: measured where the estimate's model of the operator does not hold (the split's implicit
+  // part; the quadratic correction's surface coefficients and cell terms stiffen the fastest modes)
+  const bool measure = m.integrator == IntegratorKind::kSplit || (scene.elasticity.correction && scene.elasticity.correction_order == 2);
   const StabilityGuard guard = scene.simulation.stability != StabilityGuard::kAuto ? scene.simulation.stability
-                               : m.integrator == IntegratorKind::kSplit         ? StabilityGuard::kMeasured
+                               : measure                                        ? StabilityGuard::kMeasured
                                                                                 : StabilityGuard::kEstimate;
   if (guard == StabilityGuard::kMeasured && m.elastic.enabled) {
     ThreadPool pool(1);

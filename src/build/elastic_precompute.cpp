@@ -63,6 +63,20 @@ void quadratic_correction(const Model& m, ElasticModel& e) {
     return q;
   };
   std::vector<Vec3> coefficient = e.vgrad;  // F's per-pair coefficient (Bonet-Lok where unchanged)
+  const bool quadrature = e.settings.second_order_quadrature;
+  if (quadrature) {
+    e.hessian.assign(e.neighbor.size(), Mat3::Zero());
+    e.hessian_sum.assign(static_cast<std::size_t>(n), Mat3::Zero());
+    e.quadrature_weight.resize(static_cast<std::size_t>(n));
+    for (std::int32_t i = 0; i < n; ++i) e.quadrature_weight[i] = std::pow(e.volume[i], 2.0 / 3.0) / 24.0;
+    for (const BodyModel& body : m.bodies) {
+      const MaterialLaw& law = e.laws[static_cast<std::size_t>(body.material)];
+      const double G = law.rest_shear_modulus(), K = law.rest_bulk_modulus();
+      // the split integrator keeps its explicit part free of the bulk stiffness: shear only there
+      e.quadrature_lambda.push_back(m.integrator == IntegratorKind::kSplit ? 0.0 : K - 2.0 / 3.0 * G);
+      e.quadrature_mu.push_back(G);
+    }
+  }
   for (std::int32_t i = 0; i < n; ++i) {
     if (e.rank[i] < 3) continue;
     const std::int32_t begin = e.neighbor_begin[i], end = e.neighbor_begin[i + 1];
@@ -91,23 +105,35 @@ void quadratic_correction(const Model& m, ElasticModel& e) {
       if (sigma[0] > 0.0 && sigma[c] > kQuadraticRankTolerance * sigma[0]) Sinv += svd.matrixU().col(c) * svd.matrixU().col(c).transpose() / sigma[c];
     const Mat36 K = Gamma * Sinv;
     Vec3 sum = Vec3::Zero();
+    Mat3 hessian_sum = Mat3::Zero();
     for (std::int32_t a = begin; a < end; ++a) {
       const Vec3 X = m.rest_position[e.neighbor[a]] - m.rest_position[i];
       const double w = e.vgrad[a].dot(X) / X.squaredNorm();
-      const Vec3 coeff = w * (Minv * X - K * (monomials(X) - Gamma.transpose() * X));  // a_j
+      const Vec6 qp = monomials(X) - Gamma.transpose() * X;
+      const Vec3 coeff = w * (Minv * X - K * qp);  // a_j
       coefficient[a] = M * coeff;  // B_i = M^-1 is applied in the force pass
       sum += coefficient[a];
+      if (quadrature) {  // the fit's quadratic coefficients c = sum_j w_j S^+ Qp_j (u_j - u_i), as a Hessian
+        const Vec6 h = w * (Sinv * qp);
+        Mat3 H;
+        H << 2 * h[0], h[1], h[2], h[1], 2 * h[3], h[4], h[2], h[4], 2 * h[5];
+        e.hessian[a] = H;
+        hessian_sum += H;
+      }
     }
     e.vgrad_sum[i] = sum;
+    if (quadrature) e.hessian_sum[i] = hessian_sum;
   }
   // the force's reverse coefficients: pair (i, k) in i's list reads k's coefficient for i
   e.vgrad_force.resize(e.neighbor.size());
+  if (quadrature) e.hessian_reverse.assign(e.neighbor.size(), Mat3::Zero());
   for (std::int32_t i = 0; i < n; ++i) {
     for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
       const std::int32_t k = e.neighbor[a];
       const auto first = e.neighbor.begin() + e.neighbor_begin[k], last = e.neighbor.begin() + e.neighbor_begin[k + 1];
       const auto back = std::lower_bound(first, last, i);  // neighbours are mutual and sorted
       e.vgrad_force[a] = -(e.volume[k] / e.volume[i]) * coefficient[static_cast<std::size_t>(back - e.neighbor.begin())];
+      if (quadrature) e.hessian_reverse[a] = e.hessian[static_cast<std::size_t>(back - e.neighbor.begin())];
     }
   }
   e.vgrad = std::move(coefficient);

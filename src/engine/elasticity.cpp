@@ -54,6 +54,55 @@ Vec4 gather_products(const ElasticModel& e, const Vec3* force_coefficient, const
   return fx + fy + fz;
 }
 
+// Second-order quadrature (README Physics notes 11). A particle's energy V_i W(E_i) is the midpoint
+// rule over its cell; with the strain's gradient over the cell the rule is exact for a strain that
+// varies linearly there: V_i (W(E_i) + c_i sum_d dE_d : C0 : dE_d), c_i = dx_i^2 / 24, with
+// dE_d = sym(F^T G_d), G_d = dF/dX_d from the quadratic fit and C0 the body's rest moduli. Its
+// derivative adds 2 c_i sum_d G_d T_d (T_d = C0 : dE_d) to the first Piola stress, paired with dF,
+// and Q_d = 2 V_i c_i F T_d, paired with dG_d (strain_gradient_forces).
+Mat3 strain_gradient_stress(const Model& m, Scratch& w, const Mat3& F, std::int64_t i) {
+  const ElasticModel& e = m.elastic;
+  const Vec3 ui = w.displacement[i].head<3>();
+  Mat3 G[3] = {Mat3::Zero(), Mat3::Zero(), Mat3::Zero()};
+  for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
+    const Vec3 du = w.displacement[e.neighbor[a]].head<3>() - ui;
+    const Mat3& H = e.hessian[a];
+    for (int d = 0; d < 3; ++d) G[d].noalias() += du * H.col(d).transpose();
+  }
+  const auto body = static_cast<std::size_t>(m.body_of[i]);
+  const double lambda = e.quadrature_lambda[body], mu = e.quadrature_mu[body], c = e.quadrature_weight[i];
+  Mat3 extra = Mat3::Zero();
+  double energy = 0.0;
+  for (int d = 0; d < 3; ++d) {
+    const Mat3 FtG = F.transpose() * G[d];
+    const Mat3 dE = 0.5 * (FtG + FtG.transpose());
+    const Mat3 T = lambda * dE.trace() * Mat3::Identity() + 2.0 * mu * dE;
+    extra += G[d] * T;
+    energy += (dE.array() * T.array()).sum();
+    w.quadrature_q[3 * i + d] = (2.0 * e.volume[i] * c) * (F * T);
+  }
+  w.quadrature_energy[i] = e.volume[i] * c * energy;
+  return 2.0 * c * extra;
+}
+
+// f_k = sum_d Q_k,d sum_j h_kj,d - sum_{i: k in N(i)} sum_d Q_i,d h_ik,d (gathered through the
+// reverse coefficients; -dE/dx of the cell terms' dG part)
+void strain_gradient_forces(const Model& m, Scratch& w, ThreadPool& pool) {
+  const ElasticModel& e = m.elastic;
+  pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+    for (std::int64_t k = begin; k < end; ++k) {
+      const Mat3& S = e.hessian_sum[k];
+      Vec3 f = w.quadrature_q[3 * k] * S.col(0) + w.quadrature_q[3 * k + 1] * S.col(1) + w.quadrature_q[3 * k + 2] * S.col(2);
+      for (std::int32_t a = e.neighbor_begin[k]; a < e.neighbor_begin[k + 1]; ++a) {
+        const std::int64_t i = e.neighbor[a];
+        const Mat3& R = e.hessian_reverse[a];
+        f -= w.quadrature_q[3 * i] * R.col(0) + w.quadrature_q[3 * i + 1] * R.col(1) + w.quadrature_q[3 * i + 2] * R.col(2);
+      }
+      w.force[k] += f;
+    }
+  }, ThreadPool::kHeavyGrain);
+}
+
 }  // namespace
 
 void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, ThreadPool& pool) {
@@ -69,6 +118,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // split integrator takes the volumetric part out of P here (README Physics notes 7) and keeps
   // what its implicit solve needs: the pressure, its tangent and H = (dt/dF) B.
   const bool split = m.integrator == IntegratorKind::kSplit;
+  const bool quadrature = !e.hessian.empty();
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
       const Mat3 F = Mat3::Identity() + displacement_gradient(e, w.displacement, i) * e.correction[i];
@@ -94,6 +144,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       } else {
         P = first_piola_stress(law, F, measure, e.settings.inversion_clamp, &modulus);
       }
+      if (quadrature) P += strain_gradient_stress(m, w, F, i);
       w.deformation[i] = F;
       w.piola_b[i] = padded(P * e.correction[i]);
       w.wave_modulus[i] = modulus;
@@ -108,6 +159,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // q_i = H_i g_i and the mass part of the Jacobi diagonal (src/engine/volume_solve.cpp).
   // d'_ij, the force's coefficient: d_ij itself but with the quadratic correction (see model.h)
   const Vec3* force_coefficient = e.vgrad_force.empty() ? e.vgrad.data() : e.vgrad_force.data();
+  if (quadrature) strain_gradient_forces(m, w, pool);
   if (!split) {
     pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
       for (std::int64_t i = begin; i < end; ++i) {
@@ -165,6 +217,7 @@ double elastic_energy(const Model& m, const Scratch& w) {
   for (std::int32_t i = 0; i < m.particle_count(); ++i) {
     const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
     energy += e.volume[i] * strain_energy_density(law, w.deformation[i], e.settings.strain);
+    if (!w.quadrature_energy.empty()) energy += w.quadrature_energy[i];
   }
   return energy;
 }

@@ -211,6 +211,7 @@ Scratch make_scratch(const Model& model) {
     s.wave_modulus.assign(n, 0.0);
     s.bad.assign(n, 0);
     if (model.elastic.settings.xsph > 0.0) s.smoothed_velocity.assign(n, Vec3::Zero());
+    if (!model.elastic.hessian.empty()) s.quadrature_q.assign(3 * n, Mat3::Zero()), s.quadrature_energy.assign(n, 0.0);
   }
   if (model.integrator == IntegratorKind::kSplit && model.elastic.enabled) {
     VolumeSolveScratch& v = s.volume;

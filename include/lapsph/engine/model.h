@@ -35,6 +35,9 @@ struct ElasticityDesc {
   double support = 2.0;          // kernel support radius h in units of each body's spacing
   bool correction = true;        // Bonet-Lok kernel-gradient correction
   int correction_order = 1;      // 1: Bonet-Lok (linear fields exact); 2: quadratic fields exact too
+  // Each particle's energy integrated over its cell with the strain's gradient (README Physics notes
+  // 11), not at its centre alone: needs correction_order 2, whose quadratic fit gives that gradient
+  bool second_order_quadrature = false;
   bool kernel_sum_volumes = false;  // V = m / rho with rho = sum_j m_j W_ij (the paper) instead of dx^3
   StrainMeasure strain = StrainMeasure::kGreen;
   double hourglass = 0.0;        // zero-energy mode penalty (Ganzenmueller 2015), dimensionless
@@ -78,6 +81,12 @@ struct ElasticModel {
   // (nnz) the force's coefficient of pair (i, j), -(V_j / V_i) times j's vgrad for i; empty when it is
   // vgrad itself (the kernel's gradient is antisymmetric: all but the quadratic correction)
   std::vector<Vec3> vgrad_force;
+  // Second-order quadrature only (else empty): dG_d/du_j, G_d = dF/dX_d = sum_j (u_j - u_i) h_ij,d^T
+  // with h_ij,d = hessian[a].col(d) (the quadratic fit's Hessian of pair a); the force's reverse
+  // coefficients hessian_reverse[a] = hessian of pair (j, i); hessian_sum[i] = sum_j hessian[a];
+  // quadrature_weight[i] = dx_i^2 / 24 (a cell's second moment over 2); the rest moduli per body
+  std::vector<Mat3> hessian, hessian_reverse, hessian_sum;
+  std::vector<double> quadrature_weight, quadrature_lambda, quadrature_mu;
   std::vector<double> vw;                   // (nnz) V_j W(|X_i - X_j|), for XSPH and hourglass control
   std::vector<Vec3> vgrad_sum;              // (n) sum_j V_j grad W(X_i - X_j): zero in the interior
   std::vector<int> material_of_body;        // (bodies) index into laws

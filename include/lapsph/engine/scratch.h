@@ -100,6 +100,10 @@ struct Scratch {
   std::vector<double> wave_modulus;  // (n) current p-wave modulus, Pa (sets the stable step)
   std::vector<std::uint8_t> bad;     // (n) 1 where F is not finite, absurdly strained, or inverted with the clamp off
   std::vector<Vec3> smoothed_velocity;         // (n) XSPH velocity used by the drift
+  // second-order quadrature only: Q_i,d = 2 V_i c_i F_i T_i,d (3n, paired with dG_d) and each
+  // particle's energy of its strain gradient (n)
+  std::vector<Mat3> quadrature_q;
+  std::vector<double> quadrature_energy;
   std::vector<Vec3> start_position, start_velocity;  // (n) RK2 state at the start of a substep
   int substeps_last_tick = 0;
   double stable_dt_last_tick = 0.0;  // s
