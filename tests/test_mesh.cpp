@@ -126,6 +126,41 @@ TEST(Mesh, VoxelisedMeshesKeepTheirVolume) {
   }
 }
 
+// A lattice anchor puts cell faces on its planes: the 2 x 3 x 4 cm box anchored at its corner is
+// tiled by whole cells at any spacing that divides its edges (every particle at anchor + (k + 1/2)
+// dx, every volume dx^3), so a region of n spacings from a face holds n layers. Centred on the mask
+// instead, the cells straddle the faces: particles on them, with half a cell's volume.
+TEST(Mesh, ALatticeAnchorPutsCellFacesOnItsPlanes) {
+  const fs::path obj = scratch("box3.obj");
+  std::ofstream(obj) << box_obj(false, false);
+  auto box = read_closed_mesh(obj.string(), 1e-3);
+  ASSERT_TRUE(box);
+  for (double dx : {5e-3, 2.5e-3}) {
+    const Volume v = voxelize(*box, dx / 4);
+    auto mask = select_label(v, 1, "t", "x");
+    ASSERT_TRUE(mask);
+    const MaskSample anchored = sample_mask(*mask, dx, false, Vec3::Zero());
+    const double cells = (0.02 / dx) * (0.03 / dx) * (0.04 / dx);
+    EXPECT_EQ(static_cast<double>(anchored.points.size()), cells) << dx;
+    double worst_offset = 0, worst_volume = 0;
+    for (std::size_t k = 0; k < anchored.points.size(); ++k) {
+      for (int a = 0; a < 3; ++a) {
+        const double f = anchored.points[k][a] / dx - 0.5;
+        worst_offset = std::max(worst_offset, std::abs(f - std::round(f)));
+      }
+      worst_volume = std::max(worst_volume, std::abs(anchored.volumes[k] / (dx * dx * dx) - 1));
+    }
+    EXPECT_LT(worst_offset, 1e-9) << dx;
+    EXPECT_LT(worst_volume, 0.05) << dx << ": the cells are whole (up to the voxelisation)";
+    const MaskSample centred = sample_mask(*mask, dx);
+    double smallest = 1;
+    for (double vol : centred.volumes) smallest = std::min(smallest, vol / (dx * dx * dx));
+    std::printf("  box at %.1f mm: anchored %zu particles, worst volume error %.3f; centred %zu particles, smallest volume %.2f cells\n",
+                dx * 1e3, anchored.points.size(), worst_volume, centred.points.size(), smallest);
+    EXPECT_LT(smallest, 0.75) << "centred on the mask, the lattice straddles the faces";
+  }
+}
+
 // Third-party decoders run in a child process (src/organ/isolate.cpp): a crash, an abort or a hang
 // there is an error naming the file, and lapsph goes on; results and errors come back whole.
 TEST(Isolate, ADecoderThatCrashesOrHangsIsAnErrorNamingTheFile) {

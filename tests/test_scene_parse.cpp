@@ -393,4 +393,12 @@ TEST(SceneParse, CropBoxAndInversionClamp) {
   EXPECT_FALSE(defaults->bodies[0].organ->source.crop);
   expect_error(edit(scene, "0.5}", "0.95}"), "elasticity.inversion_clamp", "in [0, 0.9]");
   expect_error(edit(scene, "[0.02, 0.04, 0.06]", "[0.02, 0, 0.06]"), "bodies[0].volume.crop.size", "positive size");
+  // the lattice anchor (Mesh.ALatticeAnchorPutsCellFacesOnItsPlanes): unset by default, read as given
+  EXPECT_FALSE(s->bodies[0].organ->lattice_anchor);
+  const std::string anchored = edit(scene, R"("particles": 500,)", R"("particles": 500, "lattice_anchor": [0.01, 0.02, 0.03],)");
+  auto a = parse_scene(anchored, "scenes/ok.json");
+  ASSERT_TRUE(a) << a.error().what();
+  ASSERT_TRUE(a->bodies[0].organ->lattice_anchor);
+  EXPECT_EQ(*a->bodies[0].organ->lattice_anchor, Vec3(0.01, 0.02, 0.03));
+  expect_error(edit(anchored, "[0.01, 0.02, 0.03]", "[0.01, 0.02]"), "bodies[0].lattice_anchor", "expected an array of 3 numbers");
 }

@@ -415,6 +415,7 @@ OrganRecipe read_organ(Obj& b, const std::string& directory) {
     r.particles = static_cast<long long>(n);
   }
   r.near_surface = b.boolean("near_surface", false);
+  if (b.has("lattice_anchor")) r.lattice_anchor = b.vec3("lattice_anchor");
   if (const json* surface = b.get("surface")) {
     Obj o(file, *surface, b.at("surface"));
     const double smoothing = o.non_negative("smoothing", "number of Taubin iterations", r.smoothing);

@@ -19,7 +19,7 @@
 
 namespace lapsph {
 
-MaskSample sample_mask(const OrganMask& mask, double spacing, bool refine_near_surface) {
+MaskSample sample_mask(const OrganMask& mask, double spacing, bool refine_near_surface, const std::optional<Vec3>& anchor) {
   const Volume& v = *mask.volume;
   const Mat3 to_index = v.linear.inverse();
   auto inside = [&](const Vec3& p) {
@@ -31,9 +31,15 @@ MaskSample sample_mask(const OrganMask& mask, double spacing, bool refine_near_s
   // the coarse lattice over the organ's bounds
   long long m[3];
   Vec3 first;
+  const double margin = v.spacing().maxCoeff();  // the inside voxels reach past their centres
   for (int a = 0; a < 3; ++a) {
-    m[a] = std::max(1LL, std::llround((mask.hi[a] - mask.lo[a]) / spacing) + 1);
-    first[a] = 0.5 * (mask.lo[a] + mask.hi[a]) - 0.5 * static_cast<double>(m[a] - 1) * spacing;
+    if (anchor) {  // cell faces on the anchor's planes: centres at anchor + (k + 1/2) spacing
+      first[a] = (*anchor)[a] + (std::floor((mask.lo[a] - margin - (*anchor)[a]) / spacing) + 0.5) * spacing;
+      m[a] = static_cast<long long>(std::ceil((mask.hi[a] + margin - first[a]) / spacing)) + 1;
+    } else {
+      m[a] = std::max(1LL, std::llround((mask.hi[a] - mask.lo[a]) / spacing) + 1);
+      first[a] = 0.5 * (mask.lo[a] + mask.hi[a]) - 0.5 * static_cast<double>(m[a] - 1) * spacing;
+    }
   }
   // the level coverage is computed on: the coarse lattice, or its children
   const int split = refine_near_surface ? 2 : 1;

@@ -44,6 +44,7 @@ std::string OrganRecipe::describe() const {
   s << (particles ? " particles=" + std::to_string(particles) : " spacing=" + num(spacing));
   s << " near_surface=" << (near_surface ? "true" : "false") << " smoothing=" << smoothing << " blur_voxels=" << num(blur_voxels) << " triangles=" << triangles
     << " skin_support=" << num(skin_support);
+  if (lattice_anchor) s << " lattice_anchor=[" << num(lattice_anchor->x()) << "," << num(lattice_anchor->y()) << "," << num(lattice_anchor->z()) << "]";
   return s.str();
 }
 
@@ -141,7 +142,7 @@ Expected<PreparedOrgan> prepare_organ(const OrganRecipe& r, const std::string& s
                      "the spacing " + num(out.spacing) + " m would make about " + num(std::round(expected)) +
                          " particles, over the limit of " + std::to_string(max_particles) + "; give a coarser spacing");
   report(progress, "sampling", 0.35);
-  MaskSample sample = sample_mask(*mask, out.spacing, r.near_surface);
+  MaskSample sample = sample_mask(*mask, out.spacing, r.near_surface, r.lattice_anchor);
   if (sample.points.empty())
     return bad_input(scene_file, join(json_path, r.particles ? "particles" : "spacing"),
                      "sampled no particles: the spacing " + num(out.spacing) + " m is coarser than the organ");

@@ -42,6 +42,7 @@ struct OrganRecipe {
   double spacing = 0.0;                   // particle lattice spacing, m ...
   long long particles = 0;                // ... or a target count (sets the coarse spacing)
   bool near_surface = false;              // refine the lattice in the surface layer (8x density)
+  std::optional<Vec3> lattice_anchor;     // m: planes through it along the axes are cell faces (unset: centred)
   int smoothing = 10;                     // Taubin iteration pairs on a CT surface
   double blur_voxels = 1.0;               // Gaussian sigma (voxels) on a CT mask before extraction (0: binary)
   long long triangles = 0;                // decimate the display surface to this many (0: keep all)

@@ -4,6 +4,8 @@
 // +z Superior. (DICOM's LPS+ differs by the signs of x and y; a DICOM reader converts.)
 #pragma once
 
+#include <optional>
+
 #include <array>
 #include <cstdint>
 #include <string>
@@ -108,11 +110,14 @@ Status clean_mask(OrganMask& mask, int opening, int closing, const std::string& 
 // `refine_near_surface`, cells that are not deep inside are split into eight of spacing/2. Each
 // lattice cell's coverage (the fraction inside the mask) is estimated at sub-voxel resolution, and
 // thinly covered cells give their volume to a neighbouring particle, so the volumes sum to the
-// mask's. Deterministic. (Details in src/organ/organ_sampling.cpp.)
+// mask's. Deterministic. (Details in src/organ/organ_sampling.cpp.) The lattice is centred on the
+// mask's bounds, or, given `anchor`, placed so that the three planes through it along the axes are
+// faces of its cells (a face of the body there is then resolved by whole cells at any spacing).
 struct MaskSample {
   std::vector<Vec3> points;     // m, patient frame
   std::vector<double> volumes;  // m^3
 };
-MaskSample sample_mask(const OrganMask& mask, double spacing, bool refine_near_surface = false);
+MaskSample sample_mask(const OrganMask& mask, double spacing, bool refine_near_surface = false,
+                       const std::optional<Vec3>& anchor = std::nullopt);
 
 }  // namespace lapsph
