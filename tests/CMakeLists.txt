@@ -3,7 +3,7 @@ include(GoogleTest)
 
 # The engine's own tests link lapsph_engine alone: they build and run in the LAPSPH_ENGINE_ONLY
 # configuration, without EGL, GDCM, assimp or OpenCV (.ci/run checks that).
-set(LAPSPH_ENGINE_TESTS test_kernels test_materials test_spatial_grid test_engine_step)
+set(LAPSPH_ENGINE_TESTS test_kernels test_materials test_spatial_grid test_engine_step test_thread_pool)
 set(LAPSPH_TESTS
   test_scene_parse
   test_sampling

@@ -6,7 +6,9 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <memory>
 #include <mutex>
+#include <random>
 #include <thread>
 
 #include "lapsph/app/loop.h"
@@ -57,62 +59,6 @@ TEST(Determinism, ElasticHashesAgreeAcrossThreadCounts) {
   EXPECT_EQ(one, run_hash(2, 10, kElasticBeam));
   EXPECT_EQ(one, run_hash(3, 10, kElasticBeam));
   EXPECT_EQ(one, run_hash(5, 10, kElasticBeam)) << "more threads than this machine's cores: 512 particles each";
-}
-
-// Chunks are claimed by whichever thread is free, but they are the same chunks every time for the
-// same n and thread count: contiguous, covering each index once, between one and
-// kChunksPerThread per thread.
-TEST(ThreadPool, EveryIndexExactlyOnceInContiguousChunks) {
-  for (int threads : {1, 2, 3, 5}) {
-    ThreadPool pool(threads);
-    for (std::int64_t n : {0, 1, 7, 100, 1001}) {
-      std::vector<std::pair<std::int64_t, std::int64_t>> first;
-      for (int run = 0; run < 3; ++run) {
-        std::vector<int> hits(static_cast<std::size_t>(n), 0);
-        std::vector<std::pair<std::int64_t, std::int64_t>> chunks;
-        std::mutex m;
-        pool.parallel_for(n, [&](std::int64_t b, std::int64_t e) {
-          for (std::int64_t i = b; i < e; ++i) ++hits[static_cast<std::size_t>(i)];
-          std::lock_guard<std::mutex> lock(m);
-          chunks.emplace_back(b, e);
-        }, /*grain=*/1);
-        for (int h : hits) EXPECT_EQ(h, 1);
-        std::sort(chunks.begin(), chunks.end());
-        if (run == 0) first = chunks;
-        EXPECT_EQ(chunks, first) << "the same chunks every time";
-        if (n >= 2 * threads && threads > 1) {
-          EXPECT_GE(chunks.size(), static_cast<std::size_t>(threads)) << "n " << n;
-          EXPECT_LE(chunks.size(), static_cast<std::size_t>(threads * ThreadPool::kChunksPerThread)) << "n " << n;
-        }
-      }
-    }
-  }
-}
-
-// A worker that is busy elsewhere (here: blocked inside the first chunk it took) does not hold the
-// loop up beyond that chunk: the caller takes every other chunk.
-TEST(ThreadPool, AStalledWorkerCostsOnlyItsChunk) {
-  ThreadPool pool(2);
-  std::atomic<int> done{0};
-  std::atomic<bool> release{false};
-  std::thread::id caller = std::this_thread::get_id();
-  std::atomic<int> by_caller{0};
-  std::thread releaser([&] {
-    // let the caller finish the others first, then release the stalled chunk
-    for (int i = 0; i < 2000 && by_caller.load() < 7; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    release = true;
-  });
-  pool.parallel_for(8, [&](std::int64_t b, std::int64_t e) {
-    if (std::this_thread::get_id() != caller) {
-      while (!release.load()) std::this_thread::yield();
-    } else {
-      by_caller += static_cast<int>(e - b);
-    }
-    done += static_cast<int>(e - b);
-  }, 1);
-  releaser.join();
-  EXPECT_EQ(done.load(), 8);
-  EXPECT_GE(by_caller.load(), 7) << "the caller takes all but the stalled worker's chunk";
 }
 
 TEST(Determinism, HashSeesEveryTickAndOneUlp) {

@@ -24,7 +24,7 @@ class ThreadPool {
  public:
   using RangeFn = std::function<void(std::int64_t begin, std::int64_t end)>;
 
-  explicit ThreadPool(int threads);  // threads >= 1; the caller's thread is one of them
+  explicit ThreadPool(int threads);  // clamped to [1, kMaxThreads]; the caller's thread is one of them
   ~ThreadPool();
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
@@ -41,6 +41,7 @@ class ThreadPool {
 
   // Chunks per thread: enough that a stalled thread's share is taken over in small pieces.
   static constexpr int kChunksPerThread = 4;
+  static constexpr int kMaxThreads = 0xffff / kChunksPerThread;  // a job's chunks fit a claim word's 16 bits
 
  private:
   void worker_main(int slot);
@@ -49,19 +50,32 @@ class ThreadPool {
   void run_chunks(std::uint32_t gen, int slot);
 
   struct alignas(64) Claim {  // a cache line each: the threads claim without contending
-    std::atomic<std::uint64_t> next{0};  // generation << 32 | next unclaimed chunk of this stretch
+    // generation << 32 | the stretch's end << 16 | its next unclaimed chunk: a thread that read an
+    // older job's generation sees the end of that job's stretch, never a newer one's
+    std::atomic<std::uint64_t> next{0};
   };
+  struct alignas(64) Finished {  // chunks this thread has finished, over all jobs: its own line
+    std::atomic<std::int64_t> chunks{0};
+  };
+  std::int64_t finished_chunks() const;
 
   std::vector<std::thread> workers_;
+  // The job is published without a lock: its fields first, then generation_ (release). A worker
+  // that reads a newer job's fields cannot run them under the old generation: every claim word
+  // carries its generation, and the old job's chunks were all claimed before the newer one began.
+  std::atomic<const RangeFn*> job_{nullptr};
+  std::atomic<std::int64_t> job_n_{0};
+  std::atomic<std::int64_t> job_chunks_{0};
+  std::vector<Claim> claims_;      // (threads) thread s owns chunks [chunks s / P, chunks (s + 1) / P)
+  std::vector<Finished> finished_;  // (threads)
+  std::atomic<std::uint32_t> generation_{0};
+  std::atomic<bool> stopping_{false};
+  // Sleeping is the slow path: the mutex and condition variables are touched only when a worker
+  // sleeps (sleepers_ > 0) or the caller does (caller_sleeping_).
   std::mutex mutex_;
   std::condition_variable wake_, done_;
-  const RangeFn* job_ = nullptr;
-  std::int64_t job_n_ = 0;
-  std::int64_t job_chunks_ = 0;
-  std::vector<Claim> claims_;            // (threads) thread s owns chunks [chunks s / P, chunks (s + 1) / P)
-  std::atomic<std::uint32_t> generation_{0};
-  std::atomic<std::int64_t> finished_{0};  // chunks done in the current generation
-  std::atomic<bool> stopping_{false};
+  std::atomic<int> sleepers_{0};
+  std::atomic<bool> caller_sleeping_{false};
 };
 
 }  // namespace lapsph
