@@ -1,6 +1,8 @@
 // probes.csv: time, tick, then ux, uy, uz of every probe (displacement from rest, m), one row per tick;
-// reactions.csv: time, tick, then fx, fy, fz of every fixed region's force on its bodies (N).
+// reactions.csv: time, tick, then fx, fy, fz of every fixed region's force on its bodies (N), then
+// of every force probe's internal force on its region (N).
 #include <algorithm>
+#include <span>
 
 #include "lapsph/app/output.h"
 #include "output_files.h"
@@ -55,6 +57,11 @@ Expected<std::unique_ptr<ReactionCsvWriter>> ReactionCsvWriter::open(const Built
     for (std::int32_t by : m.held_by) st.particles += by == static_cast<std::int32_t>(r) ? 1 : 0;
     w->stats_.push_back(st);
   }
+  for (std::size_t p = 0; p < m.force_probe_names.size(); ++p) {
+    const std::string& name = m.force_probe_names[p];
+    w->out_ << ',' << name << "_fx," << name << "_fy," << name << "_fz";
+    w->probe_stats_.push_back({.region = name, .particles = m.force_probe_begin[p + 1] - m.force_probe_begin[p]});
+  }
   w->out_ << '\n';
   return w;
 }
@@ -65,12 +72,16 @@ Status ReactionCsvWriter::write_row(const BuiltScene& scene, const State& state,
   std::string row;
   append_number(row, state_time(scene.model, state));
   row += ',' + std::to_string(state.tick);
-  for (std::size_t r = 0; r < stats_.size(); ++r) {
-    const Vec3 f = r < found.reactions.size() ? found.reactions[r] : Vec3::Zero();  // zero before the first tick
-    for (int c = 0; c < 3; ++c) row += ',', append_number(row, f[c]);
-    stats_[r].peak = std::max(stats_[r].peak, f.norm());
-    stats_[r].final = f;
-  }
+  auto columns = [&](std::vector<ReactionStats>& stats, std::span<const Vec3> forces) {
+    for (std::size_t r = 0; r < stats.size(); ++r) {
+      const Vec3 f = r < forces.size() ? forces[r] : Vec3::Zero();  // zero before the first tick
+      for (int c = 0; c < 3; ++c) row += ',', append_number(row, f[c]);
+      stats[r].peak = std::max(stats[r].peak, f.norm());
+      stats[r].final = f;
+    }
+  };
+  columns(stats_, found.reactions);
+  columns(probe_stats_, found.force_probes);
   row += '\n';
   out_ << row;
   if (!out_) return internal_error(path_, "write failed (disk full?)");

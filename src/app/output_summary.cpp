@@ -104,16 +104,19 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
     s += "  \"haptic_limits\": {\"max_force\": " + number(config.haptics.max_force) + ", \"max_rate\": " + number(config.haptics.max_rate) +
          ", \"ramp\": " + number(config.haptics.ramp) + ", \"fade\": " + number(config.haptics.fade) + "},\n";
   }
-  if (!info.reactions.empty()) {
-    s += "  \"reactions\": [";
-    for (std::size_t k = 0; k < info.reactions.size(); ++k) {
-      const ReactionStats& r = info.reactions[k];
+  auto region_forces = [&](const char* key, const std::vector<ReactionStats>& list) {
+    if (list.empty()) return;
+    s += std::string("  \"") + key + "\": [";
+    for (std::size_t k = 0; k < list.size(); ++k) {
+      const ReactionStats& r = list[k];
       s += std::string(k ? "," : "") + "\n    {\"region\": " + quote(r.region) + ", \"particles\": " + std::to_string(r.particles) +
            ", \"peak_n\": " + number(r.peak) + ", \"final_n\": [" + number(r.final.x()) + ", " + number(r.final.y()) + ", " +
            number(r.final.z()) + "]}";
     }
     s += "\n  ],\n";
-  }
+  };
+  region_forces("reactions", info.reactions);
+  region_forces("force_probes", info.force_probes);
   if (!info.ended_early.empty()) s += "  \"ended_early\": " + quote(info.ended_early) + ",\n";
   if (!info.device_json.empty()) s += "  \"device\": " + info.device_json + ",\n";
   s += "  \"warnings\": [";

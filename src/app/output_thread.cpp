@@ -44,6 +44,7 @@ Status OutputThread::post(const State& state, const TickFindings& found, bool fr
   s.tool_touches.assign(found.tool_touches.begin(), found.tool_touches.end());
   s.tool_body_impulse.assign(found.tool_body_impulse.begin(), found.tool_body_impulse.end());
   s.reactions.assign(found.reactions.begin(), found.reactions.end());
+  s.force_probes.assign(found.force_probes.begin(), found.force_probes.end());
   if (scene_.config.task && scene_.config.task->desc.damage.enabled) s.deformation.assign(found.deformation.begin(), found.deformation.end());
   if (s.has_grid) s.grid = *found.contact_grid;
   {
@@ -70,7 +71,7 @@ void OutputThread::run() {
     lock.unlock();
     Status st = Ok{};
     if (!skip) {
-      const TickFindings found{s.contact_points, s.has_grid ? &s.grid : nullptr, s.tool_touches, s.tool_body_impulse, s.deformation, s.reactions};
+      const TickFindings found{s.contact_points, s.has_grid ? &s.grid : nullptr, s.tool_touches, s.tool_body_impulse, s.deformation, s.reactions, s.force_probes};
       for (RunObserver* o : observers_) {
         st = s.frame ? o->on_frame(scene_, s.state, found) : o->on_tick(scene_, s.state, found);
         if (!st) break;

@@ -943,6 +943,21 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
     s.probes.push_back(d);
   }
 
+  std::set<std::string> force_probe_names;
+  const json& force_probes = array_at(o, "force_probes", false);
+  for (std::size_t i = 0; i < force_probes.size(); ++i) {
+    Obj p(file, force_probes[i], index_path("force_probes", i));
+    ForceProbeDesc d;
+    read_region(p, d, body_names);
+    d.name = p.string("name");
+    if (d.name.empty() || d.name.find_first_of(", \"\n") != std::string::npos)
+      fail(file, p.at("name"), "expected a non-empty name without commas, quotes or spaces, found \"" + d.name + "\"");
+    if (!force_probe_names.insert(d.name).second)
+      fail(file, p.at("name"), "expected a unique force probe name, found \"" + d.name + "\" twice");
+    p.done();
+    s.force_probes.push_back(d);
+  }
+
   s.outputs = read_outputs(file, o.get("outputs"), s.simulation.haptic_rate);
   s.render = read_render(file, o.get("render"));
   s.instruments = read_instruments(file, o, s.directory, body_names);

@@ -207,7 +207,7 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
   result.report = run_loop(scene, state, scratch, pool, loop, clock, observers);
   const RunReport& report = result.report;
   probes.reset();  // flush and close probes.csv before the summary says the run is done
-  if (reactions) info.reactions = reactions->stats(), reactions.reset();
+  if (reactions) info.reactions = reactions->stats(), info.force_probes = reactions->probe_stats(), reactions.reset();
   if (instruments) info.instruments = instruments->stats(), instruments.reset();
   info.ended_early = report.ended_early;
   if (live) {

@@ -198,9 +198,10 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   }
   add("probe_output", !cfg.probes.empty() && cfg.outputs.probes_csv,
       cfg.probes.empty() ? "no probes" : (cfg.outputs.probes_csv ? "probes.csv every tick" : "outputs.probes_csv is false"));
-  add("reaction_output", !scene.fixed.empty() && cfg.outputs.reactions_csv,
-      scene.fixed.empty() ? "no fixed regions"
-      : cfg.outputs.reactions_csv ? "reactions.csv every tick: each fixed region's force on its bodies"
+  const bool any_region_force = !scene.fixed.empty() || !scene.force_probes.empty();
+  add("reaction_output", any_region_force && cfg.outputs.reactions_csv,
+      !any_region_force ? "no fixed regions or force probes"
+      : cfg.outputs.reactions_csv ? "reactions.csv every tick: each fixed region's force on its bodies, each force probe's internal force"
                                   : "outputs.reactions_csv is false");
   add("particle_output", cfg.outputs.particles_vtk, cfg.outputs.particles_vtk ? "VTK series every frame" : "outputs.particles_vtk is false");
   bool any_surface = false;
@@ -406,6 +407,16 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   for (std::int32_t i = 0; i < m.particle_count(); ++i)
     if (m.fixed_axes[i] == 7) m.clamped[i] = 1, m.inverse_mass[i] = 0.0;
 
+  // force probes: their particles, in order
+  m.force_probe_begin.push_back(0);
+  for (const ForceProbeDesc& f : scene.force_probes) {
+    std::vector<std::int32_t> sel;
+    if (Status s = select_or_fail(scene, m, f, sel); !s) return s.error();
+    m.force_probe_particles.insert(m.force_probe_particles.end(), sel.begin(), sel.end());
+    m.force_probe_begin.push_back(static_cast<std::int32_t>(m.force_probe_particles.size()));
+    m.force_probe_names.push_back(f.name);
+  }
+
   // loads: the total force spread over the selected particles in proportion to volume
   for (const LoadDesc& l : scene.loads) {
     LoadModel load;
@@ -481,6 +492,9 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
     return bad_input(scene.file, "simulation.settle",
                      "settling rests elastic bodies on their supports; with elasticity.enabled false the bodies only fall "
                      "(damped), so there is no rest shape to settle to");
+  if (!scene.force_probes.empty() && !m.elastic.enabled)
+    return bad_input(scene.file, scene.force_probes.front().json_path,
+                     "a force probe reads the tissue's internal (elastic) force; with elasticity.enabled false there is none");
   if (Status st = build_contact(scene, m, cfg); !st) return st.error();
   if (const CameraDesc& cam = scene.render.camera; cam.kind == CameraDesc::kLaparoscope && !cam.instrument.empty()) {
     const bool named = std::any_of(m.instruments.begin(), m.instruments.end(), [&](const InstrumentModel& t) { return t.name == cam.instrument; });

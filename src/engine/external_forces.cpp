@@ -1,4 +1,4 @@
-// Stage: external forces. (model, controls, state.velocity) => (scratch.force)
+// Stage: external forces. (model, controls, state.velocity) => (scratch.force, scratch.probe_external)
 //   f_i = m_i factor_g g - c m_i v_i + sum over loads l containing i of  factor_l * w_il * F_l
 // The damping rate c (elasticity.damping, 1/s) is mass-proportional: it damps a mode of angular
 // frequency w with the damping ratio c / (2 w), so it damps slow (rigid and bending) motion most.
@@ -22,6 +22,8 @@ void accumulate_external_forces(const Model& model, const Controls& controls, co
     for (std::size_t k = 0; k < load.particles.size(); ++k)
       scratch.force[load.particles[k]] += (factor * load.weight[k]) * load.total_force;
   }
+  // the force probes' particles: so that force_probe_forces can take the external part off again
+  for (std::size_t k = 0; k < model.force_probe_particles.size(); ++k) scratch.probe_external[k] = scratch.force[model.force_probe_particles[k]];
 }
 
 }  // namespace lapsph

@@ -12,7 +12,7 @@
 //                        then kick+drift(dt) from (x0, v0), constraints, contact, forces
 //   after each force pass inside the tick: if the stiffness rose past what dt can take, the rest of
 //   the tick is split into shorter substeps
-//   the supports' reaction forces (fixed regions), from the last substep's force
+//   the supports' reaction forces (fixed regions) and the force probes' forces, from the last substep's force
 //   grasps (jaws closing or opening), instruments to the tick's end controls, their reaction forces
 //   check (after the first and the last force pass): the first particle whose F is non-finite or
 //   absurdly strained (or inverted, when elasticity.inversion_clamp is 0) stops the run
@@ -204,6 +204,8 @@ Scratch make_scratch(const Model& model) {
   Scratch s;
   s.force.assign(n, Vec3::Zero());
   s.reaction.assign(model.fixed_names.size(), Vec3::Zero());
+  s.probe_external.assign(model.force_probe_particles.size(), Vec3::Zero());
+  s.probe_force.assign(model.force_probe_names.size(), Vec3::Zero());
   if (model.elastic.enabled) {
     s.displacement.assign(n, Vec4::Zero());
     s.deformation.assign(n, Mat3::Identity());
@@ -309,6 +311,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
     }
   }
   support_reactions(m, w);
+  force_probe_forces(m, w);
   w.substeps_last_tick = seg.n;
   w.max_substeps = std::max(w.max_substeps, seg.n);
   if (!m.instruments.empty()) {

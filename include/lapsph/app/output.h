@@ -37,28 +37,31 @@ class ProbeCsvWriter final : public RunObserver {
   std::int64_t last_tick_ = -1;
 };
 
-// What a fixed region did over a run: its force on the bodies it holds (summary.json).
+// What a fixed region did over a run: its force on the bodies it holds; or what a force probe read:
+// the tissue's internal force on its region (summary.json).
 struct ReactionStats {
-  std::string region;                  // "fixed[k]"
-  std::int64_t particles = 0;          // held by it (a particle two regions select counts for the first)
+  std::string region;                  // "fixed[k]", or the force probe's name
+  std::int64_t particles = 0;          // held by it (a particle two regions select counts for the first), or probed
   double peak = 0.0;                   // N, largest |R| over the ticks
   Vec3 final = Vec3::Zero();           // N, R at the last tick
 };
 
-// reactions.csv: time, tick, then fx, fy, fz of every fixed region's reaction (N), one row per tick.
+// reactions.csv: time, tick, then fx, fy, fz of every fixed region's reaction (N), then of every force
+// probe's internal force (N), one row per tick.
 class ReactionCsvWriter final : public RunObserver {
  public:
   static Expected<std::unique_ptr<ReactionCsvWriter>> open(const BuiltScene& scene, const std::string& path);
   Status on_tick(const BuiltScene& scene, const State& state, const TickFindings& found) override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;  // writes the tick-0 row
   const std::vector<ReactionStats>& stats() const { return stats_; }
+  const std::vector<ReactionStats>& probe_stats() const { return probe_stats_; }
 
  private:
   Status write_row(const BuiltScene& scene, const State& state, const TickFindings& found);
   std::ofstream out_;
   std::string path_;
   std::int64_t last_tick_ = -1;
-  std::vector<ReactionStats> stats_;
+  std::vector<ReactionStats> stats_, probe_stats_;
 };
 
 class VtkSeriesWriter final : public RunObserver {
@@ -164,6 +167,7 @@ struct SummaryInfo {
   RenderInfo render;
   std::vector<InstrumentStats> instruments;
   std::vector<ReactionStats> reactions;
+  std::vector<ReactionStats> force_probes;
   std::string ended_early;            // a replay that ended at its recording's last whole record
   std::string device_json;            // a live device's counts, a JSON object ("" none)
 };

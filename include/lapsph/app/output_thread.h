@@ -46,6 +46,7 @@ class OutputThread {
     std::vector<std::pair<std::int32_t, std::int32_t>> tool_touches;  // every tick (the task's)
     std::vector<Vec3> tool_body_impulse;                            // every tick (the task's)
     std::vector<Vec3> reactions;                                    // every tick (reactions.csv)
+    std::vector<Vec3> force_probes;                                 // every tick (reactions.csv)
     std::vector<Mat3> deformation;                                  // every tick when the task scores tissue damage
     SpatialGrid grid;
     bool has_grid = false;

@@ -73,6 +73,11 @@ struct LoadDesc : RegionSelection {
   double ramp = 0.0;             // s: linear rise from start to start+ramp (0 = step)
 };
 
+// The tissue's internal force on the selected particles, reported every tick (force_probes.cpp).
+struct ForceProbeDesc : RegionSelection {
+  std::string name;
+};
+
 struct ProbeDesc {
   std::string name;
   std::string body;
@@ -99,7 +104,7 @@ struct SimulationDesc {
 struct OutputDesc {
   double frame_rate = 50.0;               // Hz of simulated time for frame outputs
   bool probes_csv = true;                 // probes.csv, one row per tick
-  bool reactions_csv = true;              // reactions.csv, one row per tick (scenes with fixed regions)
+  bool reactions_csv = true;              // reactions.csv, one row per tick (scenes with fixed regions or force probes)
   bool particles_vtk = true;              // particles.pvd + particles_NNNNNN.vtu per frame
   bool surfaces_vtk = true;               // surfaces.pvd + surfaces_NNNNNN.vtp per frame (organ bodies)
 };
@@ -233,6 +238,7 @@ struct SceneDesc {
   std::vector<FixedDesc> fixed;
   std::vector<LoadDesc> loads;
   std::vector<ProbeDesc> probes;
+  std::vector<ForceProbeDesc> force_probes;
   OutputDesc outputs;
   RenderDesc render;
   std::vector<InstrumentDesc> instruments;

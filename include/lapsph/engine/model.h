@@ -149,6 +149,10 @@ struct Model {
   std::vector<std::string> fixed_names;  // (fixed regions) as the scene names them: "fixed[k]"
   std::vector<std::int32_t> held;        // particles held along some axis, increasing
   std::vector<std::int32_t> held_by;     // (held) the first fixed region that selects each
+  // force probes (scene "force_probes"): the tissue's internal force on a region, src/engine/force_probes.cpp
+  std::vector<std::string> force_probe_names;       // (force probes) as the scene names them
+  std::vector<std::int32_t> force_probe_begin;      // (force probes + 1) each probe's range in force_probe_particles
+  std::vector<std::int32_t> force_probe_particles;  // increasing within each probe
 
   std::vector<BodyModel> bodies;
   std::vector<LoadModel> loads;

@@ -94,6 +94,8 @@ struct VolumeSolveScratch {
 struct Scratch {
   std::vector<Vec3> force;           // (n) total force on each particle, N
   std::vector<Vec3> reaction;        // (fixed regions) N, each region's force on its bodies over the tick's last substep
+  std::vector<Vec3> probe_external;  // (model.force_probe_particles) N, the external force on each, last force pass
+  std::vector<Vec3> probe_force;     // (force probes) N, the tissue's internal force on each probe's region, last substep
   std::vector<Vec4> displacement;    // (n) u = x - X, padded
   std::vector<Mat3> deformation;     // (n) F_i, eq. 4 (with correction)
   std::vector<Mat43> piola_b;        // (n) P_i B_i: first Piola stress times the correction, padded
@@ -127,10 +129,11 @@ struct TickFindings {
   std::span<const Vec3> tool_body_impulse;  // (instruments x bodies) N s each body received from each instrument, this tick
   std::span<const Mat3> deformation;        // (n, or empty) F of each particle at the tick's last elastic force pass
   std::span<const Vec3> reactions;          // (fixed regions) N, each region's force on its bodies, last substep
+  std::span<const Vec3> force_probes;       // (force probes) N, the tissue's internal force on each region, last substep
 };
 inline TickFindings tick_findings(const Scratch& s) {
   return {s.contact.contact_points, s.contact.grid.cell > 0 && !s.contact.grid.start.empty() ? &s.contact.grid : nullptr,
-          s.contact.tool_touches, s.contact.tool_body_impulse, s.deformation, s.reaction};
+          s.contact.tool_touches, s.contact.tool_body_impulse, s.deformation, s.reaction, s.probe_force};
 }
 
 }  // namespace lapsph

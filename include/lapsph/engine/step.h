@@ -28,7 +28,8 @@ bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& fai
 
 // Stage functions, one file each; each comment says what it reads and what it writes.
 
-// (model, controls, state.velocity) => (scratch.force): gravity, distributed loads, damping -c m v.
+// (model, controls, state.velocity) => (scratch.force, scratch.probe_external): gravity, distributed
+// loads, damping -c m v; and what of it each force probe's particle received.
 void accumulate_external_forces(const Model& model, const Controls& controls, const State& state,
                                 Scratch& scratch, ThreadPool& pool);
 
@@ -46,6 +47,11 @@ void apply_constraints(const Model& model, State& state, ThreadPool& pool);
 // does to hold its particles, R = -sum of the force on them along their held axes (m a = f + R with
 // a = 0), from the last substep's force (and the split integrator's pressure force)
 void support_reactions(const Model& model, Scratch& scratch);
+// (model.force_probe_*, scratch.force, scratch.probe_external, scratch.volume.sigma) => (scratch.probe_force):
+// the tissue's internal force on each force probe's particles (elastic stress, hourglass control,
+// the split integrator's pressure) at the last substep: the force the rest of the body exerts on
+// the region across its boundary (src/engine/force_probes.cpp)
+void force_probe_forces(const Model& model, Scratch& scratch);
 
 // Contact (src/engine/contact_grid.cpp, contact.cpp). The grid: (state.position) => (grid).
 void build_grid(const Model& model, const State& state, SpatialGrid& grid);
