@@ -172,11 +172,68 @@ TEST(Dicom, AGapInTheSeriesAndAnEmptyFolderAreRefused) {
   ASSERT_FALSE(gap);
   EXPECT_NE(gap.error().what().find("a slice is missing"), std::string::npos) << gap.error().what();
   EXPECT_NE(gap.error().what().find("ImagePositionPatient"), std::string::npos) << gap.error().what();
+  EXPECT_EQ(fs::path(gap.error().file).parent_path(), dir) << "a slice of the series, the one after the gap";
+  EXPECT_NE(gap.error().what().find("from the slice before (CT."), std::string::npos) << "and the one before it: " << gap.error().what();
+  EXPECT_NE(gap.error().what().find("allow_gaps"), std::string::npos) << "and how to accept it: " << gap.error().what();
   const fs::path empty = scratch_dir("empty");
   std::ofstream(empty / "notes.txt") << "hello";
   auto none = read_volume(empty.string());
   ASSERT_FALSE(none);
   EXPECT_NE(none.error().what().find("no DICOM files"), std::string::npos) << none.error().what();
+}
+
+// A user who knows the series lacks a slice may accept it: "allow_gaps" fills each missing slice
+// linearly between its neighbours, on the series' own step, and says so. The series less one inner
+// slice (the first file whose absence makes a gap) reads back as the whole series but for that
+// slice, which lies halfway between its neighbours. Against the real slice (2 mm CT slices) it is
+// an estimate: printed, and asserted only to be closer to it than the farther neighbour is.
+TEST(Dicom, AllowGapsFillsAMissingSliceBetweenItsNeighbours) {
+  const auto files = slice_files();
+  auto whole = read_volume(kSlices);
+  ASSERT_TRUE(whole) << whole.error().what();
+  const fs::path dir = scratch_dir("allow_gaps");
+  std::size_t left_out = 0;
+  for (; left_out < files.size(); ++left_out) {  // an inner slice: an end slice leaves no gap
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    for (std::size_t s = 0; s < files.size(); ++s)
+      if (s != left_out) fs::copy_file(files[s], dir / files[s].filename());
+    if (!read_volume(dir.string())) break;
+  }
+  ASSERT_LT(left_out, files.size()) << "no slice's absence made a gap";
+  auto filled = read_volume(dir.string(), "", /*allow_gaps=*/true);
+  ASSERT_TRUE(filled) << filled.error().what();
+  ASSERT_EQ(filled->dims[2], whole->dims[2]);
+  EXPECT_TRUE(filled->origin.isApprox(whole->origin, 1e-12));
+  EXPECT_TRUE(filled->linear.isApprox(whole->linear, 1e-9)) << "the series' step, not the gap";
+  ASSERT_EQ(filled->notes.size(), 1u);
+  EXPECT_NE(filled->notes[0].find("1 missing slice(s) after CT."), std::string::npos) << filled->notes[0];
+  const std::int64_t plane = filled->dims[0] * filled->dims[1];
+  auto slice = [&](const Volume& v, std::int64_t k, std::int64_t p) { return v.values[static_cast<std::size_t>(k * plane + p)]; };
+  std::vector<std::int64_t> differing;
+  for (std::int64_t k = 0; k < filled->dims[2]; ++k)
+    for (std::int64_t p = 0; p < plane; ++p)
+      if (slice(*filled, k, p) != slice(*whole, k, p)) {
+        differing.push_back(k);
+        break;
+      }
+  ASSERT_EQ(differing.size(), 1u) << "every slice but the missing one is read as it is";
+  const std::int64_t k = differing[0];
+  ASSERT_GT(k, 0);
+  ASSERT_LT(k, filled->dims[2] - 1);
+  double worst = 0, to_real = 0, to_below = 0, to_above = 0;
+  for (std::int64_t p = 0; p < plane; ++p) {
+    const double below = slice(*whole, k - 1, p), above = slice(*whole, k + 1, p), real = slice(*whole, k, p), made = slice(*filled, k, p);
+    worst = std::max(worst, std::abs(made - 0.5 * (below + above)));
+    to_real += std::abs(made - real), to_below += std::abs(below - real), to_above += std::abs(above - real);
+  }
+  std::printf("  filled slice %lld: %.3f HU from the real one on average; its neighbours %.4f and %.4f HU\n", static_cast<long long>(k),
+              to_real / plane, to_below / plane, to_above / plane);
+  EXPECT_LT(worst, 1e-3) << "halfway between its neighbours";
+  EXPECT_LT(to_real, std::max(to_below, to_above));
+  auto nifti = read_volume(kLabels, "", true);
+  ASSERT_FALSE(nifti);
+  EXPECT_EQ(nifti.error().path, "allow_gaps");
 }
 
 namespace {

@@ -401,4 +401,12 @@ TEST(SceneParse, CropBoxAndInversionClamp) {
   ASSERT_TRUE(a->bodies[0].organ->lattice_anchor);
   EXPECT_EQ(*a->bodies[0].organ->lattice_anchor, Vec3(0.01, 0.02, 0.03));
   expect_error(edit(anchored, "[0.01, 0.02, 0.03]", "[0.01, 0.02]"), "bodies[0].lattice_anchor", "expected an array of 3 numbers");
+  // a DICOM series' gaps (Dicom.AllowGapsFillsAMissingSliceBetweenItsNeighbours): refused unless
+  // allowed, and the recipe says which, so that a cached organ is not shared between the two
+  EXPECT_FALSE(s->bodies[0].organ->source.allow_gaps);
+  auto gaps = parse_scene(edit(scene, R"("label": 5,)", R"("label": 5, "allow_gaps": true,)"), "scenes/ok.json");
+  ASSERT_TRUE(gaps) << gaps.error().what();
+  EXPECT_TRUE(gaps->bodies[0].organ->source.allow_gaps);
+  EXPECT_NE(gaps->bodies[0].organ->describe(), s->bodies[0].organ->describe());
+  expect_error(edit(scene, R"("label": 5,)", R"("label": 5, "allow_gaps": 1,)"), "bodies[0].volume.allow_gaps", "expected true or false");
 }

@@ -83,6 +83,8 @@ usage:
           --component largest|all|seed   ... then one 6-connected component (default largest)
           --seed X Y Z               the component holding this point (m, RAS patient frame)
           --series UID               a DICOM folder's series (SeriesInstanceUID)
+          --allow-gaps               a DICOM series' missing slices filled by linear interpolation
+                                     (else refused, naming the slice after the gap)
           --opening R, --closing R   morphological clean-up, radius in voxels
           --scale S                  mesh units to m (default 0.001: files in mm)
           --voxel M                  mesh voxelisation edge in m (default spacing / 4)
@@ -314,6 +316,8 @@ int cmd_prepare(const std::vector<std::string>& a) {
       has_seed = true;
       if (!r.source.window) r.source.window = WindowSelection{};
       r.source.window->seed = Vec3(x[0], x[1], x[2]);
+    } else if (s == "--allow-gaps") {
+      r.source.allow_gaps = true;
     } else if (s == "--series") {
       if (i + 1 >= a.size()) return usage_error("prepare: --series: expected a SeriesInstanceUID");
       r.source.series = a[++i];
@@ -361,8 +365,8 @@ int cmd_prepare(const std::vector<std::string>& a) {
       if ((r.source.window->component == WindowSelection::kSeed) != has_seed)
         return usage_error("prepare: --component seed and --seed X Y Z go together");
     }
-  } else if (r.source.label || r.source.window || r.source.opening || r.source.closing || !r.source.series.empty()) {
-    return usage_error("prepare: --label, --window, --series, --opening and --closing apply to volumes, not meshes");
+  } else if (r.source.label || r.source.window || r.source.opening || r.source.closing || !r.source.series.empty() || r.source.allow_gaps) {
+    return usage_error("prepare: --label, --window, --series, --allow-gaps, --opening and --closing apply to volumes, not meshes");
   }
 
   const auto start = std::chrono::steady_clock::now();
@@ -370,6 +374,7 @@ int cmd_prepare(const std::vector<std::string>& a) {
   auto organ = prepare_organ(r, "lapsph prepare", "", [&](const std::string& stage, double f) { bar.update(stage, f); });
   bar.finish();
   if (!organ) return report_error(organ.error());
+  for (const std::string& note : organ->notes) std::fprintf(stderr, "lapsph: warning: %s\n", note.c_str());
   if (Status st = write_prepared(out, *organ); !st) return report_error(st.error());
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   double sampled = 0;

@@ -367,6 +367,7 @@ OrganRecipe read_organ(Obj& b, const std::string& directory) {
   src.file = (std::filesystem::path(directory) / v.string("file")).lexically_normal().string();
   if (volume) {
     src.series = v.string("series", "");
+    src.allow_gaps = v.boolean("allow_gaps", false);
     if (v.has("label") == v.has("window"))
       fail(file, v.path(), "expected exactly one of \"label\" (a label value) or \"window\" ([low, high], e.g. HU)");
     if (v.has("label")) {

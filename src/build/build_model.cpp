@@ -343,6 +343,7 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
     std::vector<Vec3> points;
     std::vector<double> volumes_of;
     if (src.organ) {
+      for (const std::string& note : src.organ->notes) cfg.warnings.push_back(d.json_path + ".volume: " + note);
       points = src.organ->points;
       volumes_of = src.organ->volumes;
     } else {

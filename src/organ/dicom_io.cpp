@@ -21,6 +21,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 
@@ -96,7 +97,7 @@ constexpr std::int64_t kMaxSlicePixels = std::int64_t{1} << 26;  // 8192 x 8192:
 constexpr std::int64_t kMaxVoxels = std::int64_t{1} << 30;       // as for every volume reader
 
 // GDCM's part, run in the child process
-Expected<Volume> decode_dicom_series(const std::string& folder, const std::string& series_uid) {
+Expected<Volume> decode_dicom_series(const std::string& folder, const std::string& series_uid, bool allow_gaps) {
   // GDCM's warnings go to stderr, several lines each; what matters comes back as one error
   gdcm::Trace::WarningOff();
   gdcm::Trace::DebugOff();
@@ -246,29 +247,64 @@ Expected<Volume> decode_dicom_series(const std::string& folder, const std::strin
     if (!ok) return bad_input(f, "PixelData", "shorter than Rows x Columns");
     pixels.push_back(std::move(out));
   }
-  // order along the normal; the step between slices is the slice axis
+  // order along the normal; the slice step is the smallest distance between neighbours, and every
+  // distance must be a whole number of steps: more than one is a gap, slices missing there
   std::vector<std::size_t> order(slices.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return slices[a].along_normal < slices[b].along_normal; });
+  std::vector<std::int64_t> steps_to_next(order.size(), 1);  // slice steps from each slice to the next
+  std::int64_t slice_count = static_cast<std::int64_t>(order.size());
   Vec3 step = normal;  // a single slice: unit thickness along the normal (mm)
   if (order.size() > 1) {
-    step = (slices[order.back()].position - slices[order.front()].position) / static_cast<double>(order.size() - 1);
+    double nominal = std::numeric_limits<double>::infinity();
     for (std::size_t k = 1; k < order.size(); ++k) {
       const double gap = slices[order[k]].along_normal - slices[order[k - 1]].along_normal;
       if (!(gap > 1e-6)) return bad_input(slices[order[k]].file, "ImagePositionPatient", "two slices of the series share a position");
-      if (std::abs(gap - step.dot(normal)) > 0.01 * std::abs(step.dot(normal)) + 1e-3)
-        return bad_input(slices[order[k]].file, "ImagePositionPatient",
-                         "slices are unevenly spaced (a gap of " + std::to_string(gap) + " mm, expected " + std::to_string(step.dot(normal)) + " mm): a slice is missing");
+      nominal = std::min(nominal, gap);
     }
+    slice_count = 1;
+    for (std::size_t k = 1; k < order.size(); ++k) {
+      const double gap = slices[order[k]].along_normal - slices[order[k - 1]].along_normal;
+      const double whole = std::round(gap / nominal);
+      if (std::abs(gap - whole * nominal) > 0.01 * nominal + 1e-3 || whole > 1000)
+        return bad_input(slices[order[k]].file, "ImagePositionPatient",
+                         "slices are unevenly spaced: " + std::to_string(gap) + " mm from the slice before, not a whole number of the series' " +
+                             std::to_string(nominal) + " mm steps");
+      const auto n = static_cast<std::int64_t>(whole);
+      if (n > 1 && !allow_gaps)
+        return bad_input(slices[order[k]].file, "ImagePositionPatient",
+                         "a slice is missing: " + std::to_string(gap) + " mm from the slice before (" +
+                             std::filesystem::path(slices[order[k - 1]].file).filename().string() + "), where the series steps " +
+                             std::to_string(nominal) + " mm, so " + std::to_string(n - 1) +
+                             " slice(s) are not in the folder; add them, or set \"allow_gaps\": true in the volume to fill them by "
+                             "linear interpolation");
+      steps_to_next[k - 1] = n;
+      slice_count += n;
+    }
+    if (v.dims[0] * v.dims[1] * slice_count > kMaxVoxels)
+      return bad_input(folder, "ImagePositionPatient", "the series with its gaps filled would hold more than 2^30 voxels");
+    step = (slices[order.back()].position - slices[order.front()].position) / static_cast<double>(slice_count - 1);
   }
-  v.dims[2] = static_cast<std::int64_t>(order.size());
+  v.dims[2] = slice_count;
   Mat3 lps;
   lps.col(0) = row_dir * spacing_i, lps.col(1) = col_dir * spacing_j, lps.col(2) = step;
   const Mat3 to_ras = Vec3(-1, -1, 1).asDiagonal();
   v.linear = to_ras * lps * 1e-3;
   v.origin = to_ras * slices[order.front()].position * 1e-3;
   v.values.reserve(static_cast<std::size_t>(v.count()));
-  for (std::size_t k : order) v.values.insert(v.values.end(), pixels[k].begin(), pixels[k].end());
+  for (std::size_t k = 0; k < order.size(); ++k) {
+    const std::vector<float>& here = pixels[order[k]];
+    v.values.insert(v.values.end(), here.begin(), here.end());
+    const std::int64_t n = steps_to_next[k];
+    if (n < 2 || k + 1 == order.size()) continue;
+    const std::vector<float>& next = pixels[order[k + 1]];
+    for (std::int64_t t = 1; t < n; ++t) {  // the missing slices, linearly between their neighbours
+      const float b = static_cast<float>(t) / static_cast<float>(n), a = 1.0f - b;
+      for (std::size_t p = 0; p < here.size(); ++p) v.values.push_back(a * here[p] + b * next[p]);
+    }
+    v.notes.push_back(std::to_string(n - 1) + " missing slice(s) after " + std::filesystem::path(slices[order[k]].file).filename().string() +
+                      " filled by linear interpolation (\"allow_gaps\")");
+  }
   return v;
 }
 
@@ -305,7 +341,7 @@ std::string cut_part10_framing(const std::string& path) {
 
 }  // namespace
 
-Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid) {
+Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid, bool allow_gaps) {
   std::error_code ec;
   if (!std::filesystem::is_directory(folder, ec)) return bad_input(folder, "", "no such folder");
   std::uint64_t bytes = 0;
@@ -317,7 +353,7 @@ Expected<Volume> read_dicom_series(const std::string& folder, const std::string&
       return bad_input(entry.path().string(), "", cut + ": a damaged slice would leave a gap in the series; replace it");
   }
   Decoded sent = run_isolated(folder, "GDCM", decode_time_limit(bytes), [&]() -> Decoded {
-    auto volume = decode_dicom_series(folder, series_uid);
+    auto volume = decode_dicom_series(folder, series_uid, allow_gaps);
     if (!volume) return volume.error();
     ByteWriter w;
     w.put_string(volume->file);
@@ -325,13 +361,18 @@ Expected<Volume> read_dicom_series(const std::string& folder, const std::string&
     w.put(volume->linear);
     w.put(volume->origin);
     w.put_vector(volume->values);
+    w.put(static_cast<std::uint64_t>(volume->notes.size()));
+    for (const std::string& note : volume->notes) w.put_string(note);
     return w.bytes;
   });
   if (!sent) return sent.error();
   Volume v;
   ByteReader r(*sent);
-  if (!r.get_string(v.file) || !r.get(v.dims) || !r.get(v.linear) || !r.get(v.origin) || !r.get_vector(v.values) || !r.done() ||
-      v.values.size() != static_cast<std::size_t>(v.count()))
+  std::uint64_t notes = 0;
+  bool whole = r.get_string(v.file) && r.get(v.dims) && r.get(v.linear) && r.get(v.origin) && r.get_vector(v.values) && r.get(notes) &&
+               notes <= static_cast<std::uint64_t>(v.dims[2]);
+  for (std::uint64_t k = 0; whole && k < notes; ++k) whole = r.get_string(v.notes.emplace_back());
+  if (!whole || !r.done() || v.values.size() != static_cast<std::size_t>(v.count()))
     return internal_error(folder, "the series did not come back whole from the GDCM decoder");
   return v;
 }

@@ -29,6 +29,7 @@ std::string OrganRecipe::describe() const {
   const OrganSource& o = source;
   s << (o.kind == OrganSource::kVolume ? "volume" : "mesh") << " file=" << std::filesystem::path(o.file).filename().string();
   if (!o.series.empty()) s << " series=" << o.series;
+  if (o.allow_gaps) s << " allow_gaps=true";
   if (o.label) s << " label=" << *o.label;
   if (o.window) {
     s << " window=[" << num(o.window->lo) << "," << num(o.window->hi) << "] component="
@@ -92,9 +93,10 @@ Expected<PreparedOrgan> prepare_organ(const OrganRecipe& r, const std::string& s
   Volume volume;
   std::optional<TriangleMesh> mesh;
   if (o.kind == OrganSource::kVolume) {
-    auto v = read_volume(o.file, o.series);
+    auto v = read_volume(o.file, o.series, o.allow_gaps);
     if (!v) return bad_input(scene_file, at + ".file", v.error().what());
     volume = std::move(*v);
+    out.notes = volume.notes;
   } else {
     auto m = read_closed_mesh(o.file, o.mesh_scale);
     if (!m) return bad_input(scene_file, at + ".file", m.error().what());

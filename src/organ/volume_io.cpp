@@ -400,10 +400,11 @@ Expected<Volume> read_metaimage(const std::string& path) {
   return v;
 }
 
-Expected<Volume> read_volume(const std::string& path, const std::string& series_uid) {
+Expected<Volume> read_volume(const std::string& path, const std::string& series_uid, bool allow_gaps) {
   std::error_code ec;
-  if (std::filesystem::is_directory(path, ec)) return read_dicom_series(path, series_uid);
+  if (std::filesystem::is_directory(path, ec)) return read_dicom_series(path, series_uid, allow_gaps);
   if (!series_uid.empty()) return bad_input(path, "series", "a series UID applies only to a DICOM folder");
+  if (allow_gaps) return bad_input(path, "allow_gaps", "applies only to a DICOM folder (a series of slice files)");
   const std::string name = std::filesystem::path(path).filename().string();
   auto ends = [&](const char* suffix) { const std::string s(suffix); return name.size() >= s.size() && name.compare(name.size() - s.size(), s.size(), s) == 0; };
   if (ends(".nrrd") || ends(".nhdr")) return read_nrrd(path);

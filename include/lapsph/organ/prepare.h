@@ -23,6 +23,7 @@ struct OrganSource {
   enum Kind { kVolume, kMesh } kind = kVolume;
   std::string file;                       // a volume file, a DICOM folder, or a mesh
   std::string series;                     // DICOM SeriesInstanceUID ("" = the folder's only series)
+  bool allow_gaps = false;                // DICOM: fill missing slices by linear interpolation (else refused)
   std::optional<int> label;               // volume: the voxels of this label ...
   std::optional<WindowSelection> window;  // ... or of this intensity window and component
   int opening = 0, closing = 0;           // morphological clean-up radii, voxels
@@ -64,6 +65,9 @@ struct PreparedOrgan {
   TriangleMesh surface;                   // closed, outward; display level of detail
   double skin_h = 0.0;                    // skin kernel support, m
   SkinWeights skin;                       // surface vertex -> particles (eq. 12)
+  // what the volume's reader made up (Volume::notes): warnings of the run that prepared it, not
+  // kept in a model file
+  std::vector<std::string> notes;
 };
 
 // Reports a stage and its completed fraction in [0, 1].

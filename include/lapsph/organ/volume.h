@@ -28,6 +28,7 @@ struct Volume {
   Mat3 linear = Mat3::Identity();             // index (i, j, k) -> patient frame, m per voxel step
   Vec3 origin = Vec3::Zero();                 // patient position of voxel (0, 0, 0)'s centre, m
   std::vector<float> values;                  // i fastest, then j, then k
+  std::vector<std::string> notes;             // what the reader made up, for warnings (a DICOM series' filled gaps)
 
   // the readers keep dims positive with a product of at most kMaxVolumeVoxels
   std::int64_t count() const { return dims[0] * dims[1] * dims[2]; }
@@ -54,8 +55,11 @@ Expected<Volume> read_metaimage(const std::string& path);
 // JPEG-LS included). Slices are ordered along the slice normal; ImagePositionPatient,
 // ImageOrientationPatient and PixelSpacing give the geometry (LPS, converted to RAS); Rescale
 // Slope/Intercept give HU. A folder with several series needs `series_uid` (SeriesInstanceUID);
-// without it the error lists them.
-Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid);
+// without it the error lists them. The slice step is the smallest distance between neighbouring
+// slices; a distance of several steps is a gap (slices missing from the folder), refused naming the
+// slice after it unless `allow_gaps`: then each missing slice is interpolated linearly between its
+// neighbours, and Volume::notes says where.
+Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid, bool allow_gaps = false);
 
 // Rewrites one DICOM slice with another transfer syntax (JPEG-LS lossless, or uncompressed explicit
 // little endian) and optionally another SeriesInstanceUID: for tests and tools.
@@ -67,7 +71,7 @@ Status copy_dicom_slice(const std::string& in, const std::string& out, const Dic
 
 // By file name: .nii / .nii.gz (NIfTI), .nrrd / .nhdr (NRRD), .mhd / .mha (MetaImage), a folder
 // (a DICOM series: `series_uid` picks one when the folder holds several).
-Expected<Volume> read_volume(const std::string& path, const std::string& series_uid = "");
+Expected<Volume> read_volume(const std::string& path, const std::string& series_uid = "", bool allow_gaps = false);
 
 // Writes a NIfTI-1 (.nii or .nii.gz) with an sform: for tests and tools.
 Status write_nifti(const std::string& path, const Volume& volume, std::int16_t datatype);
