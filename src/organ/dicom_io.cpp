@@ -276,7 +276,7 @@ Expected<Volume> decode_dicom_series(const std::string& folder, const std::strin
                          "a slice is missing: " + std::to_string(gap) + " mm from the slice before (" +
                              std::filesystem::path(slices[order[k - 1]].file).filename().string() + "), where the series steps " +
                              std::to_string(nominal) + " mm, so " + std::to_string(n - 1) +
-                             " slice(s) are not in the folder; add them, or set \"allow_gaps\": true in the volume to fill them by "
+                             " slice(s) are not in the folder; add them, or set \"allow_gaps\": true in the volume (lapsph prepare --allow-gaps) to fill them by "
                              "linear interpolation");
       steps_to_next[k - 1] = n;
       slice_count += n;
