@@ -13,6 +13,8 @@
 #include <igtlSensorMessage.h>
 #include <igtlStringMessage.h>
 #include <igtlTransformMessage.h>
+#include <igtlTrackingDataMessage.h>
+#include <igtlQuaternionTrackingDataMessage.h>
 #include <igtl_header.h>
 
 #include <atomic>
@@ -27,6 +29,8 @@
 #include <thread>
 
 #include "lapsph/app/igtl_device.h"
+#include "lapsph/app/scene_json.h"
+#include "lapsph/build/build_model.h"
 #include "lapsph/app/session.h"
 #include "lapsph/engine/instrument.h"
 
@@ -339,6 +343,88 @@ TEST(Igtl, DeviceSettingsAreRefusedByField) {
   ASSERT_FALSE(bad);
   EXPECT_NE(std::string(bad.error().what()).find("haptics.device"), std::string::npos) << bad.error().what();
   fs::remove_all(dir);
+}
+
+// Trackers (PLUS, Slicer's tracking) send TDATA, several named 4x4 matrices in one message, or
+// QTDATA, a position and a quaternion each: each places the instrument it names as a TRANSFORM does,
+// in the client's millimetres. An element naming no instrument is counted and skipped; a quaternion
+// that is not unit is refused, leaving the pose as it was. The tolerances are the messages' floats.
+TEST(Igtl, TrackingDataAndQuaternionTrackingDataPlaceTheInstrument) {
+  auto scene = parse_scene(pad_scene(), "live.json");
+  ASSERT_TRUE(scene) << scene.error().what();
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built) << built.error().what();
+  const Model& model = built->model;
+  const InstrumentModel& tool = model.instruments[0];
+  IgtlOptions options;
+  options.port = 0;
+  auto device = IgtlDevice::open(model, options, /*loopback=*/true);
+  ASSERT_TRUE(device) << device.error().what();
+  Client client;
+  ASSERT_TRUE(client.connect_to((*device)->port(), 5.0));
+  std::vector<ToolControls> controls;
+  // reads until `poses` poses were applied, or 5 s of wall time
+  auto read_until = [&](std::int64_t poses) {
+    for (const auto until = Wall::now() + std::chrono::seconds(5); (*device)->stats().poses < poses && Wall::now() < until;) {
+      (*device)->read(model, 0, controls);
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    (*device)->read(model, 0, controls);
+    return (*device)->stats().poses >= poses;
+  };
+  auto expect_controls = [&](const ToolControls& want, const char* what) {
+    ASSERT_EQ(controls.size(), 1u);
+    EXPECT_NEAR(controls[0].insertion, want.insertion, 1e-6) << what;
+    EXPECT_NEAR(controls[0].pitch, want.pitch, 1e-5) << what;
+    EXPECT_NEAR(controls[0].yaw, want.yaw, 1e-5) << what;
+    EXPECT_NEAR(std::remainder(controls[0].roll - want.roll, 2 * M_PI), 0.0, 1e-5) << what;
+  };
+
+  const ToolControls a{0.07, 0.2, -0.15, 0.5, 0.0};
+  const ToolPose pa = tool_pose(tool, a);
+  igtl::TrackingDataMessage::Pointer td = igtl::TrackingDataMessage::New();
+  td->SetDeviceName("tracker");
+  for (const char* name : {"stylus", "probe"}) {  // the first names no instrument
+    igtl::TrackingDataElement::Pointer e = igtl::TrackingDataElement::New();
+    e->SetName(name);
+    e->SetType(igtl::TrackingDataElement::TYPE_6D);
+    igtl::Matrix4x4 x;
+    igtl::IdentityMatrix(x);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) x[i][j] = static_cast<float>(pa.rotation(i, j));
+      x[i][3] = static_cast<float>(pa.origin[i] * 1e3);  // mm
+    }
+    e->SetMatrix(x);
+    td->AddTrackingDataElement(e);
+  }
+  client.send_message(td);
+  ASSERT_TRUE(read_until(1)) << "the TDATA element named after the instrument";
+  expect_controls(a, "TDATA");
+  EXPECT_EQ((*device)->stats().unknown, 1) << "the element naming no instrument";
+
+  const ToolControls b{0.09, -0.1, 0.25, -0.8, 0.0};
+  const ToolPose pb = tool_pose(tool, b);
+  const Eigen::Quaterniond q(pb.rotation);
+  auto qtdata = [&](double scale) {
+    igtl::QuaternionTrackingDataMessage::Pointer m = igtl::QuaternionTrackingDataMessage::New();
+    m->SetDeviceName("tracker");
+    igtl::QuaternionTrackingDataElement::Pointer e = igtl::QuaternionTrackingDataElement::New();
+    e->SetName("probe");
+    e->SetType(igtl::QuaternionTrackingDataElement::TYPE_6D);
+    e->SetPosition(static_cast<float>(pb.origin.x() * 1e3), static_cast<float>(pb.origin.y() * 1e3), static_cast<float>(pb.origin.z() * 1e3));
+    e->SetQuaternion(static_cast<float>(scale * q.x()), static_cast<float>(scale * q.y()), static_cast<float>(scale * q.z()),
+                     static_cast<float>(scale * q.w()));
+    m->AddQuaternionTrackingDataElement(e);
+    return m;
+  };
+  auto bad = qtdata(1.5);
+  client.send_message(bad);
+  auto good = qtdata(1.0);
+  client.send_message(good);
+  ASSERT_TRUE(read_until(2)) << "the QTDATA element";
+  expect_controls(b, "QTDATA");
+  EXPECT_EQ((*device)->stats().malformed, 1) << "the quaternion of norm 1.5";
+  EXPECT_EQ((*device)->stats().poses, 2);
 }
 
 }  // namespace
