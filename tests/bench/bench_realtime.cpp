@@ -1,6 +1,6 @@
 // Real time: wall milliseconds per simulated millisecond (one haptic tick at 1 kHz), the explicit
 // reference (velocity Verlet, CFL 0.3) and the split integrator (CFL 0.3 and 0.9 of its measured
-// stability limit) side by side in one run:
+// stability limit; on the default scene also at 0.9 in the accurate mode) side by side in one run:
 //   - the default scene (the CT liver and kidney, the paper's liver law, the grasper), rendering
 //     and file outputs off, as `lapsph run` steps it;
 //   - liver cubes (the paper's liver law, clamped base, gravity) of about 1k, 5k, 20k and 100k
@@ -23,10 +23,14 @@ using namespace lapsph;
 namespace {
 
 // the variants compared: 0 the explicit reference as shipped (velocity Verlet, CFL 0.3 of the
-// dx / c_p estimate), 1 split at CFL 0.3 and 2 split at CFL 0.9 of the measured limit
+// dx / c_p estimate), 1 split at CFL 0.3 and 2 split at CFL 0.9 of the measured limit; the default
+// scene also 3: split at CFL 0.9 in the accurate mode (the quadratic correction with the
+// second-order quadrature, README Physics notes 9 and 11)
 const char* integrator_name(int k) { return k == 0 ? "velocity_verlet" : "split"; }
-const char* variant_name(int k) { return k == 0 ? "velocity_verlet cfl 0.3" : k == 1 ? "split cfl 0.3" : "split cfl 0.9"; }
-double variant_cfl(int k) { return k == 2 ? 0.9 : 0.3; }
+const char* variant_name(int k) {
+  return k == 0 ? "velocity_verlet cfl 0.3" : k == 1 ? "split cfl 0.3" : k == 2 ? "split cfl 0.9" : "split cfl 0.9 accurate";
+}
+double variant_cfl(int k) { return k >= 2 ? 0.9 : 0.3; }
 
 struct Run {
   Model model;
@@ -78,6 +82,7 @@ void BM_DefaultScene(benchmark::State& st) {
   scene.simulation.integrator = st.range(0) == 0 ? IntegratorKind::kVelocityVerlet : IntegratorKind::kSplit;
   scene.simulation.cfl = variant_cfl(static_cast<int>(st.range(0)));
   scene.simulation.duration = 1.0;
+  if (st.range(0) == 3) scene.elasticity.correction_order = 2, scene.elasticity.second_order_quadrature = true;
   if (st.range(2) > 0)
     for (BodyDesc& b : scene.bodies)
       if (b.name == "liver") b.particles = b.organ->particles = st.range(2);
@@ -108,7 +113,7 @@ void BM_LiverCube(benchmark::State& st) {
 
 }  // namespace
 
-BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1, 2}, {1, 2}, {0, 5500}})->ArgNames({"variant", "threads", "liver"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_DefaultScene)->ArgsProduct({{0, 1, 2, 3}, {1, 2}, {0, 5500}})->ArgNames({"variant", "threads", "liver"})->Unit(benchmark::kMillisecond)->MinTime(2.0);
 // 10^3, 17^3, 27^3, 46^3 particles: about 1k, 5k, 20k and 100k
 BENCHMARK(BM_LiverCube)->ArgsProduct({{10, 17, 27, 46}, {0, 1, 2}, {2}})->ArgNames({"edge", "variant", "threads"})->Unit(benchmark::kMillisecond)->MinTime(1.0);
 BENCHMARK_MAIN();
