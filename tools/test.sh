@@ -13,9 +13,11 @@ if [ "$kind" = asan ]; then
   # them (together about 20 of the sanitizer run's 40 core-minutes): bit-for-bit comparisons over
   # several thread counts, the substep sweep of the split integrator, and the golden images
   # (every scene rendered by llvmpipe), the free-camera replay and the output thread's pixels (llvmpipe
-  # frames again), running every README example, and the task stage's longer scene runs (its metrics,
-  # scene format and one run of each goal kind stay). They run in the Release suite.
-  asan_skip='^(Task\.(PressingTooHardFailsForTheForce|TouchingAForbiddenStructureFails|NeverReachingTheTargetFailsOnTheTimeLimitOrUnfinished|TheSessionWritesScoreJsonAndAReplayScoresTheSameBits)|Cli\.(GoldenImagesRenderHeadlessAndMatch|FreeCameraForReplayFromAnotherViewpoint|EveryReadmeExampleValidatesAndRuns)|Session\.RealtimeRendersOnTheOutputThreadTheSamePixels|Split\.InstrumentForceDoesNotDependOnTheSubsteps|Split\.DeterministicAcrossThreadsAndResumable|Determinism\.(ElasticHashesAgreeAcrossThreadCounts|SameThreadCountSameHash|HashesAgreeAcrossThreadCounts))$'
+  # frames again), running every README example, the task stage's longer scene runs (its metrics,
+  # scene format and one run of each goal kind stay), and the six uniaxial runs of the named laws (the
+  # shipped uniaxial scene still runs once in Cli.EveryShippedSceneValidatesAndRuns, and the force
+  # probes and tractions in the other Uniaxial tests). They run in the Release suite.
+  asan_skip='^(Task\.(PressingTooHardFailsForTheForce|TouchingAForbiddenStructureFails|NeverReachingTheTargetFailsOnTheTimeLimitOrUnfinished|TheSessionWritesScoreJsonAndAReplayScoresTheSameBits)|Cli\.(GoldenImagesRenderHeadlessAndMatch|FreeCameraForReplayFromAnotherViewpoint|EveryReadmeExampleValidatesAndRuns)|Session\.RealtimeRendersOnTheOutputThreadTheSamePixels|Split\.InstrumentForceDoesNotDependOnTheSubsteps|Split\.DeterministicAcrossThreadsAndResumable|Determinism\.(ElasticHashesAgreeAcrossThreadCounts|SameThreadCountSameHash|HashesAgreeAcrossThreadCounts)|Uniaxial\.EachNamedLawFromTheCommandLineMatchesItsClosedForm)$'
   export ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1
   log=build-asan/asan-tests.log
   if ! ctest --test-dir build-asan --output-on-failure -j "$(nproc)" -LE slow -E "$asan_skip" --output-log "$log"; then
