@@ -348,6 +348,16 @@ ElasticityDesc read_elasticity(const std::string& file, const json* j) {
   return d;
 }
 
+// A probe's "name", which names CSV columns: non-empty, without commas, quotes or spaces, and unique
+// among `names` (the probes of its kind).
+std::string read_column_name(Obj& o, std::set<std::string>& names, const std::string& kind) {
+  const std::string name = o.string("name");
+  if (name.empty() || name.find_first_of(", \"\n") != std::string::npos)
+    fail(o.file(), o.at("name"), "expected a non-empty name without commas, quotes or spaces, found \"" + name + "\"");
+  if (!names.insert(name).second) fail(o.file(), o.at("name"), "expected a unique " + kind + " name, found \"" + name + "\" twice");
+  return name;
+}
+
 void read_region(Obj& o, RegionSelection& r, const std::set<std::string>& bodies) {
   r.json_path = o.path();
   r.body = o.string("body", std::string());
@@ -933,10 +943,7 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
     Obj p(file, probes[i], index_path("probes", i));
     ProbeDesc d;
     d.json_path = p.path();
-    d.name = p.string("name");
-    if (d.name.empty() || d.name.find_first_of(", \"\n") != std::string::npos)
-      fail(file, p.at("name"), "expected a non-empty name without commas, quotes or spaces, found \"" + d.name + "\"");
-    if (!probe_names.insert(d.name).second) fail(file, p.at("name"), "expected a unique probe name, found \"" + d.name + "\" twice");
+    d.name = read_column_name(p, probe_names, "probe");
     d.body = p.string("body");
     if (!body_names.count(d.body)) fail(file, p.at("body"), "expected the name of a body, found \"" + d.body + "\"");
     d.point = p.vec3("point");
@@ -950,11 +957,7 @@ SceneDesc read_scene(const std::string& text, const std::string& file) {
     Obj p(file, force_probes[i], index_path("force_probes", i));
     ForceProbeDesc d;
     read_region(p, d, body_names);
-    d.name = p.string("name");
-    if (d.name.empty() || d.name.find_first_of(", \"\n") != std::string::npos)
-      fail(file, p.at("name"), "expected a non-empty name without commas, quotes or spaces, found \"" + d.name + "\"");
-    if (!force_probe_names.insert(d.name).second)
-      fail(file, p.at("name"), "expected a unique force probe name, found \"" + d.name + "\" twice");
+    d.name = read_column_name(p, force_probe_names, "force probe");
     p.done();
     s.force_probes.push_back(d);
   }
