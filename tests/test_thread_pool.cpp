@@ -73,7 +73,11 @@ TEST(ThreadPool, AStalledWorkerCostsOnlyItsChunk) {
 
 // Jobs are published without a lock, so a worker can wake late, after the job it was woken for and
 // the next ones have ended: it must never run a chunk of a job that is over, nor miss a job it slept
-// through. Jobs of varying size and grain, with pauses long enough that the workers fall asleep.
+// through. Jobs of varying size and grain, with pauses long enough that the workers fall asleep
+// (so the wake-up path runs too), each job's buffer freed after it (a late chunk writes freed
+// memory: ASan's run reports it). A smoke test: the narrowest race, a worker that read one job's
+// generation and the next job's chunk count, was found by a longer stress run and is ruled out by
+// the claim word carrying its stretch's end (threads.h); this test did not reproduce it reliably.
 TEST(ThreadPool, LateWakingWorkersRunOnlyLiveChunks) {
   std::mt19937 rng(7);
   for (int threads : {2, 3}) {
@@ -85,7 +89,8 @@ TEST(ThreadPool, LateWakingWorkersRunOnlyLiveChunks) {
         for (std::int64_t i = b; i < e; ++i) ++(*hits)[static_cast<std::size_t>(i)];
       }, 1 + static_cast<std::int64_t>(rng() % 64));
       ASSERT_EQ(std::count(hits->begin(), hits->end(), 1), n) << "job " << job << ", " << threads << " threads";
-      if (job % 10 == 9) std::this_thread::sleep_for(std::chrono::milliseconds(30));  // past the spin: asleep
+      // past the workers' spin (20-30 ms of pauses and yields on an idle machine): asleep
+      if (job % 30 == 29) std::this_thread::sleep_for(std::chrono::milliseconds(80));
       else if (job % 5 == 0) std::this_thread::sleep_for(std::chrono::microseconds(rng() % 200));
     }
   }
