@@ -125,6 +125,31 @@ TEST(Cli, PrepareWritesAModelFileAndRefusesBadSources) {
   fs::remove_all(dir);
 }
 
+// --lattice-anchor (Mesh.ALatticeAnchorPutsCellFacesOnItsPlanes, through the command line): a
+// 20 x 30 x 40 mm box with a corner at the anchor is tiled by 4 x 6 x 8 whole cells at 5 mm, where
+// the lattice centred on the mask straddles every face (247 particles, those on the faces part
+// cells). A point that is not three finite numbers is refused naming the flag.
+TEST(Cli, PrepareLatticeAnchorTilesAMeshBoxWithWholeCells) {
+  fs::path dir = fresh_dir("anchor");
+  {
+    std::ofstream obj(dir / "box.obj");
+    for (int c = 0; c < 8; ++c) obj << "v " << (c & 1 ? 20 : 0) << " " << (c & 2 ? 30 : 0) << " " << (c & 4 ? 40 : 0) << "\n";
+    for (const char* f : {"1 3 4", "1 4 2", "5 6 8", "5 8 7", "1 2 6", "1 6 5", "3 7 8", "3 8 4", "1 5 7", "1 7 3", "2 4 8", "2 8 6"})
+      obj << "f " << f << "\n";
+  }
+  const std::string box = (dir / "box.obj").string();
+  Result anchored = run_lapsph("prepare " + box + " --spacing 0.005 --lattice-anchor 0 0 0 --out " + (dir / "a.lapm").string());
+  ASSERT_EQ(anchored.code, 0) << anchored.output;
+  EXPECT_NE(anchored.output.find("particles: 192 at 5.00 mm"), std::string::npos) << anchored.output;
+  Result centred = run_lapsph("prepare " + box + " --spacing 0.005 --out " + (dir / "c.lapm").string());
+  ASSERT_EQ(centred.code, 0) << centred.output;
+  EXPECT_NE(centred.output.find("particles: 247 at 5.00 mm"), std::string::npos) << centred.output;
+  Result bad = run_lapsph("prepare " + box + " --spacing 0.005 --lattice-anchor 0 0 nan --out " + (dir / "b.lapm").string());
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.output.find("--lattice-anchor: expected a number, found 'nan'"), std::string::npos) << bad.output;
+  fs::remove_all(dir);
+}
+
 TEST(Cli, RunDefaultSceneWritesEveryOutputAndTheSummaryLast) {
   fs::path dir = fresh_dir("default");
   Result r = run_lapsph("run " + kDefault + " --duration 0.04 --threads 2 --out " + (dir / "o").string());

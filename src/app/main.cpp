@@ -89,7 +89,8 @@ usage:
           --scale S                  mesh units to m (default 0.001: files in mm)
           --voxel M                  mesh voxelisation edge in m (default spacing / 4)
         sampling: --particles N (a target count) or --spacing M; --near-surface refines the
-          surface layer (8x density)
+          surface layer (8x density); --lattice-anchor X Y Z (m) puts faces of the lattice's cells
+          on the three axis planes through the point (default: the lattice centred on the organ)
         surface: --smoothing K (Taubin iterations, default 10), --blur S (Gaussian sigma on the
                  mask before extraction, voxels, default 1; 0: binary), --triangles T (decimate to T)
       A progress bar is drawn when stderr is a terminal.
@@ -316,6 +317,9 @@ int cmd_prepare(const std::vector<std::string>& a) {
       has_seed = true;
       if (!r.source.window) r.source.window = WindowSelection{};
       r.source.window->seed = Vec3(x[0], x[1], x[2]);
+    } else if (s == "--lattice-anchor") {
+      if (!values(3, x)) return usage_error("prepare: " + error);
+      r.lattice_anchor = Vec3(x[0], x[1], x[2]);
     } else if (s == "--allow-gaps") {
       r.source.allow_gaps = true;
     } else if (s == "--series") {
