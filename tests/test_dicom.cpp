@@ -292,6 +292,9 @@ TEST(Dicom, DamagedSlicesAreRefusedByName) {
     EXPECT_NE(v.error().file.find(slice), std::string::npos) << c.name << ": names the slice: " << v.error().what();
     EXPECT_EQ(v.error().path, c.field) << c.name << ": " << v.error().what();
     EXPECT_NE(v.error().message.find(c.reason), std::string::npos) << c.name << ": " << v.error().what();
+    if (c.field.empty()) {  // a slice cut off: the message says how to go on without it
+      EXPECT_NE(v.error().message.find("\"allow_gaps\": true"), std::string::npos) << c.name << ": " << v.error().what();
+    }
     fs::remove_all(dir);
   }
   // files that are not slices may sit beside them

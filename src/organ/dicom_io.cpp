@@ -127,7 +127,7 @@ Expected<Volume> decode_dicom_series(const std::string& folder, const std::strin
   if (!damaged.empty())
     return bad_input(damaged.front(), "",
                      "is not a readable DICOM file, beside " + std::to_string(files.size() - damaged.size()) +
-                         " that are: a damaged or cut-off slice would leave a gap in the series; replace it, or move files that are not slices out of the folder");
+                         " that are: a damaged or cut-off slice would leave a gap in the series; replace it, move files that are not slices out of the folder, or take it out of the folder and set \"allow_gaps\": true in the volume (lapsph prepare --allow-gaps) to fill its place by interpolation");
   std::string chosen = series_uid;
   if (chosen.empty()) {
     if (series.size() > 1) {
@@ -350,7 +350,7 @@ Expected<Volume> read_dicom_series(const std::string& folder, const std::string&
     if (!entry.is_regular_file(e)) continue;
     bytes += entry.file_size(e);
     if (const std::string cut = cut_part10_framing(entry.path().string()); !cut.empty())
-      return bad_input(entry.path().string(), "", cut + ": a damaged slice would leave a gap in the series; replace it");
+      return bad_input(entry.path().string(), "", cut + ": a damaged slice would leave a gap in the series; replace it, or take it out of the folder and set \"allow_gaps\": true in the volume (lapsph prepare --allow-gaps) to fill its place by interpolation");
   }
   Decoded sent = run_isolated(folder, "GDCM", decode_time_limit(bytes), [&]() -> Decoded {
     auto volume = decode_dicom_series(folder, series_uid, allow_gaps);
