@@ -451,6 +451,51 @@ TEST(Contact, FrictionTakesAtMostMuTimesTheNormalImpulse) {
   }
 }
 
+// The rim of a thin part (a jaw's tip or side): a blade 2 mm thick descends 10 mm at 0.5 m/s past a
+// loose bead (r = 2 mm) whose centre is 1.5 mm beside the blade's face, so that the bead overlaps
+// the blade's footprint by 0.5 mm. The nearest instrument particle's plane (the bottom face's,
+// the pressure mask off) would treat the bead as under the face: it is pushed straight down and
+// carried ahead of the blade (measured before the rim rule: 12 mm down, not 1 um aside). Beyond
+// the rim of the nearest particle's facet the surface is the rim itself, so the bead is pushed
+// off it, sideways and down: it ends clear of the face (x > 1 mm + r; measured 7.9 mm) and moves
+// down by less than half the blade's travel (measured 3.6 mm).
+TEST(Contact, AThinPartsRimPushesABeadAsideNotThroughIt) {
+  const std::string blade = (std::filesystem::temp_directory_path() / "lapsph_blade.obj").string();
+  {
+    std::ofstream f(blade);  // instrument frame, mm: x within 1, y within 10, z (along the shaft) 0 to 10
+    for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 1 : -1) << " " << (c & 2 ? 10 : -10) << " " << (c & 4 ? 10 : 0) << "\n";
+    const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+    for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
+  }
+  // the blade spans world z from origin - 10 mm to origin, origin = 0.1 - insertion: from 5..15 mm
+  // above the bead's centre to -5..5 mm
+  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.03, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"enabled": false},
+    "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
+    "bodies": [{"name": "bead", "material": "m", "spacing": 0.004,
+                "shape": {"type": "box", "center": [0.0025, 0, 0], "size": [0.004, 0.004, 0.004]}}],
+    "contact": {"pressure_mask": false},
+    "instruments": [{"name": "blade", "parts": [{"mesh": ")" + blade + R"("}], "spacing": 0.001, "friction": 0,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+                     "keyframes": [{"time": 0, "insertion": 0.085}, {"time": 0.02, "insertion": 0.095}]}]})");
+  ASSERT_EQ(s.model.particle_count(), 1);
+  const double r = s.model.contact.radius[0];
+  ThreadPool pool(1);
+  int touched = 0;
+  double lowest = 0.0;
+  while (s.state.tick < s.config.ticks_total) {
+    ASSERT_TRUE(tick(s, pool));
+    touched += s.state.tools[0].contacts > 0;
+    lowest = std::min(lowest, s.state.position[0].z());
+  }
+  std::printf("  bead: x %.3f mm, z %.3f mm at the end, lowest z %.3f mm; %d ticks in contact\n", 1e3 * s.state.position[0].x(),
+              1e3 * s.state.position[0].z(), 1e3 * lowest, touched);
+  EXPECT_GT(touched, 0) << "the blade touched the bead";
+  EXPECT_GT(s.state.position[0].x(), 0.001 + r) << "pushed clear of the blade's face";
+  EXPECT_GT(lowest, -0.005) << "the rim pushed the bead aside, not down ahead of the blade";
+}
+
 // Slip: a 4 cm strip of the flap's tissue, held at its far end, is grasped at its near edge and
 // pulled along its length by retracting the grasper 1 cm (0.05 m/s: a tenth of a percent of the
 // shear wave speed, so quasi-static). The grasp holds while the pull is below the instrument's

@@ -6,8 +6,9 @@
 //      difference over dt); grasped organ particles follow their instrument's frame
 //   2. grid: counting sort of the organ particles (src/engine/contact_grid.cpp)
 //   3. instrument-organ: each organ particle within the search radius of an instrument particle k
-//      takes the nearest such k; the tool surface there is the plane through x_k with normal n_k,
-//      and an organ particle of radius r = spacing/2 closer than r is pushed out onto it. With the
+//      takes the nearest such k; the tool surface there is the facet through x_k with normal n_k
+//      (a disc of one instrument spacing: beyond its rim, the rim), and an organ particle of
+//      radius r = spacing/2 closer than r is pushed out onto it. With the
 //      pressure mask (eq. 11) the contact is shared by the instrument particles around j with
 //      normalised kernel weights W(x_j - x_q) / sum W: the plane is their weighted plane, which
 //      moves continuously as the instrument slides (the nearest particle's plane jumps facet to facet)
@@ -156,6 +157,19 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
         n = a.n.normalized();
         v_tool = a.v / a.w;
         phi = 0.5 * ((s.position[j] - a.p / a.w).dot(n) + a.d / a.w);
+      } else {
+        // the nearest particle's facet is a disc of one instrument spacing around it, not a whole
+        // plane: a particle beyond its rim (past an edge of the part, a jaw's tip or side) is as far
+        // as the rim, and is pushed off the rim. The plane would push a particle beside a thin part
+        // through it (up to 2 r in a substep), or carry one beside the part ahead of its face.
+        const Vec3 rel = s.position[j] - w.tool_x[k];
+        const Vec3 lateral = rel - phi * n;
+        const double beyond = lateral.norm() - tool.spacing;
+        if (beyond > 0.0) {
+          const Vec3 off_rim = phi * n + (beyond / (beyond + tool.spacing)) * lateral;
+          const double dist = off_rim.norm();
+          if (dist > 0.0) n = off_rim / dist, phi = dist;
+        }
       }
       const double r = m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
       if (phi >= r) continue;
