@@ -60,8 +60,9 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
   ASSERT_EQ(list.code, 0) << list.output;
   ASSERT_NE(list.output.find("0 cantilever across=4 velocity_verlet cfl=0.3"), std::string::npos) << list.output;
   ASSERT_NE(list.output.find("4 default across=0 velocity_verlet cfl=0.15 (reference)"), std::string::npos) << list.output;
-  // cases 0 and 4 in one folder, 1 and 6 in another; case 6 through a job array's variable
-  for (int k : {0, 4, 1}) {
+  ASSERT_NE(list.output.find("7 cantilever across=4 velocity_verlet cfl=0.6 accurate"), std::string::npos) << list.output;
+  // cases 0, 4 and 7 in one folder, 1 and 6 in another; case 6 through a job array's variable
+  for (int k : {0, 4, 7, 1}) {
     Result r = run_lapsph("tradeoff --index " + std::to_string(k) + common + " --out " + (dir / (k == 1 ? "b" : "a")).string());
     ASSERT_EQ(r.code, 0) << r.output;
   }
@@ -74,7 +75,7 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
   Result merged = run_lapsph("tradeoff --merge " + (dir / "a").string() + " " + (dir / "b").string() + " --out " + (dir / "m").string());
   ASSERT_EQ(merged.code, 0) << merged.output;
   const Table t = read_csv(dir / "m" / "tradeoff.csv");
-  ASSERT_EQ(t.size(), 6u) << "two beam rows, and the probes and grasper rows of cases 4 and 6";
+  ASSERT_EQ(t.size(), 7u) << "three beam rows, and the probes and grasper rows of cases 4 and 6";
   for (const auto& r : t) {
     EXPECT_GT(num(r, "cost"), 0.0) << "wall seconds per simulated second";
     EXPECT_GT(num(r, "particles"), 0.0);
@@ -91,6 +92,15 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
     EXPECT_GT(num(r, "error"), 0.2);
     EXPECT_LT(num(r, "error"), 0.6);
   }
+  // the accurate mode (the quadratic correction with the second-order quadrature) at the same 4
+  // across: 2.4 % measured (tests/test_cantilever.cpp), asserted below 3.5 %, and compared with the
+  // explicit integrator in its own mode
+  const auto& accurate = find(t, 7, "cantilever");
+  EXPECT_EQ(accurate.at("mode"), "accurate");
+  EXPECT_EQ(find(t, 0, "cantilever").at("mode"), "default");
+  EXPECT_NEAR(num(accurate, "error"), std::abs(num(accurate, "value") / exact - 1), 1e-6);
+  EXPECT_LT(num(accurate, "error"), 0.035);
+  EXPECT_EQ(num(accurate, "vs_explicit"), 0.0) << "against velocity Verlet in the accurate mode, itself";
   EXPECT_EQ(find(t, 0, "cantilever").at("integrator"), "velocity_verlet");
   EXPECT_EQ(find(t, 1, "cantilever").at("integrator"), "split");
   EXPECT_EQ(num(find(t, 0, "cantilever"), "vs_explicit"), 0.0);

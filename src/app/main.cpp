@@ -63,8 +63,9 @@ usage:
   lapsph tradeoff --merge PATH... [--out DIR]
       Measure the speed-accuracy trade: reference problems with known answers (cantilever, elastica,
       first bending frequency, the default scene's probes and grasper against its fine explicit run)
-      over resolution x integrator x CFL. Each case writes DIR/case_NNNN.csv (default out/tradeoff):
-      error, wall seconds per simulated second, particles. Without --index every case runs, then
+      over resolution x integrator x CFL x mode (default or accurate). Each case writes
+      DIR/case_NNNN.csv (default out/tradeoff): error, wall seconds per simulated second,
+      particles. Without --index every case runs, then
       the merge writes DIR/tradeoff.csv and the Pareto plot DIR/tradeoff.png.
         --index N      run case N alone ($SLURM_ARRAY_TASK_ID when set and --index is not given),
                        so that a job array or GNU parallel spreads a sweep over machines
@@ -495,7 +496,8 @@ int cmd_tradeoff(const std::vector<std::string>& a) {
   if (list) {
     for (std::size_t k = 0; k < sweep->size(); ++k) {
       const TradeoffCase& c = (*sweep)[k];
-      std::printf("%zu %s across=%d %s cfl=%g%s\n", k, c.problem.c_str(), c.across, c.integrator.c_str(), c.cfl, c.reference ? " (reference)" : "");
+      std::printf("%zu %s across=%d %s cfl=%g%s%s\n", k, c.problem.c_str(), c.across, c.integrator.c_str(), c.cfl, c.accurate ? " accurate" : "",
+                  c.reference ? " (reference)" : "");
     }
     return kExitOk;
   }

@@ -76,6 +76,7 @@ Run run_scene(const BuiltScene& built, int threads, RunObserver& observer) {
 TradeoffRow row_of(const TradeoffCase& c, int index, const Run& r, const std::string& metric) {
   TradeoffRow row;
   row.index = index, row.problem = c.problem, row.metric = metric, row.integrator = c.integrator;
+  row.mode = c.accurate ? "accurate" : "default";
   row.cfl = c.cfl, row.across = c.across, row.particles = r.particles, row.reference = c.reference;
   row.simulated_seconds = r.simulated, row.wall_seconds = r.wall;
   row.cost = r.simulated > 0 ? r.wall / r.simulated : kNaN;
@@ -103,7 +104,8 @@ Expected<BuiltScene> build_text(const std::string& text) {
 }
 
 BeamCase beam_of(const TradeoffCase& c, double load, double damping, double duration, double ramp) {
-  return {c.across, load, damping, duration, ramp, c.integrator, c.cfl, ""};
+  return {c.across, load, damping, duration, ramp, c.integrator, c.cfl,
+          c.accurate ? R"(, "correction": "quadratic", "quadrature": "second_order")" : ""};
 }
 
 std::vector<double> tip_z(const BeamTipRecorder& tip) {
@@ -274,21 +276,23 @@ void plot(const std::vector<TradeoffRow>& rows, const std::string& path, Status&
   for (const TradeoffRow& r : rows)
     if (std::find(metrics.begin(), metrics.end(), r.problem + ": " + r.metric) == metrics.end()) metrics.push_back(r.problem + ": " + r.metric);
   const std::map<std::string, std::array<std::uint8_t, 3>> colour = {
-      {"velocity_verlet", {30, 90, 200}}, {"split", {220, 60, 40}}, {"symplectic_euler", {40, 150, 60}}, {"rk2", {140, 60, 160}}};
+      {"velocity_verlet", {30, 90, 200}}, {"split", {220, 60, 40}}, {"symplectic_euler", {40, 150, 60}}, {"rk2", {140, 60, 160}},
+      {"velocity_verlet accurate", {0, 170, 200}}, {"split accurate", {240, 150, 0}}};
+  auto curve = [](const TradeoffRow& r) { return r.mode == "default" ? r.integrator : r.integrator + " " + r.mode; };
   std::vector<Image> panels;
   for (const std::string& m : metrics) {
     std::vector<ScatterSeries> series;
     std::vector<std::string> integrators;
     for (const TradeoffRow& r : rows)
-      if (r.problem + ": " + r.metric == m && std::find(integrators.begin(), integrators.end(), r.integrator) == integrators.end())
-        integrators.push_back(r.integrator);
+      if (r.problem + ": " + r.metric == m && std::find(integrators.begin(), integrators.end(), curve(r)) == integrators.end())
+        integrators.push_back(curve(r));
     for (const std::string& in : integrators) {
       std::vector<std::pair<double, double>> pts;
       for (const TradeoffRow& r : rows)
-        if (r.problem + ": " + r.metric == m && r.integrator == in && std::isfinite(r.cost) && std::isfinite(r.error) && r.error > 0)
+        if (r.problem + ": " + r.metric == m && curve(r) == in && std::isfinite(r.cost) && std::isfinite(r.error) && r.error > 0)
           pts.push_back({r.cost, r.error});
       std::sort(pts.begin(), pts.end());
-      ScatterSeries front{in + ": Pareto front", {}, {}, colour.count(in) ? colour.at(in) : std::array<std::uint8_t, 3>{0, 0, 0}, true};
+      ScatterSeries front{in + ": front", {}, {}, colour.count(in) ? colour.at(in) : std::array<std::uint8_t, 3>{0, 0, 0}, true};
       ScatterSeries all{"", {}, {}, front.rgb, false};  // the dominated cases, hollow
       double best = std::numeric_limits<double>::infinity();
       for (const auto& [x, y] : pts) {
@@ -346,6 +350,7 @@ Expected<std::vector<TradeoffCase>> tradeoff_sweep(const std::string& name) {
     cases.push_back({"default", 0, "velocity_verlet", 0.15, true});
     cases.push_back({"default", 0, "velocity_verlet", 0.3, false});
     cases.push_back({"default", 0, "split", 0.9, false});
+    cases.push_back({"cantilever", 4, "velocity_verlet", 0.6, false, true});
     return cases;
   }
   if (name == "full") {
@@ -357,6 +362,10 @@ Expected<std::vector<TradeoffCase>> tradeoff_sweep(const std::string& name) {
     for (auto [in, cfl] : {std::pair{"velocity_verlet", 0.3}, std::pair{"velocity_verlet", 0.6}, std::pair{"split", 0.3}, std::pair{"split", 0.6},
                            std::pair{"split", 0.9}})
       cases.push_back({"default", 0, in, cfl, false});
+    // the accurate mode, after the cases above so that their indices stay
+    for (const char* p : {"cantilever", "elastica", "bending_frequency"})
+      for (int across : {4, 6})
+        for (auto [in, cfl] : {std::pair{"velocity_verlet", 0.6}, std::pair{"split", 0.9}}) cases.push_back({p, across, in, cfl, false, true});
     return cases;
   }
   return bad_input("", "--sweep", "expected ci or full, found '" + name + "'");
@@ -384,14 +393,14 @@ Expected<std::vector<TradeoffRow>> run_tradeoff_case(const TradeoffOptions& o, i
 }
 
 std::string tradeoff_csv_header() {
-  return "case,problem,metric,integrator,cfl,across,particles,reference,simulated_s,wall_s,cost,substeps_per_tick,value,expected,error,vs_explicit,note\n";
+  return "case,problem,metric,integrator,mode,cfl,across,particles,reference,simulated_s,wall_s,cost,substeps_per_tick,value,expected,error,vs_explicit,note\n";
 }
 
 std::string tradeoff_csv_row(const TradeoffRow& r) {
   std::string note = r.note;
   std::replace(note.begin(), note.end(), ',', ';');
   std::replace(note.begin(), note.end(), '\n', ' ');
-  return std::to_string(r.index) + "," + r.problem + "," + r.metric + "," + r.integrator + "," + number(r.cfl) + "," + std::to_string(r.across) + "," +
+  return std::to_string(r.index) + "," + r.problem + "," + r.metric + "," + r.integrator + "," + r.mode + "," + number(r.cfl) + "," + std::to_string(r.across) + "," +
          std::to_string(r.particles) + "," + (r.reference ? "1" : "0") + "," + number(r.simulated_seconds) + "," + number(r.wall_seconds) + "," +
          number(r.cost) + "," + number(r.substeps_per_tick) + "," + number(r.value) + "," + number(r.expected) + "," + number(r.error) + "," +
          number(r.vs_explicit) + "," + note + "\n";
@@ -428,11 +437,11 @@ Expected<std::vector<TradeoffRow>> merge_tradeoff(const std::vector<std::string>
       const auto v = split_csv(line);
       if (v.size() != header.size()) return bad_input(f, "line " + std::to_string(n), "expected " + std::to_string(header.size()) + " fields, found " + std::to_string(v.size()));
       TradeoffRow r;
-      r.index = std::atoi(v[0].c_str()), r.problem = v[1], r.metric = v[2], r.integrator = v[3], r.cfl = parse_number(v[4]);
-      r.across = std::atoi(v[5].c_str()), r.particles = std::atoi(v[6].c_str()), r.reference = v[7] == "1";
-      r.simulated_seconds = parse_number(v[8]), r.wall_seconds = parse_number(v[9]), r.cost = parse_number(v[10]);
-      r.substeps_per_tick = parse_number(v[11]), r.value = parse_number(v[12]), r.expected = parse_number(v[13]);
-      r.error = parse_number(v[14]), r.vs_explicit = parse_number(v[15]), r.note = v[16];
+      r.index = std::atoi(v[0].c_str()), r.problem = v[1], r.metric = v[2], r.integrator = v[3], r.mode = v[4], r.cfl = parse_number(v[5]);
+      r.across = std::atoi(v[6].c_str()), r.particles = std::atoi(v[7].c_str()), r.reference = v[8] == "1";
+      r.simulated_seconds = parse_number(v[9]), r.wall_seconds = parse_number(v[10]), r.cost = parse_number(v[11]);
+      r.substeps_per_tick = parse_number(v[12]), r.value = parse_number(v[13]), r.expected = parse_number(v[14]);
+      r.error = parse_number(v[15]), r.vs_explicit = parse_number(v[16]), r.note = v[17];
       rows.push_back(r);
       probes_of[r.index] = (fs::path(f).parent_path() / (fs::path(f).stem().string() + "_probes.csv")).string();
     }
@@ -461,7 +470,8 @@ Expected<std::vector<TradeoffRow>> merge_tradeoff(const std::vector<std::string>
   for (TradeoffRow& r : rows) {
     const TradeoffRow* best = nullptr;
     for (const TradeoffRow& x : rows)
-      if (x.integrator == "velocity_verlet" && x.problem == r.problem && x.metric == r.metric && x.across == r.across && std::isfinite(x.value) &&
+      if (x.integrator == "velocity_verlet" && x.problem == r.problem && x.metric == r.metric && x.across == r.across && x.mode == r.mode &&
+          std::isfinite(x.value) &&
           (!best || x.cfl < best->cfl))
         best = &x;
     r.vs_explicit = best && std::isfinite(r.value) ? relative(r.value, best->value) : kNaN;

@@ -28,6 +28,8 @@ struct TradeoffCase {
   std::string integrator;    // simulation.integrator
   double cfl = 0.3;
   bool reference = false;    // the fine explicit case the default scene's rows are measured against
+  bool accurate = false;     // the beams in the accurate mode: the quadratic correction with the
+                             // second-order quadrature (README Physics notes 9 and 11)
 };
 
 // "ci": a small sweep for the test run (about a minute); "full": the sweep behind the README table.
@@ -36,6 +38,7 @@ Expected<std::vector<TradeoffCase>> tradeoff_sweep(const std::string& name);
 struct TradeoffRow {
   int index = 0;              // the case
   std::string problem, metric, integrator;
+  std::string mode = "default";  // "default" or "accurate" (TradeoffCase::accurate)
   double cfl = 0.0;
   int across = 0;
   int particles = 0;
@@ -46,7 +49,7 @@ struct TradeoffRow {
   double value = 0.0, expected = 0.0;
   double error = 0.0;         // |value - expected| / |expected| (NaN until the merge sets it)
   double vs_explicit = 0.0;   // the merge: |value - v| / |v| for v the explicit integrator's value at the
-                              // same problem and resolution at its smallest CFL (NaN when none)
+                              // same problem, resolution and mode at its smallest CFL (NaN when none)
   std::string note;
 };
 
