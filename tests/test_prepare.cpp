@@ -122,6 +122,22 @@ TEST(Prepare, CorruptTruncatedAndForeignModelFilesAreRefused) {
   ASSERT_FALSE(foreign);
   EXPECT_EQ(foreign.error().path, "magic");
   EXPECT_FALSE(read_prepared((dir / "none.lapm").string()));
+  // a file past the 4 GiB a model file may hold is refused before it is read (sparse: no disk used),
+  // and so is one of that size that is not a model file
+  for (const bool magic : {true, false}) {
+    const fs::path big = dir / "big.lapm";
+    std::ofstream(big, std::ios::binary) << (magic ? bytes.substr(0, 13) : std::string("not a model\n"));
+    fs::resize_file(big, std::uintmax_t{5} << 30);
+    auto r = read_prepared(big.string());
+    ASSERT_FALSE(r);
+    EXPECT_EQ(r.error().kind, ErrorKind::kBadInput);
+    if (magic) {
+      EXPECT_NE(r.error().message.find("5368709120 bytes, more than a model file may hold (4 GiB"), std::string::npos) << r.error().what();
+    } else {
+      EXPECT_EQ(r.error().path, "magic") << r.error().what();
+    }
+    fs::remove(big);
+  }
   EXPECT_FALSE(write_prepared((dir / "no" / "such" / "dir.lapm").string(), *o)) << "an unwritable path is an error, not a crash";
 }
 

@@ -28,6 +28,7 @@ namespace {
 
 constexpr char kMagic[] = "LAPSPH-ORGAN\n";
 constexpr std::size_t kMagicBytes = sizeof kMagic - 1;
+constexpr std::uintmax_t kMaxModelBytes = std::uintmax_t{4} << 30;  // read_prepared refuses larger files
 constexpr std::uint32_t kFormatVersion = 1;
 // The cache key's algorithm version: bumped when prepare_organ gives other output for the same
 // recipe (2: decimation keeps tetrahedra whole), so no stale cache entry is reused.
@@ -159,10 +160,19 @@ std::string unique_partial_name(const std::string& path) {
 Expected<PreparedOrgan> read_prepared(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such model file");
+  // the magic and the size before the whole file is read: a foreign or absurd file costs no memory
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  if (ec) return bad_input(path, "", "cannot read its size: " + ec.message());
   std::ifstream f(path, std::ios::binary);
-  const std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (bytes.size() < kMagicBytes || bytes.compare(0, kMagicBytes, kMagic) != 0)
+  std::string bytes(kMagicBytes, '\0');
+  if (!f.read(bytes.data(), static_cast<std::streamsize>(kMagicBytes)) || bytes != kMagic)
     return bad_input(path, "magic", "not a lapsph model file (made by `lapsph prepare`)");
+  if (size > kMaxModelBytes)
+    return bad_input(path, "", "the file is " + std::to_string(size) + " bytes, more than a model file may hold (" +
+                                   std::to_string(kMaxModelBytes >> 30) + " GiB: the particles of a 2^30-voxel organ and its surface)");
+  bytes.resize(static_cast<std::size_t>(size));
+  f.read(bytes.data() + kMagicBytes, static_cast<std::streamsize>(size - kMagicBytes));
+  bytes.resize(kMagicBytes + static_cast<std::size_t>(f.gcount()));  // shorter if the file shrank meanwhile
   if (bytes.size() < kMagicBytes + 4 + 8) return bad_input(path, "", "truncated: too short for a model file");
   std::uint64_t stored = 0;
   std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
