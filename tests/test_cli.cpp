@@ -131,12 +131,7 @@ TEST(Cli, PrepareWritesAModelFileAndRefusesBadSources) {
 // cells). A point that is not three finite numbers is refused naming the flag.
 TEST(Cli, PrepareLatticeAnchorTilesAMeshBoxWithWholeCells) {
   fs::path dir = fresh_dir("anchor");
-  {
-    std::ofstream obj(dir / "box.obj");
-    for (int c = 0; c < 8; ++c) obj << "v " << (c & 1 ? 20 : 0) << " " << (c & 2 ? 30 : 0) << " " << (c & 4 ? 40 : 0) << "\n";
-    for (const char* f : {"1 3 4", "1 4 2", "5 6 8", "5 8 7", "1 2 6", "1 6 5", "3 7 8", "3 8 4", "1 5 7", "1 7 3", "2 4 8", "2 8 6"})
-      obj << "f " << f << "\n";
-  }
+  std::ofstream(dir / "box.obj") << lapsph::test::box_obj_text({0, 0, 0}, {20, 30, 40});
   const std::string box = (dir / "box.obj").string();
   Result anchored = run_lapsph("prepare " + box + " --spacing 0.005 --lattice-anchor 0 0 0 --out " + (dir / "a.lapm").string());
   ASSERT_EQ(anchored.code, 0) << anchored.output;

@@ -416,12 +416,7 @@ TEST(Contact, CompliantOrganPairsCarryTheWeightAtAnySubstep) {
 // flat, so its surface particles' normals are exactly +z.
 TEST(Contact, FrictionTakesAtMostMuTimesTheNormalImpulse) {
   const std::string paddle = (std::filesystem::temp_directory_path() / "lapsph_paddle.obj").string();
-  {
-    std::ofstream f(paddle);  // instrument frame, mm: x, y within 50, z (along the shaft) 0 to 10
-    for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 50 : -50) << " " << (c & 2 ? 50 : -50) << " " << (c & 4 ? 10 : 0) << "\n";
-    const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
-    for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
-  }
+  std::ofstream(paddle) << box_obj_text({-50, -50, 0}, {50, 50, 10});  // instrument frame, mm: z along the shaft
   auto slide = [&](double mu) {
     Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
       "simulation": {"duration": 0.03, "haptic_rate": 1000, "gravity": [0, 0, 0]},
@@ -461,12 +456,7 @@ TEST(Contact, FrictionTakesAtMostMuTimesTheNormalImpulse) {
 // down by less than half the blade's travel (measured 3.6 mm).
 TEST(Contact, AThinPartsRimPushesABeadAsideNotThroughIt) {
   const std::string blade = (std::filesystem::temp_directory_path() / "lapsph_blade.obj").string();
-  {
-    std::ofstream f(blade);  // instrument frame, mm: x within 1, y within 10, z (along the shaft) 0 to 10
-    for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 1 : -1) << " " << (c & 2 ? 10 : -10) << " " << (c & 4 ? 10 : 0) << "\n";
-    const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
-    for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
-  }
+  std::ofstream(blade) << box_obj_text({-1, -10, 0}, {1, 10, 10});  // instrument frame, mm: z along the shaft
   // the blade spans world z from origin - 10 mm to origin, origin = 0.1 - insertion: from 5..15 mm
   // above the bead's centre to -5..5 mm
   Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
@@ -630,10 +620,7 @@ TEST(Haptics, TheDeviceGetsAFadeWhenATickFails) {
 // A closed 4 cm cube of static geometry, its top face at z = 0 (mm: scaled by the scene).
 std::string wall_cube_obj() {
   const std::string cube = (std::filesystem::temp_directory_path() / "lapsph_wall_cube.obj").string();
-  std::ofstream f(cube);
-  for (int c = 0; c < 8; ++c) f << "v " << (c & 1 ? 20 : -20) << " " << (c & 2 ? 20 : -20) << " " << (c & 4 ? 0 : -40) << "\n";
-  const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
-  for (const auto& q : quads) f << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
+  std::ofstream(cube) << box_obj_text({-20, -20, -40}, {20, 20, 0});
   return cube;
 }
 

@@ -1,6 +1,8 @@
 // Small scenes shared by the tests, as text (tests edit them to make bad input).
 #pragma once
 
+#include <array>
+#include <sstream>
 #include <string>
 
 #include "lapsph/app/scene_json.h"
@@ -48,6 +50,16 @@ inline std::string edit(std::string text, const std::string& from, const std::st
   const auto at = text.find(from);
   if (at == std::string::npos) return "EDIT-FAILED: '" + from + "' not in scene";
   return text.replace(at, from.size(), to);
+}
+
+// A closed axis-aligned box as OBJ text (mesh units, normally mm) from corner lo to corner hi,
+// two outward triangles a face.
+inline std::string box_obj_text(const std::array<double, 3>& lo, const std::array<double, 3>& hi) {
+  std::ostringstream s;
+  for (int c = 0; c < 8; ++c) s << "v " << (c & 1 ? hi[0] : lo[0]) << " " << (c & 2 ? hi[1] : lo[1]) << " " << (c & 4 ? hi[2] : lo[2]) << "\n";
+  const int quads[6][4] = {{1, 3, 4, 2}, {5, 6, 8, 7}, {1, 2, 6, 5}, {3, 7, 8, 4}, {1, 5, 7, 3}, {2, 4, 8, 6}};
+  for (const auto& q : quads) s << "f " << q[0] << " " << q[1] << " " << q[2] << "\nf " << q[0] << " " << q[2] << " " << q[3] << "\n";
+  return s.str();
 }
 
 }  // namespace lapsph::test
