@@ -193,25 +193,35 @@ INSTANTIATE_TEST_SUITE_P(AsShippedAndExplicit, DefaultScene, ::testing::Bool(),
 
 // The CT liver (TotalSegmentator label 5, the default scene's 3,000 particles, its cut face held)
 // grasped at the inferior tip of the right lobe and lifted 2 cm, with each of the paper's organ
-// laws and the default inversion clamp (README Physics notes 8). The grasper comes in from the
-// front with its jaws open 60 degrees, closes them to 35 on the tip (grasping at 45), pitches about
-// the trocar and holds. The jaws squeeze and shear the tip far enough that the laws as written fail:
-// with "inversion_clamp": 0 the paper law inverts a particle (tick 42) and the hyperelastic one
-// collapses a particle to det F = 2e-6 (tick 61); the test checks the first. With the clamp, the
-// run completes, after every tick no particle is inverted, the grasp holds to the end, the held
-// tissue rises 2 cm (within 3 mm) with the jaws, and the liver away from the jaws (over 6 cm from
-// the grasp) moves less than 0.4 of that, about 1.5x the most measured (3.2 mm with the paper law,
-// 5.5 mm with the stiffer hyperelastic one). Lifting
-// the stiff tip takes up to 22 N, so the holding force is raised to 50 N: the tissue is tested
+// laws and the default inversion clamp (README Physics notes 8). The grasper
+// comes in from the front with its jaws open 60 degrees, closes them to 35 on the tip (grasping at
+// 45), pitches about the trocar and holds. The jaws squeeze and shear the tip far enough that the
+// laws as written fail: with "inversion_clamp": 0 the paper law inverts a particle (tick 42) and
+// the hyperelastic one collapses a particle to det F = 2e-6 (tick 61); the test checks the first.
+// With the clamp, the run completes, after every tick no particle is inverted, the grasp holds to
+// the end, the held tissue rises 2 cm (within 3 mm) with the jaws, and the liver away from the
+// jaws moves less than a set fraction of the lift. Lifting the stiff tip takes up to 22 N at the
+// default spacing (45 N at 2.5 mm), so the holding force is raised to 50 N: the tissue is tested
 // here, not the slip (at the default 5 N the hyperelastic tip slips out, as it should).
-std::string ct_liver_grasp_scene(const char* law, const char* elasticity) {
+constexpr const char* kDefaultSpacingLiver = R"("bodies": [{"name": "liver", "material": "liver", "particles": 3000,
+                "volume": {"file": "../assets/data/totalseg/example_seg_fast_force_split.nii.gz", "label": 5}}],
+    "fixed": [{"body": "liver", "region": {"type": "box", "center": [0.034, 0.178, 0.4288], "size": [0.3, 0.3, 0.02]}}])";
+// At 2.5 mm the whole liver is 72,000 particles, so the test crops the right lobe's inferior tip
+// (65 x 100 x 70 mm, 9,898 particles) and holds the crop's three cut faces (the medial, posterior
+// and upper ones, where the rest of the organ goes on) 6 mm deep.
+constexpr const char* kFineTipOfTheLiver = R"("bodies": [{"name": "liver", "material": "liver", "spacing": 0.0025,
+                "volume": {"file": "../assets/data/totalseg/example_seg_fast_force_split.nii.gz", "label": 5,
+                           "crop": {"center": [0.1075, 0.2, 0.335], "size": [0.065, 0.1, 0.07]}}}],
+    "fixed": [{"body": "liver", "region": {"type": "box", "center": [0.075, 0.2, 0.335], "size": [0.012, 1, 1]}},
+              {"body": "liver", "region": {"type": "box", "center": [0.1, 0.15, 0.335], "size": [1, 0.012, 1]}},
+              {"body": "liver", "region": {"type": "box", "center": [0.1, 0.2, 0.37], "size": [1, 1, 0.012]}}])";
+
+std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const char* liver = kDefaultSpacingLiver) {
   std::string text = R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 0.30, "haptic_rate": 1000, "gravity": [0, 0, 0]},
     "elasticity": ELASTICITY,
     "materials": {"liver": {"model": "LAW", "preset": "liver"}},
-    "bodies": [{"name": "liver", "material": "liver", "particles": 3000,
-                "volume": {"file": "../assets/data/totalseg/example_seg_fast_force_split.nii.gz", "label": 5}}],
-    "fixed": [{"body": "liver", "region": {"type": "box", "center": [0.034, 0.178, 0.4288], "size": [0.3, 0.3, 0.02]}}],
+    LIVER,
     "instruments": [{"name": "grasper", "spacing": 0.0015,
       "parts": [{"mesh": "../assets/data/lapgym/instrument_shaft.stl"},
                 {"mesh": "../assets/data/lapgym/forceps_jaw_left.stl", "jaw": "left"},
@@ -225,19 +235,37 @@ std::string ct_liver_grasp_scene(const char* law, const char* elasticity) {
   })";
   text.replace(text.find("ELASTICITY"), 10, elasticity);
   text.replace(text.find("LAW"), 3, law);
+  text.replace(text.find("LIVER"), 5, liver);
   return text;
 }
 
-void grasp_and_lift_the_ct_liver(const char* law) {
-  Sim s = make_sim(ct_liver_grasp_scene(law, R"({"damping": 5})"));
+// `far`: tissue whose rest position is farther than this from the grasp must move less than
+// `far_fraction` of the lift.
+// Which particles must never invert: all, the free ones (at 2.5 mm a held particle's own F does,
+// see below), or none (reported only).
+enum class NoInversion { kAll, kFree, kReportOnly };
+void grasp_and_lift_the_ct_liver(const char* law, const char* liver, const char* elasticity, double far, double far_fraction,
+                                 NoInversion check) {
+  Sim s = make_sim(ct_liver_grasp_scene(law, elasticity, liver));
   ThreadPool pool(2);
   std::vector<GraspedParticle> held;
   Vec3 grasp_centre = Vec3::Zero();
-  double min_det = 1.0;
+  double min_det = 1.0, min_det_held = 1.0;
+  std::int64_t inverted_free = 0;  // particle-ticks
+  std::vector<char> is_held;
   while (s.state.tick < s.config.ticks_total) {
-    ASSERT_TRUE(tick(s, pool)) << law;
-    for (const Mat3& F : s.scratch.deformation) min_det = std::min(min_det, F.determinant());
-    ASSERT_GT(min_det, 0.0) << law << ", tick " << s.state.tick << ": a particle inverted";
+    ASSERT_TRUE(tick(s, pool)) << law << ": " << s.scratch.failure.message;
+    is_held.assign(s.scratch.deformation.size(), 0);
+    for (const GraspedParticle& g : s.state.grasped) is_held[static_cast<std::size_t>(g.particle)] = 1;
+    for (std::size_t i = 0; i < s.scratch.deformation.size(); ++i) {
+      const double det = s.scratch.deformation[i].determinant();
+      if (is_held[i]) min_det_held = std::min(min_det_held, det);
+      if (!is_held[i] || check == NoInversion::kAll) min_det = std::min(min_det, det);
+      if (!is_held[i] && !(det > 0.0)) ++inverted_free;
+    }
+    if (check != NoInversion::kReportOnly) {
+      ASSERT_GT(min_det, 0.0) << law << ", tick " << s.state.tick << ": a particle inverted";
+    }
     if (held.empty() && !s.state.grasped.empty()) {
       held = s.state.grasped;
       for (const GraspedParticle& g : held) grasp_centre += s.state.position[g.particle] / static_cast<double>(held.size());
@@ -250,13 +278,15 @@ void grasp_and_lift_the_ct_liver(const char* law) {
   double z = 0.0, far_moved = 0.0;
   for (const GraspedParticle& g : s.state.grasped) z += s.state.position[g.particle].z() / static_cast<double>(held.size());
   for (std::int32_t i = 0; i < s.model.particle_count(); ++i)
-    if ((s.model.rest_position[i] - grasp_centre).norm() > 0.06)
+    if ((s.model.rest_position[i] - grasp_centre).norm() > far)
       far_moved = std::max(far_moved, (s.state.position[i] - s.model.rest_position[i]).norm());
   const double lift = z - grasp_centre.z();
-  std::printf("%s: %zu particles grasped, lifted %.2f mm; smallest det F %.3f; %lld mid-tick resplits; far tissue moved %.3f mm\n", law,
-              held.size(), 1e3 * lift, min_det, static_cast<long long>(s.scratch.mid_tick_resplits), 1e3 * far_moved);
+  std::printf("%s: %d particles, %zu grasped, lifted %.2f mm; smallest det F %.3f (%.3f among the held, %lld free particle-ticks "
+              "inverted); %lld mid-tick resplits; tissue over %.0f mm away moved %.3f mm\n",
+              law, s.model.particle_count(), held.size(), 1e3 * lift, min_det, min_det_held, static_cast<long long>(inverted_free),
+              static_cast<long long>(s.scratch.mid_tick_resplits), 1e3 * far, 1e3 * far_moved);
   EXPECT_NEAR(lift, 0.02, 0.003) << law << ": the jaws lift the tip 2 cm";
-  EXPECT_LT(far_moved, 0.4 * lift) << law << ": the liver away from the jaws stays nearly where it was";
+  EXPECT_LT(far_moved, far_fraction * lift) << law << ": the liver away from the jaws stays nearly where it was";
 }
 
 TEST(Grasp, TheCtLiverTipWithThePaperLawAsWrittenInverts) {
@@ -269,8 +299,30 @@ TEST(Grasp, TheCtLiverTipWithThePaperLawAsWrittenInverts) {
   EXPECT_FALSE(s.scratch.failure.bad_input);
 }
 
-TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithThePaperLawClamped) { grasp_and_lift_the_ct_liver("organ_paper"); }
-TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) { grasp_and_lift_the_ct_liver("organ_hyperelastic"); }
+// At the default spacing the liver away from the jaws (over 6 cm from the grasp) moves less than 0.4
+// of the lift, about 1.5x the most measured (3.2 mm with the paper law, 5.5 mm with the stiffer
+// hyperelastic one), and no particle inverts, held or free.
+TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithThePaperLawClamped) {
+  grasp_and_lift_the_ct_liver("organ_paper", kDefaultSpacingLiver, R"({"damping": 5})", 0.06, 0.4, NoInversion::kAll);
+}
+TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) {
+  grasp_and_lift_the_ct_liver("organ_hyperelastic", kDefaultSpacingLiver, R"({"damping": 5})", 0.06, 0.4, NoInversion::kAll);
+}
+// At 2.5 mm (the fine tip above) with "stiffening_cap": 10 (README Physics notes 8). As written, the
+// hyperelastic law stops at tick 220 (a particle stiffened to a stable step of 7.6e-10 s). Capped,
+// both laws complete, the grasp holds and the tip rises 2 cm. With the hyperelastic law no free
+// particle inverts. Held particles at the grasp's rim do (det F down to -1.67), and with the paper
+// law three free particle-ticks too (det F = -0.19 at tick 292, reported, not asserted): while the
+// jaws hold, their faces act through the grasp alone and let the free tissue beside it through, so
+// free neighbours are dragged past held ones. Tissue over 5 cm from the grasp moves at most 4.2 mm
+// (paper law) and 3.7 mm (hyperelastic), asserted 0.3 of the lift, about 1.5x the most measured.
+constexpr const char* kCapped = R"({"damping": 5, "stiffening_cap": 10})";
+TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithThePaperLaw) {
+  grasp_and_lift_the_ct_liver("organ_paper", kFineTipOfTheLiver, kCapped, 0.05, 0.3, NoInversion::kReportOnly);
+}
+TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLaw) {
+  grasp_and_lift_the_ct_liver("organ_hyperelastic", kFineTipOfTheLiver, kCapped, 0.05, 0.3, NoInversion::kFree);
+}
 
 }  // namespace
 }  // namespace lapsph::test

@@ -106,13 +106,14 @@ TEST(Extremes, YoungsModulusFrom100PaTo10MPa) {
 }
 
 // Released from 50 % uniaxial compression (an affine initial state), undamped, at the default CFL
-// 0.3. With the laws as written (inversion_clamp 0), St.Venant-Kirchhoff softens in compression and
+// 0.3. With the laws as written (inversion_clamp 0, stiffening_cap 0), St.Venant-Kirchhoff softens in compression and
 // the paper's tensor has eta < 0 for tr E < -0.276: both invert, and the right outcome is a clean
 // stop that names the tick, the particle and the broken deformation gradient, never a refusal (the
 // scene is valid) and never a non-finite output. The hyperelastic law does not invert, but its
 // spring-back stiffens it 20-fold within a tick: the mid-tick step check splits those ticks and it
 // completes (with that check removed it stopped on a non-finite F). With the default clamp
-// (Irving et al. 2004) every law springs back and completes with no particle left inverted.
+// (Irving et al. 2004) and stiffening cap every law springs back and completes with no particle
+// left inverted.
 TEST(Extremes, HalfCompression) {
   auto squeeze = [](Model& m, State& s) {
     // about the clamped base layer (z = -0.025), so the clamp agrees with the affine state
@@ -123,7 +124,7 @@ TEST(Extremes, HalfCompression) {
     const bool hyperelastic = std::string(material).find("hyperelastic") != std::string::npos;
     const std::string label = std::string("50 % compression ") + (std::string(material).find("organ_paper") != std::string::npos ? "paper liver"
                                                                  : hyperelastic ? "hyperelastic liver" : "hookean");
-    Outcome o = attempt(cube(material, R"(, "gravity": [0, 0, 0])", R"({"inversion_clamp": 0})"), squeeze);
+    Outcome o = attempt(cube(material, R"(, "gravity": [0, 0, 0])", R"({"inversion_clamp": 0, "stiffening_cap": 0})"), squeeze);
     expect_stable_or_clear(o, label + ", unclamped");
     EXPECT_FALSE(o.refused) << o.message;
     if (hyperelastic) {

@@ -322,3 +322,68 @@ TEST(Materials, ACollapseIsToldFromAStepTooLong) {
   EXPECT_NE(material_collapse(paper, squeezed(0.5), StrainMeasure::kGreen).find("eta(tr eps) is negative"), std::string::npos);  // tr E = -0.375
   EXPECT_EQ(material_collapse(svk, Mat3::Constant(std::nan("")), StrainMeasure::kGreen), "");
 }
+
+// README Physics notes 8, the stiffening cap: the organ laws' exponential is followed up to `cap`
+// times its rest value and continued linearly past it.
+TEST(StiffeningCap, LeavesTheLawsAloneBelowTheCapAndStopsTheStiffeningAboveIt) {
+  MaterialDesc d;
+  d.model = MaterialModel::kOrganHyperelastic;
+  d.lambda1 = kLiverPreset.lambda1, d.lambda2 = kLiverPreset.lambda2, d.lambda3 = kLiverPreset.lambda3, d.density = 1060;
+  d.bulk_modulus = 3e5;
+  const double cap = 10.0, l3 = kLiverPreset.lambda3;
+  const MaterialLaw as_written = material_law(d), capped = material_law(d, cap);
+  EXPECT_EQ(material_law(d, 0.0).exponent_cap, as_written.exponent_cap) << "0: the law as written";
+  // an isochoric uniaxial stretch s: I1bar - 3 = s^2 + 2/s - 3, and x = l3 (I1bar - 3)
+  auto stretched = [](double s) { return Mat3(Vec3(s, 1 / std::sqrt(s), 1 / std::sqrt(s)).asDiagonal()); };
+  auto x_of = [&](double s) { return l3 * (s * s + 2 / s - 3); };
+  // below the cap (x = 1.46 at a stretch of 1.25), the same bits, energy and stress
+  const Mat3 F_low = stretched(1.25);
+  ASSERT_LT(x_of(1.25), std::log(cap));
+  EXPECT_EQ(strain_energy_density(capped, F_low, StrainMeasure::kGreen), strain_energy_density(as_written, F_low, StrainMeasure::kGreen));
+  EXPECT_EQ(second_piola_stress(capped, F_low, StrainMeasure::kGreen), second_piola_stress(as_written, F_low, StrainMeasure::kGreen));
+  // above it (x = 13.4 at a stretch of 2): the law as written is exp(13.4 - ln 10) = 6.6e4 times
+  // stiffer than the capped one's linear continuation, whose stress is still dW/dF
+  const Mat3 F_high = stretched(2.0);
+  ASSERT_GT(x_of(2.0), std::log(cap));
+  double M_written = 0, M_capped = 0;
+  second_piola_stress(as_written, F_high, StrainMeasure::kGreen, &M_written);
+  second_piola_stress(capped, F_high, StrainMeasure::kGreen, &M_capped);
+  EXPECT_GT(M_written, 1e4 * M_capped);
+  // the capped energy's derivative in x is exp(x_cap) = cap past the cap: W = l1 (cap (1 + x - x_cap) - 1)
+  // plus the terms without the exponential, so dW/dx = l1 cap
+  const double W_high = strain_energy_density(capped, F_high, StrainMeasure::kGreen);
+  const double W_higher = strain_energy_density(capped, stretched(2.01), StrainMeasure::kGreen);
+  const double W_written = strain_energy_density(as_written, F_high, StrainMeasure::kGreen);
+  const double rest_of_w = W_written - d.lambda1 * (std::exp(x_of(2.0)) - 1);  // the l2 and volume terms
+  EXPECT_NEAR(W_high - rest_of_w, d.lambda1 * (cap * (1 + x_of(2.0) - std::log(cap)) - 1), 1e-9 * W_high);
+  const double rest_of_w_higher = strain_energy_density(as_written, stretched(2.01), StrainMeasure::kGreen) -
+                                  d.lambda1 * (std::exp(x_of(2.01)) - 1);
+  EXPECT_NEAR((W_higher - rest_of_w_higher - (W_high - rest_of_w)) / (x_of(2.01) - x_of(2.0)), d.lambda1 * cap, 1e-6 * d.lambda1 * cap);
+  const Mat3 P = F_high * second_piola_stress(capped, F_high, StrainMeasure::kGreen);
+  const Mat3 Pn = numerical_piola(capped, F_high);
+  EXPECT_LT((P - Pn).norm(), 1e-6 * P.norm()) << "the capped stress is the capped energy's derivative";
+  // C1 at the cap: the stress just below and just above it agree
+  double lo = 1.0, hi = 2.0;  // the stretch where x = ln cap, by bisection
+  while (hi - lo > 1e-14) {
+    const double mid = 0.5 * (lo + hi);
+    (x_of(mid) < std::log(cap) ? lo : hi) = mid;
+  }
+  const double s_cap = 0.5 * (lo + hi);
+  const Mat3 S_below = second_piola_stress(capped, stretched(s_cap - 1e-7), StrainMeasure::kGreen);
+  const Mat3 S_above = second_piola_stress(capped, stretched(s_cap + 1e-7), StrainMeasure::kGreen);
+  EXPECT_LT((S_above - S_below).norm(), 1e-5 * S_below.norm());
+
+  // the paper's eta: its exponential factor stops growing at the cap, tr E = ln(cap) / (2 l3) = 0.17
+  MaterialDesc p = d;
+  p.model = MaterialModel::kOrganPaper;
+  const MaterialLaw paper = material_law(p), paper_capped = material_law(p, cap);
+  auto dilated = [](double t) { return Mat3(Mat3::Identity() * std::sqrt(1 + 2 * t / 3)); };  // tr E = t
+  EXPECT_EQ(second_piola_stress(paper_capped, dilated(0.1), StrainMeasure::kGreen), second_piola_stress(paper, dilated(0.1), StrainMeasure::kGreen));
+  const double t_cap = std::log(cap) / (2 * l3);
+  const double eta_cap = 4 * d.lambda1 * l3 * l3 * cap + 4 * d.lambda2;
+  for (double t : {t_cap + 0.05, 0.5}) {  // S = eta t I + 2 mu E with eta held at eta_cap
+    const Mat3 S = second_piola_stress(paper_capped, dilated(t), StrainMeasure::kGreen);
+    const double expected = eta_cap * t + 2 * paper.mu * t / 3;
+    EXPECT_NEAR(S(0, 0), expected, 1e-9 * expected) << "tr E = " << t;
+  }
+}

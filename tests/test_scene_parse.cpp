@@ -392,6 +392,13 @@ TEST(SceneParse, CropBoxAndInversionClamp) {
   EXPECT_EQ(defaults->elasticity.inversion_clamp, 0.6);
   EXPECT_FALSE(defaults->bodies[0].organ->source.crop);
   expect_error(edit(scene, "0.5}", "0.95}"), "elasticity.inversion_clamp", "in [0, 0.9]");
+  // the stiffening cap (StiffeningCap.*): off by default, read as given, at least 2 when on
+  EXPECT_EQ(defaults->elasticity.stiffening_cap, 0.0);
+  auto capped = parse_scene(edit(scene, "0.5}", R"(0.5, "stiffening_cap": 10})"), "scenes/ok.json");
+  ASSERT_TRUE(capped) << capped.error().what();
+  EXPECT_EQ(capped->elasticity.stiffening_cap, 10.0);
+  expect_error(edit(scene, "0.5}", R"(0.5, "stiffening_cap": 1.5})"), "elasticity.stiffening_cap", "at least 2");
+  expect_error(edit(scene, "0.5}", R"(0.5, "stiffening_cap": -1})"), "elasticity.stiffening_cap", "");
   expect_error(edit(scene, "[0.02, 0.04, 0.06]", "[0.02, 0, 0.06]"), "bodies[0].volume.crop.size", "positive size");
   // the lattice anchor (Mesh.ALatticeAnchorPutsCellFacesOnItsPlanes): unset by default, read as given
   EXPECT_FALSE(s->bodies[0].organ->lattice_anchor);

@@ -344,6 +344,9 @@ ElasticityDesc read_elasticity(const std::string& file, const json* j) {
   d.inversion_clamp = o.non_negative("inversion_clamp", "smallest principal stretch", d.inversion_clamp);
   if (d.inversion_clamp > 0.9)
     fail(file, o.at("inversion_clamp"), "expected a principal stretch in [0, 0.9] (0: the laws as written, inversion stops the run), found " + fmt(d.inversion_clamp));
+  d.stiffening_cap = o.non_negative("stiffening_cap", "stiffening factor", d.stiffening_cap);
+  if (d.stiffening_cap > 0.0 && d.stiffening_cap < 2.0)
+    fail(file, o.at("stiffening_cap"), "expected a stiffening factor of at least 2, or 0 for the laws as written, found " + fmt(d.stiffening_cap));
   o.done();
   return d;
 }

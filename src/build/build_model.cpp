@@ -141,7 +141,13 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
       << m.elastic.neighbor.size() << " neighbour pairs, " << (!el.correction ? "uncorrected" : el.correction_order == 2 ? "quadratic correction" : "Bonet-Lok corrected")
       << (el.second_order_quadrature ? ", second-order quadrature" : "")
       << ", " << (el.strain == StrainMeasure::kGreen ? "Green strain" : "the paper's strain as printed")
-      << (el.xsph > 0 ? ", XSPH" : "") << (el.damping > 0 ? ", damped" : "") << "; stable step at rest "
+      << (el.xsph > 0 ? ", XSPH" : "") << (el.damping > 0 ? ", damped" : "");
+    const bool organ_law = std::any_of(m.elastic.laws.begin(), m.elastic.laws.end(), [](const MaterialLaw& law) {
+      return law.model == MaterialModel::kOrganPaper || law.model == MaterialModel::kOrganHyperelastic;
+    });
+    if (organ_law)
+      r << (el.stiffening_cap > 0 ? ", the organ laws' stiffening capped at " + num(el.stiffening_cap) + "x" : ", no stiffening cap on the organ laws");
+    r << "; stable step at rest "
       << cfg.rest_stable_dt << " s";
     add(stage_name(StageId::kElasticity), true, r.str());
   }

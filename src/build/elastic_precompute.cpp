@@ -145,7 +145,7 @@ void precompute_elastic(Model& m, const ElasticityDesc& settings, const std::vec
   ElasticModel& e = m.elastic;
   e.settings = settings;
   e.enabled = settings.enabled;
-  for (const MaterialDesc& d : materials) e.laws.push_back(material_law(d));
+  for (const MaterialDesc& d : materials) e.laws.push_back(material_law(d, settings.stiffening_cap));
   if (!e.enabled) return;
 
   const std::int32_t n = m.particle_count();

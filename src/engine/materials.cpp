@@ -20,17 +20,32 @@ std::string pa(double v) {
   return s.str();
 }
 
-// eta of eq. 10 and its derivative with respect to tr(eps)
-double organ_eta(const MaterialLaw& law, double tr) { return 4.0 * law.l1 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr) + 4.0 * law.l2; }
-double organ_eta_slope(const MaterialLaw& law, double tr) { return 8.0 * law.l1 * law.l3 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr); }
-// both from one exponential
+// The organ laws' exponential, followed up to the law's exponent cap and continued linearly past
+// it (C1): exp(x) for x <= x_cap, exp(x_cap) (1 + x - x_cap) beyond; `slope` is its derivative,
+// exp(min(x, x_cap)), the factor by which the tissue has stiffened.
+struct CappedExp {
+  double value, slope;
+};
+CappedExp capped_exp(double x, double cap) {
+  if (x <= cap) {
+    const double e = std::exp(x);
+    return {e, e};
+  }
+  const double e = std::exp(cap);
+  return {e * (1.0 + x - cap), e};
+}
+
+// eta of eq. 10 and its derivative with respect to tr(eps). Past the cap, eta's exponential
+// factor is held at its capped value: eta stops growing and its slope is zero.
 struct OrganEta {
   double eta, slope;
 };
 OrganEta organ_eta_and_slope(const MaterialLaw& law, double tr) {
-  const double grow = 4.0 * law.l1 * law.l3 * law.l3 * std::exp(2.0 * law.l3 * tr);
-  return {grow + 4.0 * law.l2, 2.0 * law.l3 * grow};
+  const double x = 2.0 * law.l3 * tr;
+  const double grow = 4.0 * law.l1 * law.l3 * law.l3 * std::exp(std::min(x, law.exponent_cap));
+  return {grow + 4.0 * law.l2, x <= law.exponent_cap ? 2.0 * law.l3 * grow : 0.0};
 }
+double organ_eta(const MaterialLaw& law, double tr) { return organ_eta_and_slope(law, tr).eta; }
 
 constexpr double kMinJ = 0.05;
 
@@ -65,6 +80,12 @@ MaterialLaw material_law(const MaterialDesc& d) {
     law.mu = -2.0 * law.l2;  // eq. 9
     law.lambda = organ_eta(law, 0.0);  // eq. 10 at rest
   }
+  return law;
+}
+
+MaterialLaw material_law(const MaterialDesc& d, double stiffening_cap) {
+  MaterialLaw law = material_law(d);
+  if (stiffening_cap > 0.0) law.exponent_cap = std::log(std::max(stiffening_cap, 1.0));
   return law;
 }
 
@@ -129,9 +150,9 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
     case MaterialModel::kOrganPaper: {  // eqs. 3, 8-10
       const Mat3 e = strain(F, measure);
       const double tr = e.trace();
-      const double eta = organ_eta(law, tr);
-      const Mat3 S = eta * tr * I + 2.0 * law.mu * e;
-      if (wave_modulus) *wave_modulus = reference_wave_modulus(std::max(eta, eta + tr * organ_eta_slope(law, tr)) + 2.0 * law.mu, F, S);
+      const OrganEta eta = organ_eta_and_slope(law, tr);
+      const Mat3 S = eta.eta * tr * I + 2.0 * law.mu * e;
+      if (wave_modulus) *wave_modulus = reference_wave_modulus(std::max(eta.eta, eta.eta + tr * eta.slope) + 2.0 * law.mu, F, S);
       return S;
     }
     case MaterialModel::kOrganHyperelastic: {
@@ -140,7 +161,7 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
       const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
-      const double W1 = law.l1 * law.l3 * std::exp(law.l3 * (j23 * I1 - 3.0)), W2 = law.l2;
+      const double W1 = law.l1 * law.l3 * capped_exp(law.l3 * (j23 * I1 - 3.0), law.exponent_cap).slope, W2 = law.l2;
       if (wave_modulus) {
         const double tangent = law.bulk * std::max(1.0, 2.0 * J - 1.0) + 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
         *wave_modulus = tangent * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()});
@@ -180,7 +201,7 @@ double strain_energy_density(const MaterialLaw& law, const Mat3& F, StrainMeasur
       const double J = std::max(F.determinant(), kMinJ);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
       const double j23 = std::pow(J, -2.0 / 3.0);
-      return law.l1 * (std::exp(law.l3 * (j23 * I1 - 3.0)) - 1.0) + law.l2 * (j23 * j23 * I2 - 3.0) +
+      return law.l1 * (capped_exp(law.l3 * (j23 * I1 - 3.0), law.exponent_cap).value - 1.0) + law.l2 * (j23 * j23 * I2 - 3.0) +
              0.5 * law.bulk * (J - 1.0) * (J - 1.0);
     }
     case MaterialModel::kNeoHookean:
@@ -301,7 +322,7 @@ SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, S
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
       const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
-      const double W1 = law.l1 * law.l3 * std::exp(law.l3 * (j23 * I1 - 3.0)), W2 = law.l2;
+      const double W1 = law.l1 * law.l3 * capped_exp(law.l3 * (j23 * I1 - 3.0), law.exponent_cap).slope, W2 = law.l2;
       out.rest = 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv);
       out.pressure = law.bulk * (J - 1.0);
       out.tangent = std::max(law.bulk, floor);

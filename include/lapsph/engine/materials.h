@@ -13,6 +13,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <Eigen/LU>
+#include <limits>
 #include <optional>
 #include <string>
 
@@ -62,6 +63,9 @@ struct MaterialLaw {
   double l1 = 0.0, l2 = 0.0, l3 = 0.0, bulk = 0.0;
   double c10 = 0.0, c01 = 0.0;                // neo-Hookean, Mooney-Rivlin, Pa
   double density = 0.0;
+  // the organ laws' exponent x in exp(x) is followed up to this value, and continued linearly past
+  // it: exp(x_cap) (1 + x - x_cap), so the stiffness stops growing (ElasticityDesc::stiffening_cap)
+  double exponent_cap = std::numeric_limits<double>::infinity();
 
   // Small-strain moduli at rest, Pa: shear, bulk, and the p-wave modulus lambda + 2 mu.
   double rest_shear_modulus() const;
@@ -70,6 +74,8 @@ struct MaterialLaw {
 };
 
 MaterialLaw material_law(const MaterialDesc& d);
+// The same with the organ laws' stiffening capped at `stiffening_cap` times the rest value (0: none).
+MaterialLaw material_law(const MaterialDesc& d, double stiffening_cap);
 
 // Why a law is unstable at rest (its tangent is not positive definite), or nothing when it is fine.
 // `parameter` names the scene key to blame ("lambda2", "bulk_modulus", ...).

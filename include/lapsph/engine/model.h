@@ -49,6 +49,11 @@ struct ElasticityDesc {
   // 1/sqrt(3), where St.Venant-Kirchhoff's uniaxial stress turns back. 0: the laws as written, and
   // an inverted particle stops the run.
   double inversion_clamp = 0.6;
+  // Stiffening cap of the organ laws (README Physics notes 8): their exponential (eq. 10's
+  // exp(2 lambda3 tr eps), the hyperelastic law's exp(lambda3 (Ibar1 - 3))) may stiffen the tissue
+  // by at most this factor over its rest value; beyond it the exponential goes on linearly (C1), so
+  // a particle torn far past rupture strains does not drive the stable step to zero. 0: as written.
+  double stiffening_cap = 0.0;
 };
 
 struct BodyModel {
