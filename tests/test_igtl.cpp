@@ -289,8 +289,9 @@ TEST(Igtl, ALiveSessionAtOneKilohertzForTenSecondsRecordsThePosesAndReplaysBitFo
   // the forces came back: finite and within the device limit, pressing, fading while the client was
   // silent, and back after it spoke again
   // (one a tick while both run: about 10,000 on an idle machine, fewer where the loop falls behind
-  // real time on a loaded one, which the test does not time)
-  ASSERT_GT(client.forces.size(), 1000u);
+  // real time, which the test does not time: 947 in a sanitizer run that was 11x slower than real
+  // time, so the bound is 200, enough for the three spells below)
+  ASSERT_GT(client.forces.size(), 200u);
   double before = 0.0, during = 1e9, after = 0.0;
   for (const auto& [when, f] : client.forces) {
     ASSERT_TRUE(f.allFinite());
