@@ -213,18 +213,36 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   });
 }
 
-void prepare_volumetric(const Model& m, const State& s, Scratch& w) {
-  if (!m.elastic.enabled) return;
+void init_volumetric(const Model& m, Scratch& w) {
   VolumeSolveScratch& v = w.volume;
-  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+  const std::int32_t n = m.particle_count();
+  v.model_inverse_mass.assign(static_cast<std::size_t>(n), Vec4::Zero());
+  v.model_volume_inverse_mass_f.assign(static_cast<std::size_t>(n), Vec4f::Zero());
+  for (std::int32_t i = 0; i < n; ++i) {
     const double minv = m.inverse_mass[i];
     Vec4 mi(minv, minv, minv, 0.0);
     for (int a = 0; a < 3; ++a)
       if (m.fixed_axes[i] & (1u << a)) mi[a] = 0.0;
-    v.inverse_mass[i] = mi;
+    v.model_inverse_mass[i] = mi;
+    v.model_volume_inverse_mass_f[i] = (m.elastic.volume[i] * mi).cast<float>();
   }
-  for (const GraspedParticle& g : s.grasped) v.inverse_mass[g.particle] = Vec4::Zero();
-  std::fill(v.normal.begin(), v.normal.end(), Vec4::Zero());
+  v.inverse_mass = v.model_inverse_mass;
+  v.volume_inverse_mass_f = v.model_volume_inverse_mass_f;
+  v.normal.assign(static_cast<std::size_t>(n), Vec4::Zero());
+  v.changed.clear();
+}
+
+void prepare_volumetric(const Model& m, const State& s, Scratch& w) {
+  if (!m.elastic.enabled) return;
+  VolumeSolveScratch& v = w.volume;
+  // back to the model's entries where the last call held a particle otherwise
+  for (const std::int32_t j : v.changed) {
+    v.inverse_mass[j] = v.model_inverse_mass[j];
+    v.volume_inverse_mass_f[j] = v.model_volume_inverse_mass_f[j];
+    v.normal[j].setZero();
+  }
+  v.changed.clear();
+  for (const GraspedParticle& g : s.grasped) v.inverse_mass[g.particle] = Vec4::Zero(), v.changed.push_back(g.particle);
   for (std::size_t c = 0; c < s.tool_contact.size(); ++c) {
     const std::int32_t j = s.tool_contact[c];
     if (m.fixed_axes[j] || v.inverse_mass[j].isZero()) {
@@ -232,11 +250,14 @@ void prepare_volumetric(const Model& m, const State& s, Scratch& w) {
     } else {
       v.normal[j] << s.tool_contact_normal[c], 0.0;
     }
+    v.changed.push_back(j);
   }
+  std::sort(v.changed.begin(), v.changed.end());
+  v.changed.erase(std::unique(v.changed.begin(), v.changed.end()), v.changed.end());
   v.pushed.clear();
-  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
-    v.volume_inverse_mass_f[i] = (m.elastic.volume[i] * v.inverse_mass[i]).cast<float>();
-    if (!v.normal[i].isZero()) v.pushed.push_back(i);
+  for (const std::int32_t j : v.changed) {
+    v.volume_inverse_mass_f[j] = (m.elastic.volume[j] * v.inverse_mass[j]).cast<float>();
+    if (!v.normal[j].isZero()) v.pushed.push_back(j);
   }
 }
 

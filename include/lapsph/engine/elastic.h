@@ -35,6 +35,8 @@ void accumulate_hourglass_forces(const Model& model, const State& state, Scratch
 // before each force pass: (model, state.grasped, state.tool_contact) => (scratch.volume.inverse_mass);
 // solve_volumetric per substep, after the explicit kick: (scratch.volume from the force pass,
 // state.velocity) => (state.velocity)
+// The model's held axes in the solve's inverse masses (make_scratch, once).
+void init_volumetric(const Model& model, Scratch& scratch);
 void prepare_volumetric(const Model& model, const State& state, Scratch& scratch);
 void solve_volumetric(const Model& model, double dt, State& state, Scratch& scratch, ThreadPool& pool);
 

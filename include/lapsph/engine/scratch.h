@@ -77,6 +77,12 @@ struct VolumeSolveScratch {
   std::vector<Vec4f> q_f;            // (n) q in float, for the CG iterations
   std::vector<Vec4f> volume_inverse_mass_f;  // (n) V_i times inverse_mass, float
   std::vector<std::int32_t> pushed;  // the particles with a nonzero normal, in order
+  // inverse_mass and volume_inverse_mass_f as the model holds them (clamped and fixed axes), and the
+  // particles whose entries this tick holds otherwise (grasped, pushed): prepare_volumetric restores
+  // and sets only those
+  std::vector<Vec4> model_inverse_mass;
+  std::vector<Vec4f> model_volume_inverse_mass_f;
+  std::vector<std::int32_t> changed;
   std::vector<float> p_f;            // (n) the search direction p, float
   std::vector<double> compliance;    // (n) V_i / k_i
   std::vector<double> diagonal_mass; // (n) V_i^2 sum_k |dt_i/dx_k|^2 / m_k: the dt^2 part of the Jacobi diagonal
