@@ -16,8 +16,9 @@
 //      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass: all
 //      the way (rigid), or through a pair compliance (contact.organ_stiffness) as XPBD does
 // The velocity answer is an inelastic impulse with Coulomb friction (the paper's ref. [9]):
-// J_n = -m v_rel.n (when approaching), |J_t| <= mu J_n. Organ-organ impulses are equal and opposite, so they conserve momentum. Everything runs serially
-// in particle order: the result is the same for any thread count.
+// J_n = -m v_rel.n (when approaching), |J_t| <= mu J_n. Organ-organ impulses are equal and opposite, so they conserve momentum. The
+// corrections run serially in particle order (the organ-organ search for candidate pairs runs in
+// parallel over fixed blocks of particles): the result is the same for any thread count.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -28,6 +29,7 @@ namespace lapsph {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr std::int64_t kOrganBlock = 64;  // particles per block of the organ-organ search (fixed: the pairs' order)
 
 // Inelastic impulse with Coulomb friction for relative velocity v_rel, normal n and effective mass m.
 Vec3 impulse(const Vec3& v_rel, const Vec3& n, double m, double mu) {
@@ -190,7 +192,7 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
   }
 }
 
-void organ_organ(const Model& m, double dt, State& s, ContactScratch& w) {
+void organ_organ(const Model& m, double dt, State& s, ContactScratch& w, ThreadPool& pool) {
   const SpatialGrid& grid = w.grid;
   const double inv_dt2 = 1.0 / (dt * dt);
   const double mu = m.contact.organ_friction;
@@ -216,23 +218,42 @@ void organ_organ(const Model& m, double dt, State& s, ContactScratch& w) {
     }
     return false;
   };
-  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
-    if (!m.contact.surface[i]) continue;
-    if (!near_another_body(i)) continue;
-    const std::int32_t bi = m.body_of[i];
-    const double ri = m.contact.radius[static_cast<std::size_t>(bi)];
-    grid.for_each_near(s.position[i], [&](std::int32_t j) {
-      if (j <= i || m.body_of[j] == bi || !m.contact.surface[j]) return;
+  // the search, in parallel over fixed blocks of particles: the pairs that can come within their
+  // reach during the pass (the corrections move particles less than the margin), each block's in
+  // the order the serial pass below takes them, whatever the thread count
+  const std::int64_t count = m.particle_count(), blocks = (count + kOrganBlock - 1) / kOrganBlock;
+  w.organ_candidates.resize(static_cast<std::size_t>(blocks));
+  pool.parallel_for(blocks, [&](std::int64_t b0, std::int64_t b1) {
+    for (std::int64_t b = b0; b < b1; ++b) {
+      auto& pairs = w.organ_candidates[static_cast<std::size_t>(b)];
+      pairs.clear();
+      for (auto i = static_cast<std::int32_t>(b * kOrganBlock); i < std::min(count, (b + 1) * kOrganBlock); ++i) {
+        if (!m.contact.surface[i] || !near_another_body(i)) continue;
+        const std::int32_t bi = m.body_of[i];
+        const double ri = m.contact.radius[static_cast<std::size_t>(bi)];
+        grid.for_each_near(s.position[i], [&](std::int32_t j) {
+          if (j <= i || m.body_of[j] == bi || !m.contact.surface[j]) return;
+          const double reach = ri + m.contact.radius[static_cast<std::size_t>(m.body_of[j])] + margin;
+          if ((s.position[i] - s.position[j]).squaredNorm() < reach * reach) pairs.emplace_back(i, j);
+        });
+      }
+    }
+  }, 1);
+  // the corrections, Gauss-Seidel in particle order
+  for (const auto& pairs : w.organ_candidates) {
+    for (const auto& [i, j] : pairs) {
+      const std::int32_t bi = m.body_of[i];
+      const double ri = m.contact.radius[static_cast<std::size_t>(bi)];
       const double wi = w.held[i] ? 0.0 : m.inverse_mass[i], wj = w.held[j] ? 0.0 : m.inverse_mass[j];
-      if (wi + wj == 0.0) return;
+      if (wi + wj == 0.0) continue;
       const double reach = ri + m.contact.radius[static_cast<std::size_t>(m.body_of[j])];
       const Vec3 d = s.position[i] - s.position[j];
       const double dist2 = d.squaredNorm();
-      if (dist2 >= reach * reach) return;
+      if (dist2 >= reach * reach) continue;
       // organs that overlap at rest keep their rest distance: only closer than that is contact
       const double limit = std::min(reach, (m.rest_position[i] - m.rest_position[j]).norm());
       const double dist = std::sqrt(dist2);
-      if (dist >= limit || dist == 0.0) return;
+      if (dist >= limit || dist == 0.0) continue;
       ++w.organ_pairs;
       // compliant (XPBD, one pass a substep): a pair of compliance a moves by C / (w_i + w_j + a / dt^2),
       // the implicit step of a spring of stiffness 1/a, so it is stable and the same at any dt;
@@ -247,7 +268,7 @@ void organ_organ(const Model& m, double dt, State& s, ContactScratch& w) {
       const Vec3 J = impulse(s.velocity[i] - s.velocity[j], n, 1.0 / (wi + wj), mu);
       s.velocity[i] += wi * J;
       s.velocity[j] -= wj * J;
-    });
+    }
   }
 }
 
@@ -264,7 +285,7 @@ void begin_contact_tick(const Model& m, Scratch& scratch) {
   w.pairs_tested = w.organ_pairs = 0;
 }
 
-void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& scratch) {
+void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& scratch, ThreadPool& pool) {
   ContactScratch& w = scratch.contact;
   const bool last = f1 >= 1.0;
   if (last) w.contact_points.clear(), w.jaw_contacts.clear(), w.tool_touches.clear();
@@ -285,7 +306,7 @@ void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, d
         if (s.tool_contact.empty() || s.tool_contact.back() != j) s.tool_contact.push_back(j), s.tool_contact_normal.push_back(n);
     }
   }
-  if (m.contact.organ_organ) organ_organ(m, dt, s, w);
+  if (m.contact.organ_organ) organ_organ(m, dt, s, w, pool);
   for (const GraspedParticle& g : s.grasped) w.held[g.particle] = 0;
 }
 

@@ -63,10 +63,10 @@ void constraints(const Model& m, State& s, Scratch& w, ThreadPool& pool) {
   apply_constraints(m, s, pool);
 }
 
-void contact(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& w) {
+void contact(const Model& m, const Controls& c, double f0, double f1, double dt, State& s, Scratch& w, ThreadPool& pool) {
   if (!m.contact.enabled) return;
   StageTimer t(w, StageId::kContact);
-  resolve_contacts(m, c, f0, f1, dt, s, w);
+  resolve_contacts(m, c, f0, f1, dt, s, w, pool);
 }
 
 std::string num(double v) { return format_number(v, 3); }
@@ -260,7 +260,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
       case IntegratorKind::kVelocityVerlet:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, 0.5 * dt, s, pool); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
-        contact(m, c, f0, f1, dt, s, w);
+        contact(m, c, f0, f1, dt, s, w, pool);
         forces(m, c, s, w, pool);
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, 0.5 * dt, s, pool); }
         if (k + 1 < seg.n && !resplit_tick(m, s, w, k, dt, seg)) return;
@@ -268,7 +268,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
       case IntegratorKind::kSymplecticEuler:
         { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
-        contact(m, c, f0, f1, dt, s, w);
+        contact(m, c, f0, f1, dt, s, w, pool);
         if (k + 1 < seg.n) {
           forces(m, c, s, w, pool);
           if (!resplit_tick(m, s, w, k, dt, seg)) return;
@@ -279,7 +279,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
         { StageTimer t(w, StageId::kVolumeSolve); solve_volumetric(m, dt, s, w, pool); }
         { StageTimer t(w, StageId::kIntegrate); drift(m, dt, s, w, pool); }
         constraints(m, s, w, pool);
-        contact(m, c, f0, f1, dt, s, w);
+        contact(m, c, f0, f1, dt, s, w, pool);
         if (k + 1 < seg.n) {
           prepare_volumetric(m, s, w), forces(m, c, s, w, pool);
           if (!resplit_tick(m, s, w, k, dt, seg)) return;
@@ -303,7 +303,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
           kick(m, w, dt, s, pool);         // v0 + dt a(x_mid)
         }
         constraints(m, s, w, pool);
-        contact(m, c, f0, f1, dt, s, w);
+        contact(m, c, f0, f1, dt, s, w, pool);
         if (k + 1 < seg.n) {
           forces(m, c, s, w, pool);
           if (!resplit_tick(m, s, w, k, dt, seg)) return;

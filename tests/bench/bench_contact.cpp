@@ -46,12 +46,13 @@ void BM_GridAndContact(benchmark::State& st) {
   State s = initial_state(m);
   Scratch w = make_scratch(m);
   const Controls c = scripted_controls(m, 0.0);
+  ThreadPool pool(1);
   begin_contact_tick(m, w);
-  resolve_contacts(m, c, 0.0, 1.0, 1e-4, s, w);  // the first pass pushes the organ out of the jaws
+  resolve_contacts(m, c, 0.0, 1.0, 1e-4, s, w, pool);  // the first pass pushes the organ out of the jaws
   std::int64_t pairs = 0;
   for (auto _ : st) {
     w.contact.pairs_tested = 0;
-    resolve_contacts(m, c, 0.0, 1.0, 1e-4, s, w);
+    resolve_contacts(m, c, 0.0, 1.0, 1e-4, s, w, pool);
     pairs = w.contact.pairs_tested;
   }
   st.counters["particles"] = m.particle_count();

@@ -53,6 +53,9 @@ struct ContactScratch {
   std::vector<MaskSum> mask;                  // (n) of the part holding the nearest particle
   std::vector<MaskSum> part_mask;             // (n) of the part being searched
   std::vector<std::uint8_t> held;             // (n) 1 while grasped
+  // organ-organ candidate pairs (i < j, of different bodies, nearer than their reach plus a margin),
+  // one list per fixed block of particles i, in the order the pass takes them
+  std::vector<std::vector<std::pair<std::int32_t, std::int32_t>>> organ_candidates;
   std::vector<Vec3> body_lo, body_hi;         // (bodies) the box around each body's surface particles, this substep
   std::vector<Vec3> tool_impulse;             // (instruments) N s the organs received from each, this tick
   std::vector<Vec3> grasp_impulse;            // (instruments) the part of it the grasped particles received

@@ -60,7 +60,7 @@ void begin_contact_tick(const Model& model, Scratch& scratch);
 // One substep's contacts, the instruments moving from fraction f0 to f1 of the tick over dt.
 // (model, controls, state) => (state.position, state.velocity, scratch.contact)
 void resolve_contacts(const Model& model, const Controls& controls, double f0, double f1, double dt, State& state,
-                      Scratch& scratch);
+                      Scratch& scratch, ThreadPool& pool);
 // Grasping (src/engine/grasp.cpp). Each substep, grasped particles follow their instrument's frame
 // from fraction f0 to f1 of the tick; the impulse that moves them is the instrument's.
 // (model, controls, state.grasped) => (state.position, state.velocity, scratch.contact.tool_impulse
