@@ -202,6 +202,39 @@ bool runs_at(Model m, double dt, int ticks) {
 
 }  // namespace
 
+// The pressure solve holds the particles a grasp or an instrument holds this tick (zero inverse mass
+// along the held axes, or along the instrument's normal). prepare_volumetric sets only those and puts
+// back what the last tick held; after a grasp lets go and a push moves to other particles, the solve's
+// entries must be bit for bit those a fresh scratch prepares from the same state. A particle left
+// held after its release would stay still in the solve.
+TEST(Split, TheSolveFreesWhatAGraspOrAPushNoLongerHolds) {
+  Block b = split_block(R"({"youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000})", 4, 0.01);
+  Model m = with_integrator(b.model, IntegratorKind::kSplit);
+  m.fixed_axes[0] = 4, m.fixed_axes[1] = 7, m.inverse_mass[1] = 0.0;  // a roller along z, and a clamp
+  State s = initial_state(m);
+  Scratch w = make_scratch(m);
+  auto hold = [&](std::vector<std::int32_t> grasped, std::vector<std::int32_t> pushed) {
+    s.grasped.clear();
+    for (std::int32_t j : grasped) s.grasped.push_back({0, j, Vec3::Zero()});
+    s.tool_contact = pushed;
+    s.tool_contact_normal.assign(pushed.size(), Vec3(0.0, 0.6, 0.8));
+    prepare_volumetric(m, s, w);
+  };
+  hold({3, 5, 9}, {0, 1, 7, 11, 20});
+  ASSERT_EQ(w.volume.pushed, (std::vector<std::int32_t>{7, 11, 20})) << "the roller's and the clamp's particles are held whole, the others along n";
+  EXPECT_TRUE(w.volume.inverse_mass[3].isZero());
+  hold({5}, {12, 3});  // the grasp lets go of 3 and 9; the push moves on
+  Scratch fresh = make_scratch(m);
+  prepare_volumetric(m, s, fresh);
+  EXPECT_EQ(w.volume.pushed, fresh.volume.pushed);
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    ASSERT_TRUE(w.volume.inverse_mass[i] == fresh.volume.inverse_mass[i]) << "particle " << i;
+    ASSERT_TRUE(w.volume.volume_inverse_mass_f[i] == fresh.volume.volume_inverse_mass_f[i]) << "particle " << i;
+    ASSERT_TRUE(w.volume.normal[i] == fresh.volume.normal[i]) << "particle " << i;
+  }
+  EXPECT_FALSE(w.volume.inverse_mass[9].isZero()) << "released";
+}
+
 // The measured stability limit (validate prints it) is the real one: power iteration gives
 // omega_max of the force Jacobian, and a step 5 % past 2 / omega_max blows up from a 1e-7 m
 // perturbation within 400 steps while one 5 % below stays at rest, for velocity Verlet and for
