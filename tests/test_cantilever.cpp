@@ -70,9 +70,10 @@ TEST(Cantilever, SmallDeflectionConvergesToBeamTheory) {
   // short by 1/n^2: +2.9 % at 6). With the second-order quadrature (Physics notes 11) as well:
   // +2.4 % and +1.7 %, near the 3D beam's own shear compliance (+0.6 % over Euler-Bernoulli at
   // L/t = 10), so it is bounded, not asked to halve.
-  for (const Mode& mode : {Mode{"corrected", "", 0.20, true}, Mode{"seed (uncorrected)", R"(, "correction": false, "volumes": "kernel_sum")", 0.12, true},
-                           Mode{"quadratic correction", R"(, "correction": "quadratic")", 0.07, true},
-                           Mode{"quadratic + second-order quadrature", R"(, "correction": "quadratic", "quadrature": "second_order")", 0.025, false}}) {
+  for (const Mode& mode : {Mode{"linear correction", R"(, "correction": "linear")", 0.20, true},
+                           Mode{"seed (uncorrected)", R"(, "correction": false, "volumes": "kernel_sum")", 0.12, true},
+                           Mode{"quadratic correction", R"(, "correction": "quadratic", "quadrature": "midpoint")", 0.07, true},
+                           Mode{"the default: quadratic + second-order quadrature", "", 0.025, false}}) {
     double error[2];
     const int across[2] = {4, 6};
     for (int k = 0; k < 2; ++k) {
@@ -98,8 +99,8 @@ TEST(Cantilever, LargeDeflectionFollowsTheElastica) {
     const char* options;
     double tolerance[2];
   };
-  for (const Mode& mode : {Mode{"linear correction", "", {0.18, 0.09}},
-                           Mode{"quadratic + second-order quadrature", R"(, "correction": "quadratic", "quadrature": "second_order")", {0.025, 0.025}}}) {
+  for (const Mode& mode : {Mode{"linear correction", R"(, "correction": "linear")", {0.18, 0.09}},
+                           Mode{"the default: quadratic + second-order quadrature", "", {0.025, 0.025}}}) {
     for (int k = 0; k < 2; ++k) {
       const double P = alpha[k] * kE * kI / (kL * kL);
       const double y = settled_deflection(run(cantilever(6, P, 50, 0.5, 0.1, mode.options))) / kL;
@@ -116,36 +117,49 @@ TEST(Cantilever, LargeDeflectionFollowsTheElastica) {
 TEST(Cantilever, FirstBendingFrequency) {
   const double A = kT * kT, f1 = 1.8751 * 1.8751 / (2 * std::numbers::pi * kL * kL) * std::sqrt(kE * kI / (kRho * A));
   const double P = 0.0025;
-  TipRecorder tip = run(cantilever(4, P, 0, 0.7, 0));
-  std::vector<double> z;
-  for (const Vec3& u : tip.history) z.push_back(u.z());
-  double mean = 0;
-  for (double v : z) mean += v;
-  mean /= static_cast<double>(z.size());
-  std::vector<double> crossings;  // times of upward crossings of the mean, linearly interpolated
-  for (std::size_t k = 1; k < z.size(); ++k)
-    if (z[k - 1] < mean && z[k] >= mean) crossings.push_back(0.005 * (static_cast<double>(k) - 1 + (mean - z[k - 1]) / (z[k] - z[k - 1])));
-  ASSERT_GE(crossings.size(), 3u);
-  const double period = (crossings.back() - crossings.front()) / static_cast<double>(crossings.size() - 1);
-  const double f = 1 / period;
-  const double static_ratio = (-mean) / (P * kL * kL * kL / (3 * kE * kI));  // SPH compliance / beam theory
-  std::printf("  first bending frequency, 4 across: %.3f Hz vs Euler-Bernoulli %.3f Hz (%+.1f %%); from its statics %.3f Hz\n", f, f1,
-              100 * (f / f1 - 1), f1 / std::sqrt(static_ratio));
-  EXPECT_NEAR(f, f1, 0.2 * f1);
-  EXPECT_NEAR(f, f1 / std::sqrt(static_ratio), 0.03 * f);
+  // The linear correction is 38 % too soft at 4 across, so its frequency is about 17 % low, and
+  // within 2.2 % of what its statics predict (measured; asserted 3 %). The default (accurate) mode is
+  // 2.4 % too soft: measured 4.1 % low, 3.6 % below what its statics predict (asserted 5 %; the gap
+  // is 2.1 % at 6 across in the tradeoff sweep, so it shrinks with refinement; its cause is not
+  // pinned down).
+  struct Mode {
+    const char* name;
+    const char* options;
+    double tolerance, consistency;
+  };
+  for (const Mode& mode : {Mode{"linear correction", R"(, "correction": "linear")", 0.2, 0.03}, Mode{"the default (accurate mode)", "", 0.05, 0.05}}) {
+    TipRecorder tip = run(cantilever(4, P, 0, 0.7, 0, mode.options));
+    std::vector<double> z;
+    for (const Vec3& u : tip.history) z.push_back(u.z());
+    double mean = 0;
+    for (double v : z) mean += v;
+    mean /= static_cast<double>(z.size());
+    std::vector<double> crossings;  // times of upward crossings of the mean, linearly interpolated
+    for (std::size_t k = 1; k < z.size(); ++k)
+      if (z[k - 1] < mean && z[k] >= mean) crossings.push_back(0.005 * (static_cast<double>(k) - 1 + (mean - z[k - 1]) / (z[k] - z[k - 1])));
+    ASSERT_GE(crossings.size(), 3u);
+    const double period = (crossings.back() - crossings.front()) / static_cast<double>(crossings.size() - 1);
+    const double f = 1 / period;
+    const double static_ratio = (-mean) / (P * kL * kL * kL / (3 * kE * kI));  // SPH compliance / beam theory
+    std::printf("  first bending frequency, %s, 4 across: %.3f Hz vs Euler-Bernoulli %.3f Hz (%+.1f %%); from its statics %.3f Hz\n", mode.name,
+                f, f1, 100 * (f / f1 - 1), f1 / std::sqrt(static_ratio));
+    EXPECT_NEAR(f, f1, mode.tolerance * f1) << mode.name;
+    EXPECT_NEAR(f, f1 / std::sqrt(static_ratio), mode.consistency * f) << mode.name;
+  }
 }
 
 namespace {
 
 // A clamped cantilever (L = 0.1 m, 1 cm square, 4 across) of nearly incompressible hookean
-// material, tip-loaded, settled by damping: the mean tip deflection.
+// material, tip-loaded, settled by damping: the mean tip deflection. In the linear correction,
+// the mode of the real-time scenes, which run the split integrator.
 double settled_tip(const std::string& integrator, int* substeps) {
   const double dx = 0.0025;
   std::ostringstream s;
   s.precision(17);
   s << R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 0.5, "haptic_rate": 200, "gravity": [0, 0, 0], "integrator": ")" << integrator << R"("},
-    "elasticity": {"damping": 35},  // about critical for the first bending mode (2.8 Hz)
+    "elasticity": {"damping": 35, "correction": "linear"},  // about critical for the first bending mode (2.8 Hz)
     "materials": {"m": {"youngs_modulus": 300000, "poisson_ratio": 0.49, "density": 1000}},
     "bodies": [{"name": "beam", "material": "m", "spacing": )" << dx << R"(,
       "shape": {"type": "box", "center": [)" << (0.1 - 3 * dx) / 2 << R"(, 0, 0], "size": [)" << 0.1 + 3 * dx << R"(, 0.01, 0.01]}}],

@@ -220,7 +220,7 @@ TEST(Contact, OrganOrganContactConservesMomentum) {
 // pitching about the trocar, and holds.
 const std::string kFlapScene = R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 0.30, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": 50, "hourglass": 0.05},
+    "elasticity": {"damping": 50, "hourglass": 0.05, "correction": "linear"},  // the training scenes' mode
     "materials": {"liver": {"model": "hookean", "youngs_modulus": 5000, "poisson_ratio": 0.45, "density": 1060}},
     "bodies": [{"name": "liver", "material": "liver", "spacing": 0.0025,
                 "shape": {"type": "box", "center": [-0.03, 0, 0], "size": [0.12, 0.015, 0.006]}}],

@@ -32,7 +32,7 @@ std::string hertz_scene(double dx, double width, double height, double speed, bo
   const double d0 = -0.2e-3, d1 = 1.2e-3, t1 = (d1 - d0) / speed;
   std::snprintf(buf, sizeof buf, R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": %g, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": 20},
+    "elasticity": {"damping": 20, "correction": "linear"},
     "materials": {"gel": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
     "bodies": [{"name": "block", "material": "gel", "spacing": %.17g,
                 "shape": {"type": "box", "center": [0, 0, %.17g], "size": [%.17g, %.17g, %.17g]}}],
@@ -124,7 +124,7 @@ TEST(Haptics, SixtySecondsOfScriptedMotionStayFiniteAndClamped) {
   }
   Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 60, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": 20},
+    "elasticity": {"damping": 20, "correction": "linear"},
     "materials": {"tissue": {"model": "hookean", "youngs_modulus": 20000, "poisson_ratio": 0.4, "density": 1000}},
     "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.005,
                 "shape": {"type": "box", "center": [0, 0, -0.01], "size": [0.06, 0.06, 0.02]}}],
@@ -233,7 +233,8 @@ std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const 
                     {"time": 0.24, "insertion": 0.134, "jaw_deg": 35, "pitch": 0.138},
                     {"time": 0.30, "insertion": 0.134, "jaw_deg": 35, "pitch": 0.138}]}]
   })";
-  text.replace(text.find("ELASTICITY"), 10, elasticity);
+  // in the real-time mode of the training scenes (linear correction, midpoint rule)
+  text.replace(text.find("ELASTICITY"), 10, std::string(R"({"correction": "linear", )") + (elasticity + 1));
   text.replace(text.find("LAW"), 3, law);
   text.replace(text.find("LIVER"), 5, liver);
   return text;

@@ -105,9 +105,10 @@ TEST(PatchTest, UncorrectedSpikyKernelIsInconsistent) {
 
 // The precomputed pair gradients d_ij = V_j grad W(X_i - X_j) (eq. 7): every pair is stored both
 // ways, with d_ij / V_j = -d_ji / V_i (the kernel's gradient is odd), to rounding, with the
-// correction on or off (it is applied per particle, L_i, not folded into d_ij), whatever the volumes.
+// linear correction on or off (it is applied per particle, L_i, not folded into d_ij), whatever the
+// volumes. (The quadratic correction, the default, folds its fit into d_ij: Physics notes 9.)
 TEST(PatchTest, PrecomputedPairGradientsAreStoredBothWaysAndAntisymmetric) {
-  for (const char* settings : {R"({"correction": false, "volumes": "kernel_sum"})", "{}"}) {
+  for (const char* settings : {R"({"correction": false, "volumes": "kernel_sum"})", R"({"correction": "linear"})"}) {
     Block b = make_block(6, 5, 4, 0.01, kSoft, settings);
     const ElasticModel& e = b.model.elastic;
     double worst = 0, scale = 0;
@@ -237,7 +238,9 @@ TEST(Xsph, TheDriftMovesWithTheKernelSmoothedVelocity) {
 }
 
 // The checkerboard u_i = d (-1)^(i+j+k) e_z has grad u = 0 wherever the neighbourhood is symmetric,
-// so the elastic force cannot see it; hourglass control resists it at every interior particle.
+// so the linear-corrected elastic force cannot see it; hourglass control resists it at every
+// interior particle. The accurate mode (the default: quadratic correction, second-order quadrature)
+// sees it without the penalty: the quadratic fit reads its curvature, whose energy the quadrature counts.
 TEST(Hourglass, CheckerboardIsAZeroEnergyModeThatThePenaltyResists) {
   const double dx = 0.01, d = 1e-4;
   auto checkerboard = [&](const Model& m) {
@@ -249,24 +252,32 @@ TEST(Hourglass, CheckerboardIsAZeroEnergyModeThatThePenaltyResists) {
     }
     return x;
   };
-  Block plain = make_block(10, 10, 10, dx, kSoft);
-  Block guarded = make_block(10, 10, 10, dx, kSoft, R"({"hourglass": 0.5})");
+  Block plain = make_block(10, 10, 10, dx, kSoft, R"({"correction": "linear"})");
+  Block guarded = make_block(10, 10, 10, dx, kSoft, R"({"correction": "linear", "hourglass": 0.5})");
+  Block accurate = make_block(10, 10, 10, dx, kSoft);
+  ASSERT_TRUE(accurate.model.elastic.settings.second_order_quadrature);
   const auto deep = interior(plain.model, 0.05, 0.05, 0.05, 0.03);
   ASSERT_FALSE(deep.empty());
   Scratch w0 = forces_at(plain.model, checkerboard(plain.model));
   Scratch w1 = forces_at(guarded.model, checkerboard(guarded.model));
+  Scratch w2 = forces_at(accurate.model, checkerboard(accurate.model));
   const std::vector<Vec3> x = checkerboard(plain.model);
-  double elastic = 0, penalty = 1e300;
+  double elastic = 0, penalty = 1e300, seen = 1e300, weakest = 1e300;
   for (int i : deep) {
     elastic = std::max(elastic, w0.force[i].norm());
     const Vec3 u = x[i] - plain.model.rest_position[i];
     penalty = std::min(penalty, -w1.force[i].dot(u) / (u.norm() * w1.force[i].norm()));
+    seen = std::min(seen, -w2.force[i].dot(u) / (u.norm() * w2.force[i].norm()));
+    weakest = std::min(weakest, w2.force[i].norm());
   }
   const double scale = 10000 * (d / dx) * plain.model.volume[0] / dx;
-  std::printf("  checkerboard: interior elastic force %.2e of scale; with hourglass control every interior force opposes u (min cos %.3f)\n",
-              elastic / scale, penalty);
+  std::printf("  checkerboard: interior elastic force %.2e of scale; with hourglass control every interior force opposes u (min cos %.3f); "
+              "in the accurate mode, without it, the weakest interior force %.2e of scale (min cos %.3f)\n",
+              elastic / scale, penalty, weakest / scale, seen);
   EXPECT_LT(elastic, 1e-10 * scale) << "invisible to the SPH elastic force";
   EXPECT_GT(penalty, 0.99) << "the penalty restores it";
+  EXPECT_GT(weakest, 1e-2 * scale) << "the accurate mode sees it";
+  EXPECT_GT(seen, 0.99) << "and restores it";
 }
 
 TEST(Hourglass, AffineFieldIsNotPenalised) {

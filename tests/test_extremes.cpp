@@ -106,40 +106,53 @@ TEST(Extremes, YoungsModulusFrom100PaTo10MPa) {
 }
 
 // Released from 50 % uniaxial compression (an affine initial state), undamped, at the default CFL
-// 0.3. With the laws as written (inversion_clamp 0, stiffening_cap 0), St.Venant-Kirchhoff softens in compression and
-// the paper's tensor has eta < 0 for tr E < -0.276: both invert, and the right outcome is a clean
-// stop that names the tick, the particle and the broken deformation gradient, never a refusal (the
-// scene is valid) and never a non-finite output. The hyperelastic law does not invert, but its
-// spring-back stiffens it 20-fold within a tick: the mid-tick step check splits those ticks and it
-// completes (with that check removed it stopped on a non-finite F). With the default clamp
-// (Irving et al. 2004) and stiffening cap every law springs back and completes with no particle
-// left inverted.
+// 0.3. With the laws as written (inversion_clamp 0, stiffening_cap 0), the paper's tensor has
+// eta < 0 for tr E < -0.276: it inverts, and the right outcome is a clean stop that names the tick,
+// the particle and the broken deformation gradient, never a refusal (the scene is valid) and never a
+// non-finite output. St.Venant-Kirchhoff at 50 % lies past the stretch (1/sqrt 3) where its
+// stress turns back, so a particle compressed further resists less: with the linear correction one
+// collapses (tick 15) and it stops the same way; in the accurate mode (the default) the block springs
+// back before that happens, and it completes with no particle inverted. The hyperelastic law does not invert, but its spring-back
+// stiffens it 20-fold within a tick: the mid-tick step check splits those ticks and it completes
+// (with that check removed it stopped on a non-finite F). With the default clamp (Irving et al.
+// 2004) and stiffening cap every law springs back and completes with no particle left inverted, in
+// both modes.
 TEST(Extremes, HalfCompression) {
   auto squeeze = [](Model& m, State& s) {
     // about the clamped base layer (z = -0.025), so the clamp agrees with the affine state
     for (int i = 0; i < m.particle_count(); ++i) s.position[i].z() = 0.5 * (m.rest_position[i].z() + 0.025) - 0.025;
   };
-  for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
-                               R"({"model": "organ_paper", "preset": "liver"})", R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
-    const bool hyperelastic = std::string(material).find("hyperelastic") != std::string::npos;
-    const std::string label = std::string("50 % compression ") + (std::string(material).find("organ_paper") != std::string::npos ? "paper liver"
-                                                                 : hyperelastic ? "hyperelastic liver" : "hookean");
-    Outcome o = attempt(cube(material, R"(, "gravity": [0, 0, 0])", R"({"inversion_clamp": 0, "stiffening_cap": 0})"), squeeze);
-    expect_stable_or_clear(o, label + ", unclamped");
-    EXPECT_FALSE(o.refused) << o.message;
-    if (hyperelastic) {
-      EXPECT_TRUE(o.report.completed) << o.message;
-      EXPECT_GT(o.report.mid_tick_resplits, 0) << "the spring-back stiffened it mid-tick";
-    } else {
-      EXPECT_FALSE(o.report.completed) << material;
-      EXPECT_FALSE(o.report.failure_is_bad_input) << o.message;
-      EXPECT_NE(o.message.find("particle "), std::string::npos) << o.message;
-      EXPECT_NE(o.message.find("an inverted deformation gradient"), std::string::npos) << o.message;
+  for (const bool linear : {false, true}) {
+    auto elasticity = [&](const std::string& keys) {  // the scene's elasticity section, in this mode
+      const std::string mode = linear ? R"("correction": "linear")" : "";
+      return "{" + mode + (!mode.empty() && !keys.empty() ? ", " : "") + keys + "}";
+    };
+    for (const char* material : {R"({"youngs_modulus": 10000, "poisson_ratio": 0.3, "density": 1000})",
+                                 R"({"model": "organ_paper", "preset": "liver"})", R"({"model": "organ_hyperelastic", "preset": "liver"})"}) {
+      const bool hyperelastic = std::string(material).find("hyperelastic") != std::string::npos;
+      const bool paper = std::string(material).find("organ_paper") != std::string::npos;
+      const std::string label = std::string("50 % compression ") + (paper ? "paper liver" : hyperelastic ? "hyperelastic liver" : "hookean") +
+                                (linear ? ", linear correction" : ", accurate mode");
+      Outcome o = attempt(cube(material, R"(, "gravity": [0, 0, 0])", elasticity(R"("inversion_clamp": 0, "stiffening_cap": 0)")), squeeze);
+      expect_stable_or_clear(o, label + ", unclamped");
+      EXPECT_FALSE(o.refused) << o.message;
+      if (hyperelastic) {
+        EXPECT_TRUE(o.report.completed) << o.message;
+        EXPECT_GT(o.report.mid_tick_resplits, 0) << "the spring-back stiffened it mid-tick";
+      } else if (paper || linear) {
+        EXPECT_FALSE(o.report.completed) << label;
+        EXPECT_FALSE(o.report.failure_is_bad_input) << o.message;
+        EXPECT_NE(o.message.find("particle "), std::string::npos) << o.message;
+        EXPECT_NE(o.message.find("an inverted deformation gradient"), std::string::npos) << o.message;
+      } else {
+        EXPECT_TRUE(o.report.completed) << label << ": " << o.message;
+        EXPECT_GT(o.min_det_f, 0.0) << label;
+      }
+      Outcome robust = attempt(cube(material, R"(, "gravity": [0, 0, 0])", elasticity("")), squeeze);
+      expect_stable_or_clear(robust, label + ", clamped");
+      EXPECT_TRUE(robust.report.completed) << robust.message;
+      EXPECT_GT(robust.min_det_f, 0.0) << label << ": no particle is left inverted";
     }
-    Outcome robust = attempt(cube(material, R"(, "gravity": [0, 0, 0])"), squeeze);
-    expect_stable_or_clear(robust, label + ", clamped");
-    EXPECT_TRUE(robust.report.completed) << robust.message;
-    EXPECT_GT(robust.min_det_f, 0.0) << label << ": no particle is left inverted";
   }
 }
 

@@ -365,11 +365,26 @@ TEST(SceneParse, CorrectionIsABooleanOrItsOrderByName) {
   expect_error(edit(scene, R"("quadratic")", R"("cubic")"), "elasticity.correction", R"(expected one of "linear", "quadratic", found "cubic")");
   expect_error(edit(scene, R"("quadratic")", "2"), "elasticity.correction", R"(expected true, false, "linear" or "quadratic", found number 2)");
   // the second-order quadrature reads the strain's gradient from the quadratic fit
-  auto second = parse_scene(edit(scene, R"("quadratic")", R"("quadratic", "quadrature": "second_order")"), "c.json");
-  ASSERT_TRUE(second) << second.error().what();
-  EXPECT_TRUE(second->elasticity.second_order_quadrature);
-  EXPECT_FALSE(quadratic->elasticity.second_order_quadrature);
+  // which is the default where the correction is quadratic, and the midpoint rule where it is not
+  EXPECT_TRUE(quadratic->elasticity.second_order_quadrature);
+  EXPECT_FALSE(linear->elasticity.second_order_quadrature);
+  EXPECT_FALSE(on->elasticity.second_order_quadrature);
+  auto midpoint = parse_scene(edit(scene, R"("quadratic")", R"("quadratic", "quadrature": "midpoint")"), "c.json");
+  ASSERT_TRUE(midpoint) << midpoint.error().what();
+  EXPECT_FALSE(midpoint->elasticity.second_order_quadrature);
+  EXPECT_EQ(midpoint->elasticity.correction_order, 2);
+  // without the key, the accurate mode: the quadratic correction with the second-order quadrature
+  auto absent = parse_scene(edit(scene, R"("elasticity": {"correction": "quadratic"},)", ""), "c.json");
+  ASSERT_TRUE(absent) << absent.error().what();
+  EXPECT_TRUE(absent->elasticity.correction);
+  EXPECT_EQ(absent->elasticity.correction_order, 2);
+  EXPECT_TRUE(absent->elasticity.second_order_quadrature);
+  auto only_damping = parse_scene(edit(scene, R"("correction": "quadratic")", R"("damping": 5)"), "c.json");
+  ASSERT_TRUE(only_damping) << only_damping.error().what();
+  EXPECT_EQ(only_damping->elasticity.correction_order, 2);
+  EXPECT_TRUE(only_damping->elasticity.second_order_quadrature);
   expect_error(edit(scene, R"("quadratic")", R"("linear", "quadrature": "second_order")"), "elasticity.quadrature", R"(needs "correction": "quadratic")");
+  expect_error(edit(scene, R"("quadratic")", R"(false, "quadrature": "second_order")"), "elasticity.quadrature", R"(needs "correction": "quadratic")");
   expect_error(edit(scene, R"("quadratic")", R"("quadratic", "quadrature": "gauss")"), "elasticity.quadrature", R"(expected one of "midpoint", "second_order")");
 }
 

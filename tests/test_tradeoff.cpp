@@ -97,7 +97,7 @@ TEST(Tradeoff, CasesRunAloneAndMergeIntoTheCsvAndThePlot) {
   // explicit integrator in its own mode
   const auto& accurate = find(t, 7, "cantilever");
   EXPECT_EQ(accurate.at("mode"), "accurate");
-  EXPECT_EQ(find(t, 0, "cantilever").at("mode"), "default");
+  EXPECT_EQ(find(t, 0, "cantilever").at("mode"), "linear");
   EXPECT_NEAR(num(accurate, "error"), std::abs(num(accurate, "value") / exact - 1), 1e-6);
   EXPECT_LT(num(accurate, "error"), 0.035);
   EXPECT_EQ(num(accurate, "vs_explicit"), 0.0) << "against velocity Verlet in the accurate mode, itself";

@@ -324,15 +324,17 @@ ElasticityDesc read_elasticity(const std::string& file, const json* j) {
   d.support = o.positive("support", "ratio of kernel support to spacing", d.support);
   if (d.support < 1.2 || d.support > 5.0)
     fail(file, o.at("support"), "expected a support between 1.2 and 5 spacings (a particle needs neighbours, and cost grows as its cube), found " + fmt(d.support));
-  // true (the default order), false (none), or the order by name
+  // the order by name, true (linear, Bonet-Lok) or false (none); absent: quadratic
   if (const json* c = o.get("correction"); c && c->is_string()) {
     d.correction_order = o.choice("correction", {"linear", "quadratic"}) + 1;
   } else if (c && !c->is_boolean()) {
     fail(file, o.at("correction"), "expected true, false, \"linear\" or \"quadratic\", found " + found(*c));
-  } else {
-    d.correction = o.boolean("correction", d.correction);
+  } else if (c) {
+    d.correction = o.boolean("correction", d.correction), d.correction_order = 1;
   }
-  d.second_order_quadrature = o.choice("quadrature", {"midpoint", "second_order"}, 0) == 1;
+  // absent: the second-order rule where the correction is quadratic (its fit gives the strain's gradient)
+  const bool quadratic = d.correction && d.correction_order == 2;
+  d.second_order_quadrature = o.choice("quadrature", {"midpoint", "second_order"}, quadratic ? 1 : 0) == 1;
   if (d.second_order_quadrature && !(d.correction && d.correction_order == 2))
     fail(file, o.at("quadrature"), "\"second_order\" needs \"correction\": \"quadratic\", whose quadratic fit gives the strain's gradient");
   d.kernel_sum_volumes = o.choice("volumes", {"lattice", "kernel_sum"}, 0) == 1;

@@ -76,7 +76,7 @@ Run run_scene(const BuiltScene& built, int threads, RunObserver& observer) {
 TradeoffRow row_of(const TradeoffCase& c, int index, const Run& r, const std::string& metric) {
   TradeoffRow row;
   row.index = index, row.problem = c.problem, row.metric = metric, row.integrator = c.integrator;
-  row.mode = c.accurate ? "accurate" : "default";
+  row.mode = c.accurate ? "accurate" : "linear";
   row.cfl = c.cfl, row.across = c.across, row.particles = r.particles, row.reference = c.reference;
   row.simulated_seconds = r.simulated, row.wall_seconds = r.wall;
   row.cost = r.simulated > 0 ? r.wall / r.simulated : kNaN;
@@ -105,7 +105,7 @@ Expected<BuiltScene> build_text(const std::string& text) {
 
 BeamCase beam_of(const TradeoffCase& c, double load, double damping, double duration, double ramp) {
   return {c.across, load, damping, duration, ramp, c.integrator, c.cfl,
-          c.accurate ? R"(, "correction": "quadratic", "quadrature": "second_order")" : ""};
+          c.accurate ? R"(, "correction": "quadratic", "quadrature": "second_order")" : R"(, "correction": "linear")"};
 }
 
 std::vector<double> tip_z(const BeamTipRecorder& tip) {
@@ -278,7 +278,7 @@ void plot(const std::vector<TradeoffRow>& rows, const std::string& path, Status&
   const std::map<std::string, std::array<std::uint8_t, 3>> colour = {
       {"velocity_verlet", {30, 90, 200}}, {"split", {220, 60, 40}}, {"symplectic_euler", {40, 150, 60}}, {"rk2", {140, 60, 160}},
       {"velocity_verlet accurate", {0, 170, 200}}, {"split accurate", {240, 150, 0}}};
-  auto curve = [](const TradeoffRow& r) { return r.mode == "default" ? r.integrator : r.integrator + " " + r.mode; };
+  auto curve = [](const TradeoffRow& r) { return r.mode == "linear" ? r.integrator : r.integrator + " " + r.mode; };
   std::vector<Image> panels;
   for (const std::string& m : metrics) {
     std::vector<ScatterSeries> series;

@@ -30,6 +30,7 @@ void BM_GridAndContact(benchmark::State& st) {
   const bool mask = st.range(1) != 0;
   const double dx = 0.004, height = dx * n / 100.0;  // a 10 x 10 column of n / 100 layers, top at z = 0
   const std::string text = R"({"format": "lapsph-scene", "version": 1, "simulation": {"gravity": [0, 0, 0]},
+    "elasticity": {"correction": "linear"},
     "materials": {"m": {"youngs_modulus": 1e4, "poisson_ratio": 0.45, "density": 1060}},
     "bodies": [{"name": "organ", "material": "m", "spacing": 0.004,
                 "shape": {"type": "box", "center": [0, 0, )" + std::to_string(-0.5 * height) + R"(], "size": [0.04, 0.04, )" +

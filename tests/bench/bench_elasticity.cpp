@@ -38,6 +38,7 @@ struct Cube {
 Cube cube(int nx, int ny, int nz) {
   const double dx = 0.005;
   const std::string text = R"({"format": "lapsph-scene", "version": 1,
+    "elasticity": {"correction": "linear"},
     "materials": {"liver": {"model": "organ_paper", "preset": "liver"}},
     "bodies": [{"name": "cube", "material": "liver", "spacing": 0.005,
       "shape": {"type": "box", "center": [0, 0, 0], "size": [)" + std::to_string(nx * dx) + ", " + std::to_string(ny * dx) + ", " +

@@ -99,7 +99,7 @@ void BM_LiverCube(benchmark::State& st) {
   const std::string text = R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"gravity": [0, 0, -9.81], "integrator": ")" + std::string(integrator_name(static_cast<int>(st.range(1)))) +
                            R"(", "cfl": )" + std::to_string(variant_cfl(static_cast<int>(st.range(1)))) + R"(},
-    "elasticity": {"damping": 5},
+    "elasticity": {"damping": 5, "correction": "linear"},  // the real-time mode, as the default scene
     "materials": {"liver": {"model": "organ_paper", "preset": "liver"}},
     "bodies": [{"name": "cube", "material": "liver", "spacing": 0.005,
                 "shape": {"type": "box", "center": [0, 0, 0], "size": [)" + std::to_string(side) + ", " + std::to_string(side) + ", " +

@@ -33,11 +33,13 @@ struct ElasticityDesc {
   bool enabled = true;
   KernelKind kernel = KernelKind::kSpiky;
   double support = 2.0;          // kernel support radius h in units of each body's spacing
-  bool correction = true;        // Bonet-Lok kernel-gradient correction
-  int correction_order = 1;      // 1: Bonet-Lok (linear fields exact); 2: quadratic fields exact too
+  // The defaults are the accurate mode (README "Accuracy, measured by the tests"); the real-time
+  // training scenes choose correction_order 1 and the midpoint rule.
+  bool correction = true;    // kernel-gradient correction
+  int correction_order = 2;  // 1: Bonet-Lok (linear fields exact); 2: quadratic fields exact too
   // Each particle's energy integrated over its cell with the strain's gradient (README Physics notes
   // 11), not at its centre alone: needs correction_order 2, whose quadratic fit gives that gradient
-  bool second_order_quadrature = false;
+  bool second_order_quadrature = true;
   bool kernel_sum_volumes = false;  // V = m / rho with rho = sum_j m_j W_ij (the paper) instead of dx^3
   StrainMeasure strain = StrainMeasure::kGreen;
   double hourglass = 0.0;        // zero-energy mode penalty (Ganzenmueller 2015), dimensionless
