@@ -238,3 +238,31 @@ TEST(BuildModel, AnInstrumentSpacingTooFineForMemoryIsRefusedByName) {
     EXPECT_TRUE(usual.ok()) << usual.error().what();
   }
 }
+
+// Jaws that grasp tissue in the accurate mode (the elasticity default) are warned of, naming the
+// instrument and the key that interactive scenes set; the linear correction, or an instrument without
+// jaws, gets no such warning.
+TEST(BuildModel, JawsInTheAccurateModeAreAWarning) {
+  auto scene_with = [](const std::string& jaw) {
+    return edit(kBeamScene, R"("probes":)", R"("instruments": [{"name": "t", "parts": [{"sphere": {"radius": 0.004}},
+        {"sphere": {"radius": 0.003, "center": [0, 0.004, 0.01]})" + jaw + R"(}],
+        "trocar": [0, 0, 0.2], "direction": [0, 0, -1], "keyframes": [{"time": 0, "insertion": 0.05}]}],
+      "probes":)");
+  };
+  auto warned = [](const Expected<BuiltScene>& m) {
+    for (const std::string& w : m->config.warnings)
+      if (w.find("its jaws grasp tissue in the accurate mode") != std::string::npos) return w;
+    return std::string();
+  };
+  auto accurate = build(scene_with(R"(, "jaw": "left")"));
+  ASSERT_TRUE(accurate.ok()) << accurate.error().what();
+  const std::string w = warned(accurate);
+  EXPECT_EQ(w.rfind("instruments[0]: ", 0), 0u) << w;
+  EXPECT_NE(w.find(R"("elasticity": {"correction": "linear"})"), std::string::npos) << w;
+  auto linear = build(edit(scene_with(R"(, "jaw": "left")"), R"("materials":)", R"("elasticity": {"correction": "linear"}, "materials":)"));
+  ASSERT_TRUE(linear.ok()) << linear.error().what();
+  EXPECT_EQ(warned(linear), "");
+  auto no_jaws = build(scene_with(""));
+  ASSERT_TRUE(no_jaws.ok()) << no_jaws.error().what();
+  EXPECT_EQ(warned(no_jaws), "");
+}

@@ -439,6 +439,19 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
     m.loads.push_back(std::move(load));
   }
 
+  // Jaws that grasp tissue in the accurate mode (the default): measured on the CT liver's grasp, its
+  // quadratic fit inverts a particle of the paper law under the jaws where the linear correction keeps
+  // them all, and it costs 2-4x a tick (README "Elasticity", "Two modes")
+  const ElasticityDesc& el = scene.elasticity;
+  if (el.enabled && el.correction && el.correction_order == 2)
+    for (const InstrumentDesc& t : scene.instruments)
+      if (std::any_of(t.parts.begin(), t.parts.end(), [](const InstrumentPartDesc& p) { return p.jaw != JawSide::kFixed; })) {
+        cfg.warnings.push_back(t.json_path + ": its jaws grasp tissue in the accurate mode (the elasticity default, the quadratic correction), "
+                               "which is less robust under closing jaws than the linear one and 2-4x the cost; interactive scenes "
+                               "set \"elasticity\": {\"correction\": \"linear\"}");
+        break;
+      }
+
   // probes: interpolated from the body's particles within the skinning kernel's support (spiky, h =
   // kProbeSupport spacings, as the display surface's default), so the point must lie in the body or
   // on its surface: within h of a particle
