@@ -27,7 +27,7 @@ std::string slab_scene(bool elastic, double rate) {
   char buf[4096];
   std::snprintf(buf, sizeof buf, R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 0.06, "haptic_rate": %g, "gravity": [0, 0, 0]},
-    "elasticity": {"enabled": %s, "damping": 5},
+    "elasticity": {"enabled": %s, "damping": 5, "correction": "linear"},
     "materials": {"tissue": {"model": "hookean", "youngs_modulus": 20000, "poisson_ratio": 0.4, "density": 1000}},
     "bodies": [{"name": "slab", "material": "tissue", "spacing": 0.002,
                 "shape": {"type": "box", "center": [0, 0, -0.005], "size": [0.04, 0.04, 0.01]}}],
@@ -326,7 +326,7 @@ TEST(Contact, OrgansThatOverlapAtRestKeepTheirRestDistance) {
   auto scene = [](double speed) {
     return R"({"format": "lapsph-scene", "version": 1,
       "simulation": {"duration": 0.1, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-      "elasticity": {"damping": 5},
+      "elasticity": {"damping": 5, "correction": "linear"},
       "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.4, "density": 1000}},
       "bodies": [{"name": "a", "material": "m", "spacing": 0.004, "shape": {"type": "box", "center": [-0.01, 0, 0], "size": [0.02, 0.012, 0.012]}},
                  {"name": "b", "material": "m", "spacing": 0.004, "velocity": [)" + std::to_string(-speed) + R"(, 0, 0],
@@ -376,7 +376,7 @@ TEST(Contact, CompliantOrganPairsCarryTheWeightAtAnySubstep) {
   auto settled = [](const std::string& stiffness, double max_substep) {
     Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
       "simulation": {"duration": 0.6, "haptic_rate": 1000, "gravity": [0, 0, -9.81], "max_substep": )" + std::to_string(max_substep) + R"(},
-      "elasticity": {"damping": 30},
+      "elasticity": {"damping": 30, "correction": "linear"},
       "contact": {"organ_stiffness": )" + stiffness + R"(},
       "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
       "bodies": [{"name": "a", "material": "m", "spacing": 0.004, "shape": {"type": "box", "center": [0, 0, -0.0075], "size": [0.012, 0.012, 0.012]}},

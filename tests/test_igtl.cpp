@@ -69,11 +69,12 @@ TEST(Igtl, ControlsFromAPoseInvertTheTrocarKinematics) {
 }
 
 // A 3 x 2 x 1.2 cm pad of 10 kPa tissue (4 mm spacing) and a 5 mm ball probe above it, for 10.2 s:
-// light enough to run the pressed pad twice as fast as real time on a loaded two-core machine.
+// light enough to run the pressed pad twice as fast as real time on a loaded two-core machine, in
+// the real-time mode that interactive scenes choose (the linear correction).
 std::string pad_scene() {
   return R"({"format": "lapsph-scene", "version": 1, "name": "live",
     "simulation": {"duration": 10.2, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": 10},
+    "elasticity": {"damping": 10, "correction": "linear"},
     "materials": {"tissue": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
     "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.004,
                 "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.03, 0.02, 0.012]}}],

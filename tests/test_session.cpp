@@ -162,7 +162,7 @@ TEST(Session, FixedRegionsReportTheForceThatHoldsTheBody) {
   for (const char* integrator : {"velocity_verlet", "split"}) {
     const fs::path dir = scene_file(std::string("reactions-") + integrator, std::string(R"({"format": "lapsph-scene", "version": 1,
       "simulation": {"duration": 1.0, "haptic_rate": 1000, "gravity": [0, 0, -9.81], "integrator": ")") + integrator + R"("},
-      "elasticity": {"damping": 30},
+      "elasticity": {"damping": 30, "correction": "linear"},
       "materials": {"m": {"youngs_modulus": 20000, "poisson_ratio": 0.45, "density": 1000}},
       "bodies": [{"name": "block", "material": "m", "spacing": 0.005, "shape": {"type": "box", "center": [0, 0, 0], "size": [0.03, 0.02, 0.02]}}],
       "fixed": [{"region": {"type": "box", "center": [0, 0, -0.0075], "size": [1, 1, 0.006]}}],

@@ -281,7 +281,7 @@ std::string press_scene(const std::string& integrator, double max_substep) {
   s << R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 0.3, "gravity": [0, 0, 0], "integrator": ")" << integrator << R"(", "max_substep": )" << max_substep
     << (integrator == "split" ? R"(, "cfl": 0.9)" : "") << R"(},
-    "elasticity": {"damping": 10},
+    "elasticity": {"damping": 10, "correction": "linear"},
     "materials": {"tissue": {"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000}},
     "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.002,
                 "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.03, 0.02, 0.012]}}],

@@ -115,7 +115,7 @@ std::string touch_scene(const std::string& keys, double duration = 0.45, const s
   std::ostringstream s;
   s << R"({"format": "lapsph-scene", "version": 1, "name": "touch",
     "simulation": {"duration": )" << duration << R"(, "gravity": [0, 0, 0]},
-    "elasticity": {"damping": 10},
+    "elasticity": {"damping": 10, "correction": "linear"},
     "materials": {"tissue": {"model": "hookean", "youngs_modulus": 50000, "poisson_ratio": 0.45, "density": 1000}},
     "bodies": [{"name": "pad", "material": "tissue", "spacing": 0.0025,
                 "shape": {"type": "box", "center": [0, 0, -0.006], "size": [0.03, 0.02, 0.012]}},
