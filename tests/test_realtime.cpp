@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -17,6 +18,7 @@
 
 #include "lapsph/app/haptics.h"
 #include "lapsph/app/loop.h"
+#include "lapsph/app/output.h"
 #include "lapsph/app/session.h"
 #include "test_scenes.h"
 
@@ -140,6 +142,65 @@ TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
   EXPECT_EQ(threaded.frame_ticks[0], 0);
   EXPECT_GT(threaded.frame_ticks[1], 10) << "the frames due while tick 0's was written were skipped";
   for (std::int64_t t : threaded.frame_ticks) EXPECT_EQ(t % 5, 0) << "a written frame is one that was due";
+}
+
+// A tick that is not a frame goes to the output thread without the particles when no observer
+// reads them every tick, as instruments.csv and reactions.csv do not: those files are the loop's
+// own, byte for byte, and an observer that does read the particles every tick still gets them.
+TEST(OutputThread, ATickGoesOverWithoutTheParticlesWhenNoObserverReadsThem) {
+  const BuiltScene built = build(edit(lapsph::test::kPressScene, "\"duration\": 0.15", "\"duration\": 0.04"));
+  const std::size_t n = built.model.rest_position.size();
+  struct Light final : RunObserver {
+    Status on_tick(const BuiltScene&, const State& s, const TickFindings&) override {
+      tick_particles.push_back(s.position.size() + s.velocity.size());
+      return Ok{};
+    }
+    Status on_frame(const BuiltScene&, const State& s, const TickFindings&) override {
+      frame_particles.push_back(s.position.size());
+      return Ok{};
+    }
+    bool reads_particles_every_tick() const override { return false; }
+    std::vector<std::size_t> tick_particles, frame_particles;
+  };
+  const fs::path dir = fs::temp_directory_path() / ("lapsph-light-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  ThreadPool pool(2);
+  auto run = [&](const std::string& name, bool on_thread, Light& light, RunObserver* also) {
+    fs::create_directories(dir / name);
+    auto instruments = InstrumentCsvWriter::open(built, (dir / name / "instruments.csv").string());
+    auto reactions = ReactionCsvWriter::open(built, (dir / name / "reactions.csv").string());
+    EXPECT_TRUE(instruments && reactions);
+    std::vector<RunObserver*> observers{instruments->get(), reactions->get(), &light};
+    if (also) observers.push_back(also);
+    State s = initial_state(built.model);
+    Scratch w = make_scratch(built.model);
+    CountingClock clock;
+    LoopOptions o{built.config.ticks_total, on_thread};
+    o.outputs_on_thread = on_thread;
+    return run_loop(built, s, w, pool, o, clock, observers);  // the writers close their files here
+  };
+  auto slurp = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  Light inline_light, light, light_beside;
+  Recorder reads;
+  const RunReport a = run("inline", false, inline_light, nullptr), b = run("thread", true, light, nullptr),
+                  c = run("beside", true, light_beside, &reads);
+  ASSERT_TRUE(a.completed && b.completed && c.completed) << a.failure << b.failure << c.failure;
+  EXPECT_EQ(b.final_hash, a.final_hash);
+  const std::string rows = slurp(dir / "inline" / "instruments.csv");
+  EXPECT_GT(std::count(rows.begin(), rows.end(), '\n'), 40);
+  EXPECT_EQ(slurp(dir / "thread" / "instruments.csv"), rows) << "the instruments' rows are the loop's";
+  EXPECT_EQ(slurp(dir / "thread" / "reactions.csv"), slurp(dir / "inline" / "reactions.csv"));
+  ASSERT_EQ(light.tick_particles.size(), 40u);
+  for (std::size_t k : inline_light.tick_particles) EXPECT_EQ(k, 2 * n);
+  for (std::size_t k : light.tick_particles) EXPECT_EQ(k, 0u) << "no observer reads a tick's particles: they stay behind";
+  ASSERT_FALSE(light.frame_particles.empty());
+  for (std::size_t k : light.frame_particles) EXPECT_EQ(k, n) << "a frame's snapshot is the whole State";
+  for (std::size_t k : light_beside.tick_particles) EXPECT_EQ(k, 2 * n) << "an observer beside it reads them";
+  EXPECT_EQ(reads.ticks.size(), 40u);
+  fs::remove_all(dir);
 }
 
 // An observer's error on the output thread stops the run, and the loop reports it.

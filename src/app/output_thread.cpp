@@ -13,6 +13,7 @@ namespace lapsph {
 
 OutputThread::OutputThread(const BuiltScene& scene, std::vector<RunObserver*> observers, std::size_t queue)
     : scene_(scene), observers_(std::move(observers)), queue_(std::max<std::size_t>(queue, 2)) {
+  particles_every_tick_ = std::any_of(observers_.begin(), observers_.end(), [](const RunObserver* o) { return o->reads_particles_every_tick(); });
   thread_ = std::thread([this] { run(); });
 }
 
@@ -37,7 +38,17 @@ Status OutputThread::post(const State& state, const TickFindings& found, bool fr
   // the slot is the producer's until it is counted: copying needs no lock (copy-assignment reuses
   // the vectors' storage, so a steady run allocates nothing here)
   Snapshot& s = queue_[slot];
-  s.state = state;
+  if (frame || particles_every_tick_) {
+    s.state = state;
+  } else {  // no observer reads this tick's particles: all but them (clear keeps the storage for the next frame)
+    static_assert(sizeof(State) == sizeof(std::int64_t) + 6 * sizeof(std::vector<Vec3>), "a new State field: copy it here too");
+    s.state.tick = state.tick;
+    s.state.position.clear(), s.state.velocity.clear();
+    s.state.tools = state.tools;
+    s.state.grasped = state.grasped;
+    s.state.tool_contact = state.tool_contact;
+    s.state.tool_contact_normal = state.tool_contact_normal;
+  }
   s.frame = frame;
   s.has_grid = frame && found.contact_grid;
   if (frame) s.contact_points.assign(found.contact_points.begin(), found.contact_points.end());
@@ -47,13 +58,18 @@ Status OutputThread::post(const State& state, const TickFindings& found, bool fr
   s.force_probes.assign(found.force_probes.begin(), found.force_probes.end());
   if (scene_.config.task && scene_.config.task->desc.damage.enabled) s.deformation.assign(found.deformation.begin(), found.deformation.end());
   if (s.has_grid) s.grid = *found.contact_grid;
+  bool wake = false;
   {
     std::lock_guard lock(mutex_);
     if (frame) frame_pending_ = true;
     head_ = (head_ + 1) % queue_.size();
     ++count_;
+    // the thread is woken for a frame, or when half the queue waits, not for every tick: a wake-up
+    // a tick would take the core from the tick's own worker a thousand times a second. A busy
+    // thread drains the queue before it sleeps, so the ticks' rows are written at least every frame.
+    wake = frame || count_ >= queue_.size() / 2;
   }
-  work_.notify_one();
+  if (wake) work_.notify_one();
   return Ok{};
 }
 

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <memory>
 #include <string_view>
@@ -168,6 +169,10 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
   std::unique_ptr<FrameWriter> frames;
   std::vector<std::string> render_warnings;
   if (config.stage_built("renderer")) {
+    // in real time llvmpipe rasterizes on the output thread alone, below the tick's priority: its
+    // own rasterizer threads (one per core) would take the cores from the tick. A user's
+    // LP_NUM_THREADS stands.
+    if (options.realtime || live) ::setenv("LP_NUM_THREADS", "0", 0);
     auto r = Renderer::create(scene, config.render, default_shader_dir());
     if (!r) {
       render_warnings.push_back("rendering is off: " + r.error().what());

@@ -40,6 +40,11 @@ class RunObserver {
   // The calling thread makes no more calls: free what is bound to it (an OpenGL context), so that
   // another thread can make them (the output thread in real time, include/lapsph/app/output_thread.h).
   virtual void release_thread() {}
+  // Whether on_tick reads the particles (State::position, velocity). An observer whose on_tick reads
+  // only the tick, the instruments, the grasps and `found` says false: in real time the output
+  // thread's snapshot of a tick that is not a frame then leaves the particle arrays out (empty), so
+  // handing the tick over copies a few hundred bytes instead of the whole State.
+  virtual bool reads_particles_every_tick() const { return true; }
 };
 
 struct PacingReport {

@@ -53,6 +53,7 @@ class ReactionCsvWriter final : public RunObserver {
   static Expected<std::unique_ptr<ReactionCsvWriter>> open(const BuiltScene& scene, const std::string& path);
   Status on_tick(const BuiltScene& scene, const State& state, const TickFindings& found) override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;  // writes the tick-0 row
+  bool reads_particles_every_tick() const override { return false; }  // the reactions come in `found`
   const std::vector<ReactionStats>& stats() const { return stats_; }
   const std::vector<ReactionStats>& probe_stats() const { return probe_stats_; }
 
@@ -70,6 +71,7 @@ class VtkSeriesWriter final : public RunObserver {
   VtkSeriesWriter(std::string dir, std::string stem, bool surfaces = false)
       : dir_(std::move(dir)), stem_(std::move(stem)), surfaces_(surfaces) {}
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;
+  bool reads_particles_every_tick() const override { return false; }  // frames only
   Status finish();  // writes the .pvd collection for the frames written so far
   const std::vector<std::string>& files() const { return files_; }
 
@@ -100,6 +102,7 @@ class FrameWriter final : public RunObserver {
   ~FrameWriter() override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;
   void release_thread() override { renderer_.release_thread(); }
+  bool reads_particles_every_tick() const override { return false; }  // frames only
   // Closes the video and writes frames.csv: each frame's tick and the camera that drew it (eye,
   // forward, up, vertical field of view), so that a point of the scene can be found in a frame.
   Status finish();
@@ -148,6 +151,7 @@ class InstrumentCsvWriter final : public RunObserver {
   static Expected<std::unique_ptr<InstrumentCsvWriter>> open(const BuiltScene& scene, const std::string& path);
   Status on_tick(const BuiltScene& scene, const State& state, const TickFindings&) override;
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;  // writes the tick-0 rows
+  bool reads_particles_every_tick() const override { return false; }  // the instruments and grasps only
   const std::vector<InstrumentStats>& stats() const { return stats_; }
 
  private:

@@ -1,7 +1,9 @@
 // The run's outputs on their own thread (real time): the loop hands over a snapshot of the State
 // after each tick and goes on; a second thread calls the observers with it, in tick order. Writing
-// files and rendering then cost the tick only the copy. The snapshot is the whole State, so what
-// the observers write is what they would write in the loop (the same bits).
+// files and rendering then cost the tick only the copy. A frame's snapshot is the whole State, and
+// so is every tick's when an observer reads the particles every tick; otherwise a tick's snapshot
+// is the State without its particle arrays (RunObserver::reads_particles_every_tick). Either way
+// the observers read what they would read in the loop, so they write the same bits.
 #pragma once
 
 #include <condition_variable>
@@ -56,6 +58,7 @@ class OutputThread {
 
   const BuiltScene& scene_;
   std::vector<RunObserver*> observers_;
+  bool particles_every_tick_ = true;   // an observer reads the particles in on_tick
   std::vector<Snapshot> queue_;        // a ring: [tail_, tail_ + count_) waits or is being written
   std::size_t head_ = 0, tail_ = 0, count_ = 0;
   bool frame_pending_ = false;         // a frame is queued or being written
