@@ -38,7 +38,9 @@ BuiltScene build(const std::string& text) {
   return std::move(*built);
 }
 
-// Records what it is called with, and on which thread. The first frame can be held until `first_frame_gate` returns true (or 60 s pass: never a hang).
+// Records what it is called with, and on which thread. Frame number `gated_frame` (0 the first)
+// can be held until `frame_gate` returns true (or 60 s pass: never a hang); `at_frame`, when set, is
+// read as each frame is written.
 class Recorder final : public RunObserver {
  public:
   Status on_tick(const BuiltScene&, const State& s, const TickFindings&) override {
@@ -46,9 +48,10 @@ class Recorder final : public RunObserver {
     return Ok{};
   }
   Status on_frame(const BuiltScene&, const State& s, const TickFindings&) override {
-    if (first_frame_gate && frame_ticks.empty()) {
+    if (at_frame) at_frames.push_back(at_frame());
+    if (frame_gate && frame_ticks.size() == gated_frame) {
       const auto give_up = std::chrono::steady_clock::now() + 60s;
-      while (!(gate_opened = first_frame_gate()) && std::chrono::steady_clock::now() < give_up)
+      while (!(gate_opened = frame_gate()) && std::chrono::steady_clock::now() < give_up)
         std::this_thread::sleep_for(1ms);
     }
     frame_ticks.push_back(s.tick), threads.push_back(std::this_thread::get_id());
@@ -59,8 +62,11 @@ class Recorder final : public RunObserver {
   std::vector<Vec3> tip;
   std::vector<std::thread::id> threads;
   int releases = 0;
-  std::function<bool()> first_frame_gate;
+  std::function<bool()> frame_gate;
+  std::size_t gated_frame = 0;
   bool gate_opened = false;
+  std::function<std::int64_t()> at_frame;
+  std::vector<std::int64_t> at_frames;
 };
 
 // A clock for real-time runs that never waits: sleeping moves its time forward. It counts the
@@ -105,7 +111,9 @@ class RecordingDevice final : public HapticDevice {
 }  // namespace
 
 // The outputs on their own thread see every tick in order and the same states as in the loop; a
-// frame that is still being written when the next is due is skipped, and the simulation does not wait.
+// frame that is still being written when the next is due is skipped, and the simulation does not
+// wait. The run's clock starts once tick 0's outputs are written (the renderer's set-up is not late
+// ticks).
 TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
   // frames every 5 ticks; the beam's load is a step that it has not settled from by 0.1 s
   const BuiltScene built = build(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.08"));
@@ -120,9 +128,11 @@ TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
   SteadyClock steady;
   CountingClock counting;
   Recorder inline_rec, threaded;
-  // tick 0's frame is still being written when the loop has posted tick 10's: the frames of ticks
-  // 5 and 10 fell due meanwhile and are skipped, however fast or slow this machine is
-  threaded.first_frame_gate = [&] { return counting.readings.load() >= 1 + 10; };
+  // tick 5's frame is still being written when the loop has posted tick 15's: the frames of ticks
+  // 10 and 15 fell due meanwhile and are skipped, however fast or slow this machine is
+  threaded.gated_frame = 1;
+  threaded.frame_gate = [&] { return counting.readings.load() >= 1 + 15; };
+  threaded.at_frame = [&] { return counting.readings.load(); };
   const RunReport a = run(inline_rec, false, steady), b = run(threaded, true, counting);
   ASSERT_TRUE(a.completed && b.completed) << a.failure << b.failure;
   EXPECT_TRUE(threaded.gate_opened) << "the loop went on while the output thread was busy";
@@ -138,9 +148,11 @@ TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
   EXPECT_GE(b.pacing.frames_dropped, 2);
   EXPECT_EQ(b.frames + b.pacing.frames_dropped, 17);
   EXPECT_EQ(static_cast<std::int64_t>(threaded.frame_ticks.size()), b.frames);
-  ASSERT_GE(threaded.frame_ticks.size(), 2u);
+  ASSERT_GE(threaded.frame_ticks.size(), 3u);
   EXPECT_EQ(threaded.frame_ticks[0], 0);
-  EXPECT_GT(threaded.frame_ticks[1], 10) << "the frames due while tick 0's was written were skipped";
+  EXPECT_EQ(threaded.at_frames[0], 0) << "tick 0's frame was written before the loop read its clock";
+  EXPECT_EQ(threaded.frame_ticks[1], 5);
+  EXPECT_GT(threaded.frame_ticks[2], 15) << "the frames due while tick 5's was written were skipped";
   for (std::int64_t t : threaded.frame_ticks) EXPECT_EQ(t % 5, 0) << "a written frame is one that was due";
 }
 

@@ -51,7 +51,6 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
   r.pacing.realtime = options.realtime;
   r.pacing.target_tick_rate = 1.0 / model.tick_dt;
   r.pacing.target_frame_rate = 1.0 / (model.tick_dt * static_cast<double>(config.ticks_per_frame));
-  const double t_start = clock.now();
   const std::int64_t first_tick = state.tick;
 
   // in real time the outputs run on their own thread; the loop's thread may hold what a writer
@@ -103,6 +102,11 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
     if (Status st = output(true); !st) r.failure = st.error().what();
     else ++r.frames;
   }
+  // in real time the clock starts once the first outputs are written: their set-up (the renderer
+  // compiling its shaders, tens of milliseconds on llvmpipe) is not counted as ticks gone late
+  if (options.realtime && output_thread && r.failure.empty())
+    if (Status st = output_thread->drain(); !st) r.failure = st.error().what();
+  const double t_start = clock.now();
   for (std::int64_t k = 0; k < options.ticks && r.failure.empty(); ++k) {
     Controls controls = scripted_controls(model, state_time(model, state));
     if (!model.instruments.empty() && !device.read(model, state.tick, controls.tool_end)) {

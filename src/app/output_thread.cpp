@@ -104,6 +104,14 @@ void OutputThread::run() {
   for (RunObserver* o : observers_) o->release_thread();
 }
 
+Status OutputThread::drain() {
+  work_.notify_one();  // a tick's snapshot may wait unannounced (see post)
+  std::unique_lock lock(mutex_);
+  space_.wait(lock, [this] { return count_ == 0 || error_; });
+  if (error_) return *error_;
+  return Ok{};
+}
+
 Status OutputThread::finish() {
   {
     std::lock_guard lock(mutex_);

@@ -33,6 +33,9 @@ class OutputThread {
   // Waits while the queue is full. Returns the first error an observer gave, which stops the run.
   Status post(const State& state, const TickFindings& found, bool frame);
 
+  // Waits until every queued output is written; the thread goes on. Returns the first observer error.
+  Status drain();
+
   // Waits until every queued output is written and stops the thread (the observers release it).
   // Returns the first observer error.
   Status finish();
