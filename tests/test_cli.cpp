@@ -421,8 +421,8 @@ TEST(Cli, AnEmptyOrRootOutputFolderIsRefused) {
 // that sized a buffer from the header would die of it (std::bad_alloc is an internal error, exit
 // 1). The claims: NIfTI 32767^3 voxels, NIfTI 1000^3 in a 362-byte file, NRRD and MetaImage sizes
 // of 2^32 x 2^32, a NRRD whose data file is /dev/zero, a binary STL of 2^31 triangles in 84
-// bytes, and a DICOM slice of 65535 x 65535 pixels (decoded by GDCM in a child, which inherits
-// the limit). The seconds each refusal took are printed, not asserted (the machines are shared).
+// bytes, a DICOM slice of 65535 x 65535 pixels (decoded by GDCM in a child, which inherits
+// the limit), and one whose pixel data's fragment claims 3.75 GB. The seconds each refusal took are printed, not asserted (the machines are shared).
 // Not under AddressSanitizer, whose shadow memory needs terabytes of address space.
 #if defined(__SANITIZE_ADDRESS__)
 #define LAPSPH_TEST_ASAN 1
@@ -482,6 +482,13 @@ TEST(Cli, LyingHeadersAreRefusedInASmallAddressSpace) {
     }
     fs::create_directories(dir / "dicom");
     std::ofstream(dir / "dicom" / "slice.dcm", std::ios::binary) << slice;
+    // the same slice's first JPEG 2000 fragment claiming 3.75 GB (GDCM would allocate and zero it)
+    std::string fragment = slurp_bytes(fs::directory_iterator(slices)->path());
+    const std::size_t at = fragment.find(std::string("\xe0\x7f\x10\x00OB\x00\x00\xff\xff\xff\xff", 12));
+    ASSERT_NE(at, std::string::npos);
+    put(fragment, at + 24, std::uint32_t{0xf0000000u});
+    fs::create_directories(dir / "dicom_fragment");
+    std::ofstream(dir / "dicom_fragment" / "slice.dcm", std::ios::binary) << fragment;
   }
   struct Case { std::string file, args, field; };
   const Case cases[] = {{"huge.nii", " --label 1 --particles 100", "dim"},
@@ -490,7 +497,8 @@ TEST(Cli, LyingHeadersAreRefusedInASmallAddressSpace) {
                         {"zero.nhdr", " --label 1 --particles 100", "data file"},
                         {"sizes.mhd", " --label 1 --particles 100", "DimSize"},
                         {"huge.stl", " --particles 100", "triangle count"},
-                        {"dicom", " --label 1 --particles 100", "Rows/Columns"}};
+                        {"dicom", " --label 1 --particles 100", "Rows/Columns"},
+                        {"dicom_fragment", " --label 1 --particles 100", "(7FE0,0010)"}};
   for (const Case& c : cases) {
     const auto t0 = std::chrono::steady_clock::now();
     const Result r = under_limit(limit, "prepare " + (dir / c.file).string() + c.args + out);

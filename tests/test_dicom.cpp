@@ -8,6 +8,7 @@
 
 #include <Eigen/LU>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -283,6 +284,19 @@ TEST(Dicom, DamagedSlicesAreRefusedByName) {
       {"cut", [](std::string& b) { b.resize(132); }, "", "cut off after the DICOM preamble"},
       {"cut_meta", [](std::string& b) { b.resize(180); }, "", "cut off inside its file meta information"},
       {"zeroed", [](std::string& b) { b.assign(b.size(), '\0'); }, "", "not a readable DICOM file"},
+      // a JPEG 2000 fragment that claims 3.75 GB: GDCM would allocate and zero-fill that much
+      {"fragment", [](std::string& b) {
+         const std::size_t at = b.find(std::string("\xe0\x7f\x10\x00OB\x00\x00\xff\xff\xff\xff", 12));
+         ASSERT_NE(at, std::string::npos);
+         const std::uint32_t claim = 0xf0000000u;
+         std::memcpy(b.data() + at + 24, &claim, 4);  // past the empty offset table's item: the first fragment's length
+       }, "(7FE0,0010)", "a fragment of the pixel data at byte 4844 claims 4026531840 bytes, but only"},
+      // two bytes that are no VR: read as implicit VR, as GDCM reads them, their length is 2.8 GB
+      {"not_a_vr", [](std::string& b) {
+         const std::size_t at = b.find(std::string("\x28\x00\x55\x10LO", 6));  // WindowCenterWidthExplanation
+         ASSERT_NE(at, std::string::npos);
+         b.replace(at + 4, 4, std::string("\x3a\xa3\x5f\xa5", 4));
+       }, "(0028,1055)", "claims 2774508346 bytes, but only"},
   };
   for (const Case& c : cases) {
     const fs::path dir = series_with_slice_one("damaged_" + c.name, c.edit);
@@ -292,7 +306,7 @@ TEST(Dicom, DamagedSlicesAreRefusedByName) {
     EXPECT_NE(v.error().file.find(slice), std::string::npos) << c.name << ": names the slice: " << v.error().what();
     EXPECT_EQ(v.error().path, c.field) << c.name << ": " << v.error().what();
     EXPECT_NE(v.error().message.find(c.reason), std::string::npos) << c.name << ": " << v.error().what();
-    if (c.field.empty()) {  // a slice cut off: the message says how to go on without it
+    if (c.field.empty() || c.field.front() == '(') {  // a slice cut off: the message says how to go on without it
       EXPECT_NE(v.error().message.find("\"allow_gaps\": true"), std::string::npos) << c.name << ": " << v.error().what();
     }
     fs::remove_all(dir);

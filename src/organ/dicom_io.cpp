@@ -339,6 +339,161 @@ std::string cut_part10_framing(const std::string& path) {
   return {};
 }
 
+// A data element whose length runs past the end of its file or of the item around it. GDCM sizes
+// an element's buffer from the length it claims and zero-fills it before it reads the bytes: a
+// 16 KB slice that claims 3.6 GB took 5 s and 2 GB before the decoder's time limit stopped it. So
+// every element of a Part 10 file is walked here, in lapsph's own process, and one that claims
+// more than the file holds is refused by its tag. Sequences and their items are walked into; the
+// fragments of encapsulated (compressed) pixel data are checked one by one. Empty when every length
+// fits, or when the file is not Part 10, is deflated or big endian (left to GDCM, whose process
+// is bounded by its time limit).
+struct LengthCheck {
+  std::string what;   // "" or why a length does not fit
+  std::string tag;    // "(gggg,eeee)" of that element
+};
+class DicomLengthWalker {
+ public:
+  DicomLengthWalker(std::ifstream& in, std::uint64_t size) : in_(in), size_(size) {}
+  LengthCheck check() {
+    std::uint8_t head[4];
+    if (!at(128, head, 4) || std::memcmp(head, "DICM", 4) != 0) return {};
+    // the file meta group: explicit VR little endian, its transfer syntax names the rest's
+    std::uint64_t pos = 132;
+    std::string syntax;
+    for (int k = 0; k < 256; ++k) {
+      std::uint8_t e[12];
+      if (!at(pos, e, 8) || (e[0] | e[1] << 8) != 0x0002) break;
+      std::uint64_t length = 0, header = 0;
+      if (!explicit_header(pos, e, length, header) || length == kUndefined) return {};
+      if (pos + header + length > size_) return past_end(tag_text(e), "the data element", pos, header, length, size_);
+      if ((e[2] | e[3] << 8) == 0x0010 && length < 128) {
+        syntax.resize(length);
+        if (!at(pos + header, syntax.data(), length)) return {};
+        while (!syntax.empty() && (syntax.back() == '\0' || syntax.back() == ' ')) syntax.pop_back();
+      }
+      pos += header + length;
+    }
+    if (syntax == "1.2.840.10008.1.2.1.99" || syntax == "1.2.840.10008.1.2.2") return {};  // deflated, big endian
+    explicit_ = syntax != "1.2.840.10008.1.2";
+    walk(pos, size_, 0, false);
+    return found_;
+  }
+
+ private:
+  static constexpr std::uint64_t kUndefined = 0xffffffffu;
+  static constexpr int kMaxDepth = 16;
+  static constexpr std::int64_t kMaxElements = 1 << 20;  // past this the walk gives up (a file GDCM may judge)
+
+  bool at(std::uint64_t pos, void* out, std::uint64_t n) {
+    if (pos + n > size_) return false;
+    in_.clear();
+    in_.seekg(static_cast<std::streamoff>(pos));
+    return static_cast<bool>(in_.read(static_cast<char*>(out), static_cast<std::streamsize>(n)));
+  }
+  static std::string tag_text(const std::uint8_t* e) {
+    char buf[16];
+    std::snprintf(buf, sizeof buf, "(%04X,%04X)", static_cast<unsigned>(e[0] | e[1] << 8), static_cast<unsigned>(e[2] | e[3] << 8));
+    return buf;
+  }
+  LengthCheck past_end(const std::string& tag, const char* what, std::uint64_t pos, std::uint64_t header, std::uint64_t length, std::uint64_t end) {
+    return {std::string(what) + " at byte " + std::to_string(pos) + " claims " + std::to_string(length) + " bytes, but only " +
+                std::to_string(end > pos + header ? end - pos - header : 0) + (end == size_ ? " are left in the file" : " are left in its item"),
+            tag};
+  }
+  // explicit VR: 2-byte length, or 2 reserved bytes and a 4-byte length for the long VRs. Where the
+  // two bytes are not a VR, GDCM reads the element as implicit VR (a 4-byte length), and so does this.
+  bool explicit_header(std::uint64_t pos, std::uint8_t* e, std::uint64_t& length, std::uint64_t& header) {
+    if (!std::isupper(e[4]) || !std::isupper(e[5])) {
+      length = e[4] | e[5] << 8 | e[6] << 16 | static_cast<std::uint64_t>(e[7]) << 24, header = 8;
+      return true;
+    }
+    static const char* const kLong[] = {"OB", "OD", "OF", "OL", "OV", "OW", "SQ", "SV", "UC", "UN", "UR", "UT", "UV"};
+    const bool long_vr = std::any_of(std::begin(kLong), std::end(kLong), [&](const char* v) { return e[4] == v[0] && e[5] == v[1]; });
+    if (!long_vr) {
+      length = e[6] | e[7] << 8, header = 8;
+      return true;
+    }
+    if (!at(pos + 8, e + 8, 4)) return false;
+    length = e[8] | e[9] << 8 | e[10] << 16 | static_cast<std::uint64_t>(e[11]) << 24, header = 12;
+    return true;
+  }
+  // the elements in [pos, end), or up to the item delimiter when `until_delimiter`; returns where it stopped
+  std::uint64_t walk(std::uint64_t pos, std::uint64_t end, int depth, bool until_delimiter) {
+    while (found_.what.empty() && pos + 8 <= end && ++elements_ < kMaxElements) {
+      std::uint8_t e[12];
+      if (!at(pos, e, 8)) return end;
+      const unsigned group = e[0] | e[1] << 8, element = e[2] | e[3] << 8;
+      if (group == 0xfffe) {  // a delimiter: the item (or, misplaced, the sequence) ends here
+        if (until_delimiter) return pos + 8;
+        return end;  // misplaced: left to GDCM
+      }
+      std::uint64_t length = 0, header = 8;
+      bool sequence = false;
+      if (explicit_) {
+        if (!explicit_header(pos, e, length, header)) return end;
+        sequence = header == 12 && e[4] == 'S' && e[5] == 'Q';
+      } else {
+        length = e[4] | e[5] << 8 | e[6] << 16 | static_cast<std::uint64_t>(e[7]) << 24;
+      }
+      const std::uint64_t body = pos + header;
+      if (length == kUndefined) {
+        const bool pixels = group == 0x7fe0 && element == 0x0010;
+        if (depth >= kMaxDepth) return end;
+        pos = items(body, end, depth, pixels, tag_text(e));
+        if (pos == kUndefined) return end;
+        continue;
+      }
+      if (body + length > end) {
+        found_ = past_end(tag_text(e), "the data element", pos, header, length, end);
+        return end;
+      }
+      if (sequence && depth < kMaxDepth) items(body, body + length, depth, false, tag_text(e));
+      pos = body + length;
+    }
+    return pos;
+  }
+  // a sequence's items (or the pixel data's fragments) from pos, to `end` or the sequence
+  // delimiter; returns the position after it, or kUndefined to stop. A length that does not fit
+  // is named by the element the items are in.
+  std::uint64_t items(std::uint64_t pos, std::uint64_t end, int depth, bool fragments, const std::string& parent) {
+    while (found_.what.empty() && pos + 8 <= end && ++elements_ < kMaxElements) {
+      std::uint8_t e[8];
+      if (!at(pos, e, 8)) return kUndefined;
+      const unsigned group = e[0] | e[1] << 8, element = e[2] | e[3] << 8;
+      const std::uint64_t length = e[4] | e[5] << 8 | e[6] << 16 | static_cast<std::uint64_t>(e[7]) << 24;
+      if (group != 0xfffe) return kUndefined;  // not an item: left to GDCM
+      if (element == 0xe0dd) return pos + 8;     // the sequence delimiter
+      if (element != 0xe000) return kUndefined;
+      if (length == kUndefined) {
+        if (fragments) return kUndefined;
+        pos = walk(pos + 8, end, depth + 1, true);
+        continue;
+      }
+      if (pos + 8 + length > end) {
+        found_ = past_end(parent, fragments ? "a fragment of the pixel data" : "an item of the sequence", pos, 8, length, end);
+        return kUndefined;
+      }
+      if (!fragments) walk(pos + 8, pos + 8 + length, depth + 1, false);
+      pos += 8 + length;
+    }
+    return pos;
+  }
+
+  std::ifstream& in_;
+  std::uint64_t size_;
+  bool explicit_ = true;
+  std::int64_t elements_ = 0;
+  LengthCheck found_;
+};
+
+LengthCheck element_past_end(const std::string& path) {
+  std::error_code ec;
+  const std::uint64_t size = std::filesystem::file_size(path, ec);
+  std::ifstream in(path, std::ios::binary);
+  if (ec || !in) return {};
+  return DicomLengthWalker(in, size).check();
+}
+
 }  // namespace
 
 Expected<Volume> read_dicom_series(const std::string& folder, const std::string& series_uid, bool allow_gaps) {
@@ -349,8 +504,12 @@ Expected<Volume> read_dicom_series(const std::string& folder, const std::string&
     std::error_code e;
     if (!entry.is_regular_file(e)) continue;
     bytes += entry.file_size(e);
+    static const std::string kGapAdvice =
+        ": a damaged slice would leave a gap in the series; replace it, or take it out of the folder and set \"allow_gaps\": true in the volume (lapsph prepare --allow-gaps) to fill its place by interpolation";
     if (const std::string cut = cut_part10_framing(entry.path().string()); !cut.empty())
-      return bad_input(entry.path().string(), "", cut + ": a damaged slice would leave a gap in the series; replace it, or take it out of the folder and set \"allow_gaps\": true in the volume (lapsph prepare --allow-gaps) to fill its place by interpolation");
+      return bad_input(entry.path().string(), "", cut + kGapAdvice);
+    if (const LengthCheck past = element_past_end(entry.path().string()); !past.what.empty())
+      return bad_input(entry.path().string(), past.tag, past.what + kGapAdvice);
   }
   Decoded sent = run_isolated(folder, "GDCM", decode_time_limit(bytes), [&]() -> Decoded {
     auto volume = decode_dicom_series(folder, series_uid, allow_gaps);
