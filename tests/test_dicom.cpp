@@ -297,6 +297,13 @@ TEST(Dicom, DamagedSlicesAreRefusedByName) {
          ASSERT_NE(at, std::string::npos);
          b.replace(at + 4, 4, std::string("\x3a\xa3\x5f\xa5", 4));
        }, "(0028,1055)", "claims 2774508346 bytes, but only"},
+      // the same in a bare data set (no preamble, as GDCM also reads): 5.6 s and 1.8 GB before
+      {"bare_not_a_vr", [](std::string& b) {
+         b.erase(0, 132);
+         const std::size_t at = b.find(std::string("\x28\x00\x55\x10LO", 6));
+         ASSERT_NE(at, std::string::npos);
+         b.replace(at + 4, 4, std::string("\x3a\xa3\x5f\xa5", 4));
+       }, "(0028,1055)", "claims 2774508346 bytes, but only"},
   };
   for (const Case& c : cases) {
     const fs::path dir = series_with_slice_one("damaged_" + c.name, c.edit);
@@ -311,6 +318,10 @@ TEST(Dicom, DamagedSlicesAreRefusedByName) {
     }
     fs::remove_all(dir);
   }
+  // a slice without its preamble is a bare data set, which GDCM reads, and so is the series
+  const fs::path bare = series_with_slice_one("bare", [](std::string& b) { b.erase(0, 132); });
+  EXPECT_TRUE(read_volume(bare.string())) << "a bare data set is a slice";
+  fs::remove_all(bare);
   // files that are not slices may sit beside them
   const fs::path notes = series_with_slice_one("notes", [](std::string&) {});
   std::ofstream(notes / "README.txt") << "exported by hand";

@@ -24,6 +24,7 @@ for h in "${harnesses[@]}"; do
   corpus=build-asan/fuzz/corpus/$h
   mkdir -p "$corpus"
   log=build-asan/fuzz/$h.log
+  before=$(find build-asan/fuzz/found -maxdepth 1 -name "$h-*" | wc -l)
   set +e
   # decoders in their own process (src/organ/isolate.cpp) get 2 s, so an input that makes one loop is
   # refused quickly; the fuzzer's own limit for an input, 20 s, is for hangs in lapsph itself
@@ -35,7 +36,13 @@ for h in "${harnesses[@]}"; do
   runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || echo 0)
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || echo 0)
   size=$(find "$corpus" -type f | wc -l)
-  if [ $rc -eq 0 ]; then result=clean; else result="FOUND (exit $rc): see $log"; failed=1; fi
+  # a decoder's child process (src/organ/isolate.cpp) that dies of libFuzzer's malloc limit writes its
+  # input to found/ while the harness goes on: lapsph survived it, but the file cost the child more
+  # memory than any input may
+  after=$(find build-asan/fuzz/found -maxdepth 1 -name "$h-*" | wc -l)
+  if [ $rc -ne 0 ]; then result="FOUND (exit $rc): see $log"; failed=1
+  elif [ "$after" -gt "$before" ]; then result="FOUND ($((after - before)) in a decoder's child, build-asan/fuzz/found/$h-*)"; failed=1
+  else result=clean; fi
   printf '%-12s %10s %8s %8s  %s\n' "$h" "${runs:-0}" "${rate:-0}" "$size" "$result"
   [ $rc -eq 0 ] || grep -m1 -A12 "ERROR: \|==ERROR\|runtime error\|deadly signal\|timeout" "$log" >&2 || true
 done

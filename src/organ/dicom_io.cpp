@@ -345,8 +345,9 @@ std::string cut_part10_framing(const std::string& path) {
 // every element of a Part 10 file is walked here, in lapsph's own process, and one that claims
 // more than the file holds is refused by its tag. Sequences and their items are walked into; the
 // fragments of encapsulated (compressed) pixel data are checked one by one. Empty when every length
-// fits, or when the file is not Part 10, is deflated or big endian (left to GDCM, whose process
-// is bounded by its time limit).
+// fits, or when the file is deflated or big endian (left to GDCM, whose process is bounded by its
+// time limit). A file without the Part 10 preamble is walked as a bare data set from its first byte,
+// as GDCM reads it (a file beside the slices that is not one, a note, is not walked).
 struct LengthCheck {
   std::string what;   // "" or why a length does not fit
   std::string tag;    // "(gggg,eeee)" of that element
@@ -356,7 +357,10 @@ class DicomLengthWalker {
   DicomLengthWalker(std::ifstream& in, std::uint64_t size) : in_(in), size_(size) {}
   LengthCheck check() {
     std::uint8_t head[4];
-    if (!at(128, head, 4) || std::memcmp(head, "DICM", 4) != 0) return {};
+    if (!at(128, head, 4) || std::memcmp(head, "DICM", 4) != 0) {  // a bare data set, as GDCM reads one too
+      walk(0, size_, 0, false);
+      return found_;
+    }
     // the file meta group: explicit VR little endian, its transfer syntax names the rest's
     std::uint64_t pos = 132;
     std::string syntax;
@@ -487,6 +491,7 @@ class DicomLengthWalker {
 };
 
 LengthCheck element_past_end(const std::string& path) {
+  if (is_companion_file(path)) return {};
   std::error_code ec;
   const std::uint64_t size = std::filesystem::file_size(path, ec);
   std::ifstream in(path, std::ios::binary);
