@@ -422,7 +422,7 @@ TEST(Cli, AnEmptyOrRootOutputFolderIsRefused) {
 // 1). The claims: NIfTI 32767^3 voxels, NIfTI 1000^3 in a 362-byte file, NRRD and MetaImage sizes
 // of 2^32 x 2^32, a NRRD whose data file is /dev/zero, a binary STL of 2^31 triangles in 84
 // bytes, a DICOM slice of 65535 x 65535 pixels (decoded by GDCM in a child, which inherits
-// the limit), and one whose pixel data's fragment claims 3.75 GB. The seconds each refusal took are printed, not asserted (the machines are shared).
+// the limit), one whose pixel data's fragment claims 3.75 GB, and a PLY and an OFF of 2e9 vertices. The seconds each refusal took are printed, not asserted (the machines are shared).
 // Not under AddressSanitizer, whose shadow memory needs terabytes of address space.
 #if defined(__SANITIZE_ADDRESS__)
 #define LAPSPH_TEST_ASAN 1
@@ -472,6 +472,10 @@ TEST(Cli, LyingHeadersAreRefusedInASmallAddressSpace) {
     put(stl, 80, std::uint32_t{1u << 31});
     std::ofstream(dir / "huge.stl", std::ios::binary) << stl;
   }
+  std::ofstream(dir / "huge.ply", std::ios::binary)
+      << "ply\nformat ascii 1.0\nelement vertex 2000000000\nproperty float x\nproperty float y\nproperty float z\n"
+         "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  std::ofstream(dir / "huge.off", std::ios::binary) << "OFF\n2000000000 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
   {
     const fs::path slices = fs::path(LAPSPH_SOURCE_DIR) / "tests/data/totalseg-ct-dicom/slices";
     std::string slice = slurp_bytes(fs::directory_iterator(slices)->path());
@@ -497,6 +501,8 @@ TEST(Cli, LyingHeadersAreRefusedInASmallAddressSpace) {
                         {"zero.nhdr", " --label 1 --particles 100", "data file"},
                         {"sizes.mhd", " --label 1 --particles 100", "DimSize"},
                         {"huge.stl", " --particles 100", "triangle count"},
+                        {"huge.ply", " --particles 100", "element vertex"},
+                        {"huge.off", " --particles 100", "vertex count"},
                         {"dicom", " --label 1 --particles 100", "Rows/Columns"},
                         {"dicom_fragment", " --label 1 --particles 100", "(7FE0,0010)"}};
   for (const Case& c : cases) {

@@ -204,3 +204,41 @@ TEST(Isolate, MeshesThatBreakAssimpAreRefused) {
   }
   ::unsetenv("LAPSPH_DECODE_TIMEOUT");
 }
+
+// A PLY or OFF header that claims more vertices or faces than the file holds is refused by the
+// element's name before assimp reads it: assimp reserved what the header claimed (a 250-byte PLY
+// claiming 2e9 vertices took 5 s and 1.8 GB of its process before this check). A count the file
+// does hold is read as before.
+TEST(Mesh, PlyAndOffCountsTheFileCannotHoldAreRefusedByName) {
+  const std::string ply_head = "ply\nformat ascii 1.0\nelement vertex ";
+  const std::string ply_rest =
+      "\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+      "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  struct Case { std::string name, text, field; };
+  const Case cases[] = {
+      {"vertices.ply", ply_head + "2000000000" + ply_rest, "element vertex"},
+      {"faces.ply", "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                    "element face 1000000\nproperty list uchar int vertex_indices\nend_header\n" + std::string(36, '\0') + std::string(13, '\0'),
+       "element face"},
+      {"vertices.off", "OFF\n2000000000 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "vertex count"},
+      {"faces.off", "OFF\n# a comment\n3 2000000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "face count"},
+  };
+  for (const Case& c : cases) {
+    const fs::path path = scratch(c.name);
+    std::ofstream(path, std::ios::binary) << c.text;
+    auto mesh = read_mesh(path.string(), 1e-3);
+    ASSERT_FALSE(mesh) << c.name;
+    EXPECT_EQ(mesh.error().kind, ErrorKind::kBadInput) << mesh.error().what();
+    EXPECT_EQ(mesh.error().path, c.field) << mesh.error().what();
+    EXPECT_NE(mesh.error().message.find("claims"), std::string::npos) << mesh.error().what();
+  }
+  // the same files with the counts they hold: a triangle each (read by assimp, then refused as open)
+  for (const auto& [name, text] : {std::pair<std::string, std::string>{"true.ply", ply_head + "3" + ply_rest},
+                                   {"true.off", "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"}}) {
+    const fs::path path = scratch(name);
+    std::ofstream(path, std::ios::binary) << text;
+    auto mesh = read_mesh(path.string(), 1e-3);
+    ASSERT_TRUE(mesh) << name << ": " << mesh.error().what();
+    EXPECT_EQ(mesh->triangles.size(), 1u) << name;
+  }
+}

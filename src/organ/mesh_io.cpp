@@ -6,6 +6,7 @@
 #include <assimp/scene.h>
 
 #include <assimp/Importer.hpp>
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstdint>
@@ -15,6 +16,7 @@
 #include <map>
 #include <optional>
 #include <sstream>
+#include <vector>
 
 #include "lapsph/organ/isolate.h"
 #include "lapsph/organ/mesh.h"
@@ -88,13 +90,101 @@ std::optional<Error> check_binary_stl(const std::string& path, std::uint64_t byt
                        std::to_string(bytes) + " bytes");
 }
 
+// A PLY header says how many of each element the file holds and what each is made of; assimp
+// reserves that many before it reads them (a 250-byte file claiming 2e9 vertices took 5 s and
+// 1.8 GB of the decoder's process). Each element needs at least its properties' bytes (binary: the
+// scalars' sizes and the lists' counts; ASCII: a digit and a separator each), and a count the
+// rest of the file cannot hold is refused by the element's name. A header this does not follow is
+// left to assimp.
+std::optional<Error> check_ply_counts(const std::string& path, std::uint64_t bytes) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(static_cast<std::size_t>(std::min<std::uint64_t>(bytes, 65536)), '\0');
+  if (!in.read(head.data(), static_cast<std::streamsize>(head.size())) || head.compare(0, 3, "ply") != 0) return std::nullopt;
+  const std::size_t end = head.find("end_header");
+  if (end == std::string::npos) return std::nullopt;
+  const std::size_t body = head.find('\n', end);
+  if (body == std::string::npos) return std::nullopt;
+  std::istringstream lines(head.substr(0, end));
+  std::string line;
+  bool ascii = false;
+  struct Element { std::string name; std::uint64_t count = 0, bytes = 0; };
+  std::vector<Element> elements;
+  auto type_size = [](const std::string& t) -> std::uint64_t {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
+    if (t == "double" || t == "float64") return 8;
+    return 0;
+  };
+  while (std::getline(lines, line)) {
+    std::istringstream words(line);
+    std::string key;
+    words >> key;
+    if (key == "format") {
+      std::string f;
+      words >> f;
+      ascii = f == "ascii";
+    } else if (key == "element") {
+      Element e;
+      if (!(words >> e.name >> e.count)) return std::nullopt;
+      elements.push_back(e);
+    } else if (key == "property" && !elements.empty()) {
+      std::string type, count_type;
+      words >> type;
+      if (type == "list") words >> count_type;
+      const std::uint64_t size = type_size(type == "list" ? count_type : type);
+      if (size == 0) return std::nullopt;
+      elements.back().bytes += ascii ? 2 : size;
+    }
+  }
+  const std::uint64_t left = bytes - (body + 1);
+  std::uint64_t need = 0;
+  for (const Element& e : elements) {
+    const std::uint64_t each = std::max<std::uint64_t>(e.bytes, 1);
+    if (e.count > (left - std::min(need, left)) / each)
+      return bad_input(path, "element " + e.name,
+                       "the PLY header claims " + std::to_string(e.count) + " " + e.name + " elements of at least " + std::to_string(each) +
+                           " bytes each, but the file holds " + std::to_string(left) + " bytes after its header");
+    need += e.count * each;
+  }
+  return std::nullopt;
+}
+
+// An OFF file's counts line (vertices, faces, edges) is as much a claim: a vertex takes at least
+// three numbers (6 bytes), a face at least its count (2 bytes).
+std::optional<Error> check_off_counts(const std::string& path, std::uint64_t bytes) {
+  std::ifstream in(path, std::ios::binary);
+  std::string head(static_cast<std::size_t>(std::min<std::uint64_t>(bytes, 4096)), '\0');
+  if (!in.read(head.data(), static_cast<std::streamsize>(head.size()))) return std::nullopt;
+  std::istringstream text(head);
+  std::string word;
+  if (!(text >> word) || word.find("OFF") == std::string::npos || word.size() > 8) return std::nullopt;
+  std::string token;
+  std::uint64_t counts[2] = {0, 0};
+  for (std::uint64_t& c : counts) {
+    while (text >> token && token[0] == '#') std::getline(text, token);  // comments
+    if (token.empty() || !std::isdigit(static_cast<unsigned char>(token[0]))) return std::nullopt;
+    char* stop = nullptr;
+    c = std::strtoull(token.c_str(), &stop, 10);
+    token.clear();
+  }
+  const std::uint64_t at = static_cast<std::uint64_t>(std::max<std::streamoff>(0, text.tellg()));
+  const std::uint64_t left = bytes > at ? bytes - at : 0;
+  if (counts[0] > left / 6 || counts[1] > (left - counts[0] * 6) / 2)
+    return bad_input(path, counts[0] > left / 6 ? "vertex count" : "face count",
+                     "the OFF header claims " + std::to_string(counts[0]) + " vertices and " + std::to_string(counts[1]) +
+                         " faces, more than the " + std::to_string(left) + " bytes after it can hold");
+  return std::nullopt;
+}
+
 }  // namespace
 
 Expected<TriangleMesh> read_mesh(const std::string& path, double scale) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) return bad_input(path, "", "no such file");
   const std::uint64_t bytes = std::filesystem::file_size(path, ec);
-  if (std::optional<Error> lie = ec ? std::nullopt : check_binary_stl(path, bytes)) return *lie;
+  for (auto check : {check_binary_stl, check_ply_counts, check_off_counts})
+    if (std::optional<Error> lie = ec ? std::nullopt : check(path, bytes)) return *lie;
   Decoded sent = run_isolated(path, "assimp", decode_time_limit(ec ? 0 : bytes), [&] { return import_with_assimp(path); });
   if (!sent) return sent.error();
   Imported in;
