@@ -205,8 +205,8 @@ TEST(Isolate, MeshesThatBreakAssimpAreRefused) {
   ::unsetenv("LAPSPH_DECODE_TIMEOUT");
 }
 
-// A PLY or OFF header that claims more vertices or faces than the file holds is refused by the
-// element's name before assimp reads it: assimp reserved what the header claimed (a 250-byte PLY
+// A PLY or OFF header that claims more vertices or faces than the file holds, or a PLY header with
+// a line that is not the format's, is refused by the element's name (or the line) before assimp reads it: assimp reserved what the header claimed (a 250-byte PLY
 // claiming 2e9 vertices took 5 s and 1.8 GB of its process before this check). A count the file
 // does hold is read as before.
 TEST(Mesh, PlyAndOffCountsTheFileCannotHoldAreRefusedByName) {
@@ -222,6 +222,8 @@ TEST(Mesh, PlyAndOffCountsTheFileCannotHoldAreRefusedByName) {
        "element face"},
       {"vertices.off", "OFF\n2000000000 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "vertex count"},
       {"faces.off", "OFF\n# a comment\n3 2000000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", "face count"},
+      // a line that is no PLY header line (a fuzzed header that made assimp reserve 80 GB had one)
+      {"garbled.ply", "ply\nformat ascii 1.0\nelement vertex 3\nprop2\n" + ply_rest.substr(1), "header"},
   };
   for (const Case& c : cases) {
     const fs::path path = scratch(c.name);
@@ -230,7 +232,8 @@ TEST(Mesh, PlyAndOffCountsTheFileCannotHoldAreRefusedByName) {
     ASSERT_FALSE(mesh) << c.name;
     EXPECT_EQ(mesh.error().kind, ErrorKind::kBadInput) << mesh.error().what();
     EXPECT_EQ(mesh.error().path, c.field) << mesh.error().what();
-    EXPECT_NE(mesh.error().message.find("claims"), std::string::npos) << mesh.error().what();
+    EXPECT_NE(mesh.error().message.find(c.field == "header" ? "line 4 of the PLY header, \"prop2\"" : "claims"), std::string::npos)
+        << mesh.error().what();
   }
   // the same files with the counts they hold: a triangle each (read by assimp, then refused as open)
   for (const auto& [name, text] : {std::pair<std::string, std::string>{"true.ply", ply_head + "3" + ply_rest},

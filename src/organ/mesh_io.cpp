@@ -94,8 +94,9 @@ std::optional<Error> check_binary_stl(const std::string& path, std::uint64_t byt
 // reserves that many before it reads them (a 250-byte file claiming 2e9 vertices took 5 s and
 // 1.8 GB of the decoder's process). Each element needs at least its properties' bytes (binary: the
 // scalars' sizes and the lists' counts; ASCII: a digit and a separator each), and a count the
-// rest of the file cannot hold is refused by the element's name. A header this does not follow is
-// left to assimp.
+// rest of the file cannot hold is refused by the element's name. The header must be the format's
+// own: assimp reads a malformed one its own way (a fuzzed header's garbled element line made it
+// reserve 80 GB), so a line that is not a PLY header line is refused by its number.
 std::optional<Error> check_ply_counts(const std::string& path, std::uint64_t bytes) {
   std::ifstream in(path, std::ios::binary);
   std::string head(static_cast<std::size_t>(std::min<std::uint64_t>(bytes, 65536)), '\0');
@@ -116,25 +117,41 @@ std::optional<Error> check_ply_counts(const std::string& path, std::uint64_t byt
     if (t == "double" || t == "float64") return 8;
     return 0;
   };
+  int number = 0;
+  auto malformed = [&](const std::string& why) {
+    return bad_input(path, "header", "line " + std::to_string(number) + " of the PLY header, \"" + line.substr(0, 80) + "\", " + why);
+  };
   while (std::getline(lines, line)) {
+    ++number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
     std::istringstream words(line);
-    std::string key;
+    std::string key, extra;
     words >> key;
-    if (key == "format") {
-      std::string f;
-      words >> f;
+    if (number == 1) {
+      if (key != "ply" || (words >> extra)) return malformed("is not \"ply\"");
+    } else if (key == "format") {
+      std::string f, version;
+      if (!(words >> f >> version) || (words >> extra) || !(f == "ascii" || f == "binary_little_endian" || f == "binary_big_endian"))
+        return malformed("is not \"format ascii|binary_little_endian|binary_big_endian VERSION\"");
       ascii = f == "ascii";
     } else if (key == "element") {
       Element e;
-      if (!(words >> e.name >> e.count)) return std::nullopt;
+      std::string count;
+      if (!(words >> e.name >> count) || (words >> extra) || count.empty() || count.size() > 19 ||
+          !std::all_of(count.begin(), count.end(), [](char ch) { return std::isdigit(static_cast<unsigned char>(ch)); }))
+        return malformed("is not \"element NAME COUNT\"");
+      e.count = std::stoull(count);
       elements.push_back(e);
-    } else if (key == "property" && !elements.empty()) {
-      std::string type, count_type;
+    } else if (key == "property") {
+      std::string type, count_type, item_type, name;
       words >> type;
-      if (type == "list") words >> count_type;
-      const std::uint64_t size = type_size(type == "list" ? count_type : type);
-      if (size == 0) return std::nullopt;
-      elements.back().bytes += ascii ? 2 : size;
+      if (type == "list") words >> count_type >> item_type;
+      if (!(words >> name) || (words >> extra) || elements.empty() || type_size(type == "list" ? count_type : type) == 0 ||
+          (type == "list" && type_size(item_type) == 0))
+        return malformed("is not \"property TYPE NAME\" or \"property list TYPE TYPE NAME\" of an element");
+      elements.back().bytes += ascii ? 2 : type_size(type == "list" ? count_type : type);
+    } else if (key != "comment" && key != "obj_info" && !key.empty()) {
+      return malformed("is not a PLY header line");
     }
   }
   const std::uint64_t left = bytes - (body + 1);
