@@ -10,6 +10,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <vector>
 
 #include "lapsph/organ/isolate.h"
 #include "lapsph/organ/mesh.h"
@@ -183,6 +184,38 @@ TEST(Isolate, ADecoderThatCrashesOrHangsIsAnErrorNamingTheFile) {
   ASSERT_FALSE(hung);
   EXPECT_NE(hung.error().what().find("c.dcm: could not be decoded: GDCM did not finish within 0.3 s"), std::string::npos)
       << hung.error().what();
+}
+
+// With a memory limit, a decoder that sizes a buffer past it (as a lying header makes it do) fails
+// to allocate it, an error naming the file, instead of filling memory; within the limit it works.
+// Not under AddressSanitizer, where the limit is not set (its shadow takes terabytes).
+#if defined(__SANITIZE_ADDRESS__)
+#define LAPSPH_MESH_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LAPSPH_MESH_TEST_ASAN 1
+#endif
+#endif
+TEST(Isolate, ADecoderPastItsMemoryLimitIsAnErrorNamingTheFile) {
+#ifdef LAPSPH_MESH_TEST_ASAN
+  GTEST_SKIP() << "AddressSanitizer: the child's address space is not limited";
+#endif
+  constexpr std::uint64_t kLimit = 256u << 20;
+  auto greedy = run_isolated("d.ply", "assimp", 30, []() -> Decoded {
+    std::vector<char> claimed(std::size_t{4} << 30);  // zero-filled, as a decoder sizes a buffer from a header
+    return std::string(1, claimed.back());
+  }, kLimit);
+  ASSERT_FALSE(greedy);
+  EXPECT_EQ(greedy.error().kind, ErrorKind::kBadInput);
+  EXPECT_NE(greedy.error().what().find("d.ply: could not be decoded: assimp needed more than the 256 MB it may use"), std::string::npos)
+      << greedy.error().what();
+  auto fits = run_isolated("e.ply", "assimp", 30, []() -> Decoded {
+    std::vector<char> buffer(std::size_t{64} << 20, 'x');
+    return std::string(1, buffer.back());
+  }, kLimit);
+  ASSERT_TRUE(fits) << fits.error().what();
+  EXPECT_EQ(*fits, "x");
+  EXPECT_EQ(decode_memory_limit(250u << 20), (std::uint64_t{1} << 30) + 16 * (std::uint64_t{250} << 20));
 }
 
 // Inputs that made assimp abort (in its post-processing) and loop, found by tests/fuzz: refused by name.

@@ -528,7 +528,7 @@ Expected<Volume> read_dicom_series(const std::string& folder, const std::string&
     w.put(static_cast<std::uint64_t>(volume->notes.size()));
     for (const std::string& note : volume->notes) w.put_string(note);
     return w.bytes;
-  });
+  }, decode_memory_limit(bytes));
   if (!sent) return sent.error();
   Volume v;
   ByteReader r(*sent);

@@ -9,11 +9,14 @@
 #include "lapsph/organ/isolate.h"
 
 #include <poll.h>
+#include <sys/resource.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
+#include <new>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -30,6 +33,35 @@ void write_all(int fd, const std::string& bytes) {
     if (n <= 0) return;
     done += static_cast<std::size_t>(n);
   }
+}
+
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAddressSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAddressSanitizer = true;
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+#else
+constexpr bool kAddressSanitizer = false;
+#endif
+
+// this process may map `extra` bytes beyond what it has mapped now (its libraries, the parent's heap)
+void limit_address_space(std::uint64_t extra) {
+  std::uint64_t pages = 0;
+  if (std::FILE* f = std::fopen("/proc/self/statm", "r")) {
+    unsigned long long size = 0;
+    if (std::fscanf(f, "%llu", &size) == 1) pages = size;
+    std::fclose(f);
+  }
+  rlimit now{};
+  if (pages == 0 || ::getrlimit(RLIMIT_AS, &now) != 0) return;
+  const std::uint64_t want = pages * static_cast<std::uint64_t>(::sysconf(_SC_PAGESIZE)) + extra;
+  if (now.rlim_max != RLIM_INFINITY && want > now.rlim_max) return;  // a tighter limit stands
+  if (now.rlim_cur != RLIM_INFINITY && want > now.rlim_cur) return;
+  now.rlim_cur = want;
+  ::setrlimit(RLIMIT_AS, &now);
 }
 
 std::string signal_text(int sig) {
@@ -55,7 +87,10 @@ double decode_time_limit(std::uint64_t bytes) {
   return 5.0 + 2.0 * static_cast<double>(bytes) / 1e6;
 }
 
-Decoded run_isolated(const std::string& file, const char* decoder, double timeout_s, const std::function<Decoded()>& decode) {
+std::uint64_t decode_memory_limit(std::uint64_t bytes) { return (std::uint64_t{1} << 30) + 16 * bytes; }
+
+Decoded run_isolated(const std::string& file, const char* decoder, double timeout_s, const std::function<Decoded()>& decode,
+                     std::uint64_t memory_bytes) {
   int fds[2];
   if (::pipe(fds) != 0) return internal_error(file, std::string("cannot make a pipe for the ") + decoder + " decoder: " + std::strerror(errno));
   const pid_t child = ::fork();
@@ -68,6 +103,7 @@ Decoded run_isolated(const std::string& file, const char* decoder, double timeou
     // a crash is the child's own death, reported by the parent: not a sanitizer's or a fuzzer's
     // handler inherited from the parent
     for (int sig : {SIGABRT, SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGALRM, SIGTERM, SIGINT}) ::signal(sig, SIG_DFL);
+    if (memory_bytes > 0 && !kAddressSanitizer) limit_address_space(memory_bytes);
     ByteWriter out;
     try {
       Decoded r = decode();
@@ -79,6 +115,13 @@ Decoded run_isolated(const std::string& file, const char* decoder, double timeou
         out.put<std::uint8_t>(static_cast<std::uint8_t>(r.error().kind));
         out.put_string(r.error().file), out.put_string(r.error().path), out.put_string(r.error().message);
       }
+    } catch (const std::bad_alloc&) {
+      out = {};
+      out.put<std::uint8_t>(0);
+      out.put<std::uint8_t>(static_cast<std::uint8_t>(ErrorKind::kBadInput));
+      out.put_string(file), out.put_string("");
+      out.put_string(std::string("could not be decoded: ") + decoder + " needed more than the " + std::to_string(memory_bytes >> 20) +
+                     " MB it may use for it (a header that claims more data than the file holds?)");
     } catch (const std::exception& e) {
       out = {};
       out.put<std::uint8_t>(0);

@@ -202,7 +202,8 @@ Expected<TriangleMesh> read_mesh(const std::string& path, double scale) {
   const std::uint64_t bytes = std::filesystem::file_size(path, ec);
   for (auto check : {check_binary_stl, check_ply_counts, check_off_counts})
     if (std::optional<Error> lie = ec ? std::nullopt : check(path, bytes)) return *lie;
-  Decoded sent = run_isolated(path, "assimp", decode_time_limit(ec ? 0 : bytes), [&] { return import_with_assimp(path); });
+  Decoded sent = run_isolated(path, "assimp", decode_time_limit(ec ? 0 : bytes), [&] { return import_with_assimp(path); },
+                              decode_memory_limit(ec ? 0 : bytes));
   if (!sent) return sent.error();
   Imported in;
   ByteReader r(*sent);

@@ -17,12 +17,20 @@ namespace lapsph {
 using Decoded = Expected<std::string>;
 
 // Runs `decode` in a child process and returns what it returned. `decoder` names the library for
-// messages ("assimp", "GDCM"); the time limit is `timeout_s` seconds of wall time.
-Decoded run_isolated(const std::string& file, const char* decoder, double timeout_s, const std::function<Decoded()>& decode);
+// messages ("assimp", "GDCM"); the time limit is `timeout_s` seconds of wall time. With
+// `memory_bytes` (0: none) the child may map that much beyond what it had when it started (not
+// under AddressSanitizer, whose shadow takes terabytes): a decoder that sizes a buffer from a
+// header that lies then fails to allocate it, an error naming the file, instead of filling memory.
+Decoded run_isolated(const std::string& file, const char* decoder, double timeout_s, const std::function<Decoded()>& decode,
+                     std::uint64_t memory_bytes = 0);
 
 // The time limit for decoding `bytes` of input: 5 s, and 2 s more per MB (a CT series of 500 slices,
 // 250 MB: 505 s); $LAPSPH_DECODE_TIMEOUT (seconds) replaces it.
 double decode_time_limit(std::uint64_t bytes);
+
+// The memory a decoder may use for `bytes` of input: 1 GiB and 16 bytes per byte (a CT series of
+// 250 MB decodes to 0.5 GB of voxels, sent back as a copy: 5 GiB allowed).
+std::uint64_t decode_memory_limit(std::uint64_t bytes);
 
 // Plain little-endian serialisation for what a decoder sends back.
 struct ByteWriter {
