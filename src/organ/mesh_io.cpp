@@ -100,7 +100,9 @@ std::optional<Error> check_binary_stl(const std::string& path, std::uint64_t byt
 std::optional<Error> check_ply_counts(const std::string& path, std::uint64_t bytes) {
   std::ifstream in(path, std::ios::binary);
   std::string head(static_cast<std::size_t>(std::min<std::uint64_t>(bytes, 65536)), '\0');
-  if (!in.read(head.data(), static_cast<std::streamsize>(head.size())) || head.compare(0, 3, "ply") != 0) return std::nullopt;
+  // a PLY file's first line is "ply" (a binary STL's 80-byte header may start with anything)
+  if (!in.read(head.data(), static_cast<std::streamsize>(head.size())) || !(head.starts_with("ply\n") || head.starts_with("ply\r\n")))
+    return std::nullopt;
   const std::size_t end = head.find("end_header");
   if (end == std::string::npos) return std::nullopt;
   const std::size_t body = head.find('\n', end);
@@ -175,7 +177,9 @@ std::optional<Error> check_off_counts(const std::string& path, std::uint64_t byt
   if (!in.read(head.data(), static_cast<std::streamsize>(head.size()))) return std::nullopt;
   std::istringstream text(head);
   std::string word;
-  if (!(text >> word) || word.find("OFF") == std::string::npos || word.size() > 8) return std::nullopt;
+  std::string ext = std::filesystem::path(path).extension().string();
+  for (char& ch : ext) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  if (!(text >> word) || word != "OFF" || ext == ".stl") return std::nullopt;
   std::string token;
   std::uint64_t counts[2] = {0, 0};
   for (std::uint64_t& c : counts) {
