@@ -15,6 +15,7 @@
 #include <sstream>
 
 #include "cli_run.h"
+#include "lapsph/organ/isolate.h"
 #include "test_scenes.h"
 
 namespace fs = std::filesystem;
@@ -424,17 +425,8 @@ TEST(Cli, AnEmptyOrRootOutputFolderIsRefused) {
 // bytes, a DICOM slice of 65535 x 65535 pixels (decoded by GDCM in a child, which inherits
 // the limit), one whose pixel data's fragment claims 3.75 GB, and a PLY and an OFF of 2e9 vertices. The seconds each refusal took are printed, not asserted (the machines are shared).
 // Not under AddressSanitizer, whose shadow memory needs terabytes of address space.
-#if defined(__SANITIZE_ADDRESS__)
-#define LAPSPH_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define LAPSPH_TEST_ASAN 1
-#endif
-#endif
 TEST(Cli, LyingHeadersAreRefusedInASmallAddressSpace) {
-#ifdef LAPSPH_TEST_ASAN
-  GTEST_SKIP() << "AddressSanitizer reserves terabytes of address space";
-#endif
+  if (lapsph::kAddressSanitizer) GTEST_SKIP() << "AddressSanitizer reserves terabytes of address space";
   fs::path dir = fresh_dir("lying");
   auto under_limit = [&](long kb, const std::string& args) {
     return lapsph_command("ulimit -v " + std::to_string(kb) + "; " + std::string(LAPSPH_EXE) + " " + args);

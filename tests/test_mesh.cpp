@@ -189,17 +189,8 @@ TEST(Isolate, ADecoderThatCrashesOrHangsIsAnErrorNamingTheFile) {
 // With a memory limit, a decoder that sizes a buffer past it (as a lying header makes it do) fails
 // to allocate it, an error naming the file, instead of filling memory; within the limit it works.
 // Not under AddressSanitizer, where the limit is not set (its shadow takes terabytes).
-#if defined(__SANITIZE_ADDRESS__)
-#define LAPSPH_MESH_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define LAPSPH_MESH_TEST_ASAN 1
-#endif
-#endif
 TEST(Isolate, ADecoderPastItsMemoryLimitIsAnErrorNamingTheFile) {
-#ifdef LAPSPH_MESH_TEST_ASAN
-  GTEST_SKIP() << "AddressSanitizer: the child's address space is not limited";
-#endif
+  if (kAddressSanitizer) GTEST_SKIP() << "AddressSanitizer: the child's address space is not limited";
   constexpr std::uint64_t kLimit = 256u << 20;
   auto greedy = run_isolated("d.ply", "assimp", 30, []() -> Decoded {
     std::vector<char> claimed(std::size_t{4} << 30);  // zero-filled, as a decoder sizes a buffer from a header

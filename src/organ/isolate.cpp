@@ -35,18 +35,6 @@ void write_all(int fd, const std::string& bytes) {
   }
 }
 
-#if defined(__SANITIZE_ADDRESS__)
-constexpr bool kAddressSanitizer = true;
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-constexpr bool kAddressSanitizer = true;
-#else
-constexpr bool kAddressSanitizer = false;
-#endif
-#else
-constexpr bool kAddressSanitizer = false;
-#endif
-
 // this process may map `extra` bytes beyond what it has mapped now (its libraries, the parent's heap)
 void limit_address_space(std::uint64_t extra) {
   std::uint64_t pages = 0;

@@ -13,6 +13,20 @@
 
 namespace lapsph {
 
+// Whether this build has AddressSanitizer. Its shadow memory reserves terabytes of address space, so
+// run_isolated sets no memory limit there, and the tests of address-space limits skip.
+#if defined(__SANITIZE_ADDRESS__)
+inline constexpr bool kAddressSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+inline constexpr bool kAddressSanitizer = true;
+#else
+inline constexpr bool kAddressSanitizer = false;
+#endif
+#else
+inline constexpr bool kAddressSanitizer = false;
+#endif
+
 // What a decoder sends back: bytes it wrote with ByteWriter, or its error.
 using Decoded = Expected<std::string>;
 
