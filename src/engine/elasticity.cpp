@@ -142,14 +142,14 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
         w.volume.tangent[i] = sp.tangent;
         w.volume.gradient[i] = padded(gradient * e.correction[i]);
       } else {
-        P = first_piola_stress(law, F, measure, e.settings.inversion_clamp, &modulus);
+        P = first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus);
       }
       if (quadrature) P += strain_gradient_stress(m, w, F, i);
       w.deformation[i] = F;
       w.piola_b[i] = padded(P * e.correction[i]);
       w.wave_modulus[i] = modulus;
       const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
-      w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).norm() < kAbsurdStrain);
+      w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).squaredNorm() < kAbsurdStrain * kAbsurdStrain);
     }
   }, ThreadPool::kHeavyGrain);
 

@@ -47,7 +47,7 @@ OrganEta organ_eta_and_slope(const MaterialLaw& law, double tr) {
 }
 double organ_eta(const MaterialLaw& law, double tr) { return organ_eta_and_slope(law, tr).eta; }
 
-constexpr double kMinJ = 0.05;
+constexpr double kMinJ = 0.05;  // the hyperelastic laws are evaluated at J >= kMinJ (inversion guard)
 
 // The stable step of a total-Lagrangian scheme is set by the reference tangent dP/dF, which for
 // S = C(eps) eps grows like the square of the largest stretch, plus the initial-stress term |S|:
@@ -55,9 +55,6 @@ constexpr double kMinJ = 0.05;
 double reference_wave_modulus_of_c(double material_tangent, const Mat3& C, const Mat3& S) {
   return material_tangent * std::max(1.0, C.diagonal().maxCoeff()) + S.norm();
 }
-double reference_wave_modulus(double material_tangent, const Mat3& F, const Mat3& S) {
-  return reference_wave_modulus_of_c(material_tangent, F.transpose() * F, S);
-}  // the hyperelastic law is evaluated at J >= kMinJ (inversion guard)
 
 // The Mooney-Rivlin family's volumetric energy U(J) = K/4 (J^2 - 1 - 2 ln J), its pressure dU/dJ and
 // tangent d2U/dJ2 (both grow without bound as J -> 0: the law resists inversion).
@@ -139,24 +136,29 @@ Mat3 strain(const Mat3& F, StrainMeasure measure) {
 }
 
 Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double* wave_modulus) {
+  return second_piola_stress(law, F, F.transpose() * F, measure, wave_modulus);
+}
+
+Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure, double* wave_modulus) {
   const Mat3 I = Mat3::Identity();
+  // the strain from C where it is Green's (the force pass forms C once per particle)
+  const auto strain_of = [&] { return measure == StrainMeasure::kGreen ? Mat3(0.5 * (C - I)) : strain(F, measure); };
   switch (law.model) {
     case MaterialModel::kHookean: {  // eq. 3 with the isotropic C of E and nu
-      const Mat3 e = strain(F, measure);
+      const Mat3 e = strain_of();
       const Mat3 S = law.lambda * e.trace() * I + 2.0 * law.mu * e;
-      if (wave_modulus) *wave_modulus = reference_wave_modulus(law.lambda + 2.0 * law.mu, F, S);
+      if (wave_modulus) *wave_modulus = reference_wave_modulus_of_c(law.lambda + 2.0 * law.mu, C, S);
       return S;
     }
     case MaterialModel::kOrganPaper: {  // eqs. 3, 8-10
-      const Mat3 e = strain(F, measure);
+      const Mat3 e = strain_of();
       const double tr = e.trace();
       const OrganEta eta = organ_eta_and_slope(law, tr);
       const Mat3 S = eta.eta * tr * I + 2.0 * law.mu * e;
-      if (wave_modulus) *wave_modulus = reference_wave_modulus(std::max(eta.eta, eta.eta + tr * eta.slope) + 2.0 * law.mu, F, S);
+      if (wave_modulus) *wave_modulus = reference_wave_modulus_of_c(std::max(eta.eta, eta.eta + tr * eta.slope) + 2.0 * law.mu, C, S);
       return S;
     }
     case MaterialModel::kOrganHyperelastic: {
-      const Mat3 C = F.transpose() * F;
       const double J = std::max(F.determinant(), kMinJ);
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
@@ -171,7 +173,6 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
     }
     case MaterialModel::kNeoHookean:
     case MaterialModel::kMooneyRivlin: {  // S = 2 dW/dC with Ibar1 = J^-2/3 I1, Ibar2 = J^-4/3 I2
-      const Mat3 C = F.transpose() * F;
       const double J = std::max(F.determinant(), kMinJ);
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
@@ -241,8 +242,13 @@ ClampedDeformation clamp_deformation(const Mat3& F, double clamp, double rest_wa
 }
 
 Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double inversion_clamp, double* wave_modulus) {
+  return first_piola_stress(law, F, F.transpose() * F, measure, inversion_clamp, wave_modulus);
+}
+
+Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure, double inversion_clamp,
+                        double* wave_modulus) {
   const ClampedDeformation c = clamp_deformation(F, inversion_clamp, law.rest_wave_modulus());
-  if (!c.clamped) return F * second_piola_stress(law, F, measure, wave_modulus);
+  if (!c.clamped) return F * second_piola_stress(law, F, C, measure, wave_modulus);
   const Mat3 P = c.F * second_piola_stress(law, c.F, measure, wave_modulus) + c.extra_piola;
   if (wave_modulus) *wave_modulus = std::max(*wave_modulus, law.rest_wave_modulus());
   return P;

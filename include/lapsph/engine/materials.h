@@ -91,6 +91,8 @@ Mat3 strain(const Mat3& F, StrainMeasure measure);
 // Second Piola-Kirchhoff stress at F. `wave_modulus` (optional) receives the current p-wave
 // modulus (lambda_t + 2 mu_t of the tangent), which sets the stable time step.
 Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double* wave_modulus = nullptr);
+// ... with C = F^T F already formed (the force pass forms it once per particle)
+Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure, double* wave_modulus);
 
 // Strain energy density W(F), J/m^3, for the models that have one (hookean, organ_hyperelastic);
 // NaN for organ_paper, which is not hyperelastic.
@@ -114,6 +116,9 @@ ClampedDeformation clamp_deformation(const Mat3& F, double clamp, double rest_wa
 // modulus of a clamped F is at least the rest p-wave modulus (the continuation's slope).
 Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure, double inversion_clamp,
                         double* wave_modulus = nullptr);
+// ... with C = F^T F already formed
+Mat3 first_piola_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure, double inversion_clamp,
+                        double* wave_modulus);
 
 // Why a particle at F broke, when the law itself gave way rather than the time step: what to tell a
 // user whose run blew up there. St.Venant-Kirchhoff past its compression peak (smallest stretch
