@@ -36,7 +36,7 @@ Mat3 displacement_gradient(const ElasticModel& e, const std::vector<Vec4>& u, st
   return (G0 + G1).topRows<3>();
 }
 
-Mat43 padded(const Mat3& M) {
+[[gnu::always_inline]] inline Mat43 padded(const Mat3& M) {
   Mat43 out;
   out.topRows<3>() = M;
   out.row(3).setZero();
