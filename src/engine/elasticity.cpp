@@ -16,8 +16,8 @@ namespace {
 
 constexpr double kAbsurdStrain = 100.0;  // |eps| beyond this is a blow-up, not tissue
 
-// G_i = sum_j (u_j - u_i) d_ij^T, with d_ij = V_j grad W_ij (eq. 4 before the correction)
-Mat3 displacement_gradient(const ElasticModel& e, const std::vector<Vec4>& u, std::int64_t i) {
+// G_i = sum_j (u_j - u_i) d_ij^T, with d_ij = V_j grad W_ij (eq. 4 before the correction), padded
+Mat43 displacement_gradient(const ElasticModel& e, const std::vector<Vec4>& u, std::int64_t i) {
   const Vec4 ui = u[i];
   Mat43 G0 = Mat43::Zero(), G1 = Mat43::Zero();
   std::int32_t a = e.neighbor_begin[i];
@@ -33,7 +33,7 @@ Mat3 displacement_gradient(const ElasticModel& e, const std::vector<Vec4>& u, st
     const Vec3& g0 = e.vgrad[a];
     G0.col(0) += d0 * g0.x(), G0.col(1) += d0 * g0.y(), G0.col(2) += d0 * g0.z();
   }
-  return (G0 + G1).topRows<3>();
+  return G0 + G1;
 }
 
 [[gnu::always_inline]] inline Mat43 padded(const Mat3& M) {
@@ -121,32 +121,36 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   const bool quadrature = !e.hessian.empty();
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
-      const Mat3 F = Mat3::Identity() + displacement_gradient(e, w.displacement, i) * e.correction[i];
+      // 3x3 products in padded 4-row columns (one AVX register each): with 3-row columns the
+      // compiler moves them through the stack in pieces that a wider load then waits on
+      const Mat3& B = e.correction[i];
+      const Mat43 F4 = padded(Mat3::Identity()) + displacement_gradient(e, w.displacement, i) * B;
+      const Mat3 F = F4.topRows<3>();
       const Mat3 C = F.transpose() * F;  // formed once: the law, the step's modulus and the check read it
       const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
       // near or past inversion: the law at the clamped stretches plus the linear continuation
       double modulus = 0.0;
-      Mat3 P;
+      Mat43 P;
       if (split) {
         const SplitStress sp = split_stress(law, F, C, measure);
         const Mat3 gradient = volume_measure_gradient(volume_measure(law), F);
         const ClampedDeformation clamped = clamp_deformation(F, e.settings.inversion_clamp, law.rest_wave_modulus());
         if (!clamped.clamped) {
-          P = F * sp.rest;
+          P = F4 * sp.rest;
           modulus = sp.rest_wave_modulus;
         } else {  // the explicit part is what the implicit pressure leaves of the clamped stress
-          P = clamped.F * second_piola_stress(law, clamped.F, measure, &modulus) + clamped.extra_piola - sp.pressure * gradient;
+          P = padded(clamped.F * second_piola_stress(law, clamped.F, measure, &modulus) + clamped.extra_piola - sp.pressure * gradient);
           modulus = std::max(modulus, law.rest_wave_modulus());
         }
         w.volume.pressure[i] = sp.pressure;
         w.volume.tangent[i] = sp.tangent;
-        w.volume.gradient[i] = padded(gradient * e.correction[i]);
+        w.volume.gradient[i] = padded(gradient) * B;
       } else {
-        P = first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus);
+        P = padded(first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus));
       }
-      if (quadrature) P += strain_gradient_stress(m, w, F, i);
+      if (quadrature) P.topRows<3>() += strain_gradient_stress(m, w, F, i);
       w.deformation[i] = F;
-      w.piola_b[i] = padded(P * e.correction[i]);
+      w.piola_b[i] = P * B;
       w.wave_modulus[i] = modulus;
       const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
       w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).squaredNorm() < kAbsurdStrain * kAbsurdStrain);

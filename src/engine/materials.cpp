@@ -52,7 +52,7 @@ constexpr double kMinJ = 0.05;  // the hyperelastic laws are evaluated at J >= k
 // The stable step of a total-Lagrangian scheme is set by the reference tangent dP/dF, which for
 // S = C(eps) eps grows like the square of the largest stretch, plus the initial-stress term |S|:
 // a cheap, slightly conservative estimate from the diagonal of C = F^T F.
-double reference_wave_modulus_of_c(double material_tangent, const Mat3& C, const Mat3& S) {
+[[gnu::always_inline]] inline double reference_wave_modulus_of_c(double material_tangent, const Mat3& C, const Mat3& S) {
   return material_tangent * std::max(1.0, C.diagonal().maxCoeff()) + S.norm();
 }
 
