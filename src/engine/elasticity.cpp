@@ -144,7 +144,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
         }
         w.volume.pressure[i] = sp.pressure;
         w.volume.tangent[i] = sp.tangent;
-        w.volume.gradient[i] = padded(gradient) * B;
+        w.volume.gradient[i] = padded(gradient * B);
       } else {
         P = padded(first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus));
       }
