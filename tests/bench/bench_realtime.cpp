@@ -86,6 +86,10 @@ void BM_DefaultScene(benchmark::State& st) {
   if (st.range(2) > 0)
     for (BodyDesc& b : scene.bodies)
       if (b.name == "liver") b.particles = b.organ->particles = st.range(2);
+  // The finer variant with the organ laws' stiffening capped at 10x (README Physics notes 8): as
+  // written, a kidney particle under the liver stiffens without bound and the run stops, at 0.1 to
+  // 1.2 s depending on the last bits of the force pass
+  if (st.range(2) > 0) scene.elasticity.stiffening_cap = 10.0;
   Model m = build_model(scene).value();
   auto rigid = RigidWorld::create(m);
   st.SetLabel(variant_name(static_cast<int>(st.range(0))));
