@@ -22,13 +22,16 @@ double stable_substep(const Model& m, const Scratch& w, std::int32_t* stiffest_p
   // The particle with the smallest limit L_b / c_p (L_b = cfl scale_b dx_b) has the largest
   // c_p^2 / L_b^2 = M_i V_i / (m_i L_b^2). The scan compares that ratio by cross products, without a
   // square root or a division per particle, and the limit is taken once, from the particle found.
+  const auto limit_length = [&](std::int32_t i) {  // L_b of particle i's body
+    return m.cfl * stability_scale(m, m.body_of[i]) * m.bodies[static_cast<std::size_t>(m.body_of[i])].spacing;
+  };
   std::int32_t stiffest = -1;
   double top = 0.0, bottom = 1.0;  // the stiffest ratio so far, as top / bottom
   for (std::int32_t i = 0; i < m.particle_count(); ++i) {
     if (m.elastic.neighbor_begin[i + 1] == m.elastic.neighbor_begin[i]) continue;  // no elastic neighbour
     const double modulus = w.wave_modulus[i];
     if (!(modulus > 0.0)) continue;
-    const double L = m.cfl * stability_scale(m, m.body_of[i]) * m.bodies[static_cast<std::size_t>(m.body_of[i])].spacing;
+    const double L = limit_length(i);
     const double num = modulus * m.volume[i], den = m.mass[i] * L * L;
     if (stiffest < 0 || num * bottom > top * den) stiffest = i, top = num, bottom = den;
   }
@@ -36,7 +39,7 @@ double stable_substep(const Model& m, const Scratch& w, std::int32_t* stiffest_p
   if (stiffest_particle) *stiffest_particle = stiffest;
   const double rho = m.mass[stiffest] / m.volume[stiffest];
   const double c = std::sqrt(w.wave_modulus[stiffest] / rho);
-  return m.cfl * stability_scale(m, m.body_of[stiffest]) * m.bodies[static_cast<std::size_t>(m.body_of[stiffest])].spacing / c;
+  return limit_length(stiffest) / c;
 }
 
 double rest_stable_substep(const Model& m) { return rest_stable_substep(m, m.integrator); }
