@@ -105,6 +105,43 @@ TEST(Split, OneSubstepAgreesWithTheExplicitKickToFirstOrder) {
   EXPECT_GT(rel[0] / rel[1], 3.0) << "the relative difference must shrink like dt^2";
 }
 
+// The solve sums the force it applies, f_vol(sigma0) + sum of alpha f_vol(p) over its steps, inside its
+// own passes instead of a pass over the solved pressure (src/engine/volume_solve.cpp). It must be
+// f_vol(sigma) of the pressure the CG ended at, and the force pass's f_vol(sigma0) that of sigma0.
+// Both sides come from the float operator; the running sum adds float rounding of each step's
+// force, about 1e-7 of the largest each (measured 4e-7), so 1e-5 of the largest force bounds it;
+// dropping the last step's term is off by 6e-3 (measured), and half of sigma0's force by 1.2.
+TEST(Split, TheAppliedPressureForceIsThatOfTheSolvedPressure) {
+  Block b = split_block(R"({"model": "organ_paper", "preset": "liver"})");
+  Model m = with_integrator(b.model, IntegratorKind::kSplit);
+  m.implicit_tolerance = 1e-3;
+  State s = still_at(deformed(m));
+  Scratch w = make_scratch(m);
+  ThreadPool pool(2);
+  for (Vec3& f : w.force) f.setZero();
+  prepare_volumetric(m, s, w);
+  accumulate_elastic_forces(m, s, w, pool);
+  const std::vector<Vec3> before = s.velocity;
+  const double dt = 2e-4;
+  solve_volumetric(m, dt, s, w, pool, SplitPasses::kKickSolveDrift);
+  ASSERT_GE(w.volume.iterations_total, 3) << "a solve of several steps";
+  double scale = 0, start_error = 0, solved_error = 0, kick_error = 0;
+  for (int i = 0; i < m.particle_count(); ++i) scale = std::max(scale, w.volume.solved_force[i].norm());
+  for (int i = 0; i < m.particle_count(); ++i) {
+    start_error = std::max(start_error, (w.volume.start_force[i].head<3>() - volumetric_force(m.elastic, w.volume, w.volume.pressure, i)).norm());
+    solved_error = std::max(solved_error, (w.volume.solved_force[i].head<3>() - volumetric_force(m.elastic, w.volume, w.volume.sigma, i)).norm());
+    // the fused kick: v = v0 + dt M^-1 (f_explicit + f_vol(sigma))
+    const Vec3 expected = before[i] + dt * m.inverse_mass[i] * (w.force[i] + w.volume.solved_force[i].head<3>());
+    kick_error = std::max(kick_error, (s.velocity[i] - expected).norm() / std::max(1e-300, expected.norm() + before[i].norm()));
+  }
+  std::printf("  %lld CG steps; largest pressure force %.3e N; f_vol(sigma0) off by %.2e of it, f_vol(sigma) by %.2e; velocity %.1e\n",
+              static_cast<long long>(w.volume.iterations_total), scale, start_error / scale, solved_error / scale, kick_error);
+  EXPECT_GT(scale, 0.0);
+  EXPECT_LT(start_error, 1e-5 * scale);
+  EXPECT_LT(solved_error, 1e-5 * scale);
+  EXPECT_LT(kick_error, 1e-12);
+}
+
 // The same bits for 1, 2 and 3 threads: the elastic beam at 2.5 mm (2,560 particles, so the SPH
 // loops and the solve's reduction blocks split across threads), and resumed from a saved state.
 TEST(Split, DeterministicAcrossThreadsAndResumable) {

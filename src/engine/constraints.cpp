@@ -10,6 +10,7 @@
 namespace lapsph {
 
 void apply_constraints(const Model& model, State& state, ThreadPool& pool) {
+  // split like the force passes, although light (see integrate.cpp)
   pool.parallel_for(model.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i)
       if (model.clamped[i]) {
@@ -18,7 +19,7 @@ void apply_constraints(const Model& model, State& state, ThreadPool& pool) {
         for (int a = 0; a < 3; ++a)
           if (axes & (1u << a)) state.position[i][a] = model.rest_position[i][a], state.velocity[i][a] = 0.0;
       }
-  });
+  }, ThreadPool::kHeavyGrain);
 }
 
 void support_reactions(const Model& model, Scratch& w) {
@@ -27,7 +28,7 @@ void support_reactions(const Model& model, Scratch& w) {
   for (std::size_t k = 0; k < model.held.size(); ++k) {
     const std::int32_t i = model.held[k];
     Vec3 f = w.force[i];
-    if (pressure) f += volumetric_force(model.elastic, w.volume, w.volume.sigma, i);
+    if (pressure) f += w.volume.solved_force[i].head<3>();
     for (int a = 0; a < 3; ++a)
       if (model.fixed_axes[i] & (1u << a)) w.reaction[static_cast<std::size_t>(model.held_by[k])][a] -= f[a];
   }

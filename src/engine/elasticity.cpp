@@ -109,10 +109,11 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   const ElasticModel& e = m.elastic;
   const StrainMeasure measure = e.settings.strain;
 
-  // pass 0: displacements u = x - X (read 27 times each by pass 1)
+  // pass 0: displacements u = x - X (read 27 times each by pass 1; split like pass 1, although it
+  // is light: see integrate.cpp)
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) w.displacement[i] << s.position[i] - m.rest_position[i], 0.0;
-  });
+  }, ThreadPool::kHeavyGrain);
 
   // pass 1: deformation gradient (eq. 4), strain (eq. 5), stress (eqs. 3, 8-10) per particle. The
   // split integrator takes the volumetric part out of P here (README Physics notes 7) and keeps
@@ -160,7 +161,8 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // pass 2: forces, f_i = V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij  (eqs. 6-7, -dE/dx_i)
   //       = V_i (P_i B_i g_i + sum_j P_j B_j V_j grad W_ij),  g_i = sum_j V_j grad W_ij precomputed
   // The split integrator's operator comes out of the same loop: c_ij = H_i d_ij, e_ij = H_j d_ij,
-  // q_i = H_i g_i and the mass part of the Jacobi diagonal (src/engine/volume_solve.cpp).
+  // q_i = H_i g_i, the mass part of the Jacobi diagonal and the volumetric force of the pressure
+  // sigma0 that pass 1 took out of P (src/engine/volume_solve.cpp).
   // d'_ij, the force's coefficient: d_ij itself but with the quadratic correction (see model.h)
   const Vec3* force_coefficient = e.vgrad_force.empty() ? e.vgrad.data() : e.vgrad_force.data();
   if (quadrature) strain_gradient_forces(m, w, pool);
@@ -177,21 +179,24 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
       const Mat43& Hi = v.gradient[i];
-      Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero(), diag = Vec4::Zero();
+      const std::int32_t shift = v.padded_begin[i] - e.neighbor_begin[i];  // pair a's place in the solve's lists
+      Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero(), diag = Vec4::Zero(), fp = Vec4::Zero();
       for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
         const std::int32_t j = e.neighbor[a];
         const Vec3 &d = e.vgrad[a], &df = force_coefficient[a];
         const Mat43& PBj = w.piola_b[j];
         fx += PBj.col(0) * df.x(), fy += PBj.col(1) * df.y(), fz += PBj.col(2) * df.z();
         const Vec4 c = Hi * d;
-        const Mat43& Hj = v.gradient[j];
-        v.c[a] = c.cast<float>();
-        v.e[a] = (Hj * df).cast<float>();
+        const Vec4 ej = v.gradient[j] * df;
+        v.c[a + shift] = c.cast<float>();
+        v.e[a + shift] = ej.cast<float>();
+        fp += v.pressure[j] * ej;
         diag += c.cwiseAbs2().cwiseProduct(v.inverse_mass[j]);
       }
       const Vec4 q = Hi * e.vgrad_sum[i];
       v.q[i] = q;
       v.q_f[i] = q.cast<float>();
+      v.start_force[i] = e.volume[i] * (v.pressure[i] * q + fp);  // f_vol(sigma0), the solve's start
       const double qn = q.dot(v.normal[i]);
       v.diagonal_mass[i] = e.volume[i] * e.volume[i] *
                            std::max(0.0, diag.sum() + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);

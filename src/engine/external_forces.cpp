@@ -8,12 +8,14 @@ namespace lapsph {
 
 void accumulate_external_forces(const Model& model, const Controls& controls, const State& state,
                                 Scratch& scratch, ThreadPool& pool) {
-  // gravity and damping on every particle (each writes only its own force: any thread count gives equal bits)
+  // gravity and damping on every particle (each writes only its own force: any thread count gives
+  // equal bits). Split like the elastic passes that add to it, although it is light (see
+  // integrate.cpp).
   const double c = model.elastic.enabled ? model.elastic.settings.damping : 0.0;
   const Vec3 g = controls.gravity_factor * model.gravity;  // ramped in (simulation.gravity_ramp), else whole
   pool.parallel_for(model.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) scratch.force[i] = model.mass[i] * (g - c * state.velocity[i]);
-  });
+  }, ThreadPool::kHeavyGrain);
   // distributed loads, serially in the scene's order: a particle in two loads sums them in a fixed order
   for (std::size_t l = 0; l < model.loads.size(); ++l) {
     const LoadModel& load = model.loads[l];

@@ -1,5 +1,5 @@
 // Stage: force probes. (model.force_probe_*, scratch.force, scratch.probe_external,
-// scratch.volume.sigma) => (scratch.probe_force)
+// scratch.volume.solved_force) => (scratch.probe_force)
 //
 // A force probe reads the tissue's internal force on a region R: F_R = sum over i in R of f_i^int,
 // where f^int is the force of the elastic stress (eqs. 6-7; with the split integrator, its explicit
@@ -22,7 +22,7 @@ void force_probe_forces(const Model& model, Scratch& w) {
       for (std::int32_t k = model.force_probe_begin[p]; k < model.force_probe_begin[p + 1]; ++k) {
         const std::int32_t i = model.force_probe_particles[static_cast<std::size_t>(k)];
         f += w.force[i] - w.probe_external[static_cast<std::size_t>(k)];
-        if (pressure) f += volumetric_force(model.elastic, w.volume, w.volume.sigma, i);
+        if (pressure) f += w.volume.solved_force[i].head<3>();
       }
     }
     w.probe_force[p] = f;

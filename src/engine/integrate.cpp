@@ -1,5 +1,10 @@
 // Stage: time integration, split into kick (velocity) and drift (position) so that step_tick can
 // write velocity Verlet, symplectic Euler and RK2 as sequences of the same few operations.
+// Light as they are, kick and drift are split over the threads like the force passes around them
+// (the same chunks): each thread then updates the particles whose forces and positions its own
+// cache holds, where a serial loop would pull the other thread's half across (the deformation step
+// at 5,000 particles, 2 threads: 5 % faster with these, the external forces, the displacements and
+// the constraints split, README "Benchmarks").
 #include "lapsph/engine/step.h"
 
 namespace lapsph {
@@ -8,7 +13,7 @@ namespace lapsph {
 void kick(const Model& model, const Scratch& scratch, double dt, State& state, ThreadPool& pool) {
   pool.parallel_for(model.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) state.velocity[i] += (dt * model.inverse_mass[i]) * scratch.force[i];
-  });
+  }, ThreadPool::kHeavyGrain);
 }
 
 // x += dt * v, or dt * (XSPH-smoothed v) when the scene asks for XSPH (paper Sec. 3.1, ref. [4]):
@@ -18,7 +23,7 @@ void drift(const Model& model, double dt, State& state, Scratch& scratch, Thread
   if (eps == 0.0) {
     pool.parallel_for(model.particle_count(), [&](std::int64_t begin, std::int64_t end) {
       for (std::int64_t i = begin; i < end; ++i) state.position[i] += dt * state.velocity[i];
-    });
+    }, ThreadPool::kHeavyGrain);
     return;
   }
   const ElasticModel& e = model.elastic;

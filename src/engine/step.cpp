@@ -220,10 +220,9 @@ Scratch make_scratch(const Model& model) {
     v.pressure.assign(n, 0.0), v.tangent.assign(n, 1.0), v.gradient.assign(n, Mat43::Zero());
     v.inverse_mass.assign(n, Vec4::Zero());
     v.normal.assign(n, Vec4::Zero());
-    v.c.assign(model.elastic.neighbor.size(), Vec4f::Zero());
-    v.e.assign(model.elastic.neighbor.size(), Vec4f::Zero());
     v.q.assign(n, Vec4::Zero()), v.y.assign(n, Vec4f::Zero()), v.velocity.assign(n, Vec4f::Zero());
-    v.direction_velocity.assign(n, Vec4f::Zero());
+    v.direction_velocity.assign(n, Vec4f::Zero()), v.direction_force.assign(n, Vec4f::Zero());
+    v.start_force.assign(n, Vec4::Zero()), v.force_change.assign(n, Vec4::Zero()), v.solved_force.assign(n, Vec4::Zero());
     v.q_f.assign(n, Vec4f::Zero()), v.volume_inverse_mass_f.assign(n, Vec4f::Zero());
     v.p_f.assign(n, 0.0f);
     for (auto* a : {&v.diagonal_mass, &v.inverse_diagonal, &v.compliance, &v.sigma, &v.r, &v.z, &v.p, &v.Ap}) a->assign(n, 0.0);
@@ -275,9 +274,14 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
         }
         break;
       case IntegratorKind::kSplit:
-        { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); }
-        { StageTimer t(w, StageId::kVolumeSolve); solve_volumetric(m, dt, s, w, pool); }
-        { StageTimer t(w, StageId::kIntegrate); drift(m, dt, s, w, pool); }
+        if (split_fuses_kick_and_drift(m)) {  // kick, solve, drift: the solve's first and last passes kick and drift
+          StageTimer t(w, StageId::kVolumeSolve);
+          solve_volumetric(m, dt, s, w, pool, SplitPasses::kKickSolveDrift);
+        } else {
+          { StageTimer t(w, StageId::kIntegrate); kick(m, w, dt, s, pool); }
+          { StageTimer t(w, StageId::kVolumeSolve); solve_volumetric(m, dt, s, w, pool); }
+          { StageTimer t(w, StageId::kIntegrate); drift(m, dt, s, w, pool); }
+        }
         constraints(m, s, w, pool);
         contact(m, c, f0, f1, dt, s, w, pool);
         if (k + 1 < seg.n) {

@@ -15,6 +15,11 @@
 // substep (State::tool_contact) along its normal: they move with the instrument there. Every
 // sum is gathered, and the dot products are summed over fixed blocks in a fixed order: the same
 // bits for any thread count.
+//
+// Passes over the particles are what a tick costs, so the solve makes few: the force pass already
+// summed f_vol(sigma0), the applied force f_vol(sigma) = f_vol(sigma0) + sum of alpha f_vol(p) is
+// summed inside the iterations' own passes, and with SplitPasses::kKickSolveDrift the explicit kick
+// and the drift ride in the first and last passes.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -71,38 +76,33 @@ Lanes8 load8(const Vec4f* x) {  // two consecutive pairs: one 32-byte load
   return v;
 }
 
-// (J y)_i = sum_j c_ij . (y_j - y_i) in float, four pairs an iteration in two sums
+// (J y)_i = sum_j c_ij . (y_j - y_i) in float, four pairs an iteration in two sums (the padded
+// lists: whole groups of four, the padding's pairs zero)
 double divergence8(const std::int32_t* nb, const std::int32_t* neighbor, const Vec4f* c, const Vec4f* y, std::int64_t i) {
   const Lanes4 yi4 = load4(y[i]);
   const Lanes8 yi = join(yi4, yi4);
   Lanes8 acc0 = {}, acc1 = {};
-  std::int32_t a = nb[i];
-  const std::int32_t end = nb[i + 1];
-  for (; a + 3 < end; a += 4) {
+  for (std::int32_t a = nb[i], end = nb[i + 1]; a < end; a += 4) {
     const Lanes8 y0 = join(load4(y[neighbor[a]]), load4(y[neighbor[a + 1]]));
     const Lanes8 y1 = join(load4(y[neighbor[a + 2]]), load4(y[neighbor[a + 3]]));
     acc0 += load8(c + a) * (y0 - yi);
     acc1 += load8(c + a + 2) * (y1 - yi);
   }
   const Lanes8 acc = acc0 + acc1;
-  Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
-  for (; a < end; ++a) sum += load4(c[a]) * (load4(y[neighbor[a]]) - yi4);  // the last one to three pairs
+  const Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
   return static_cast<double>((sum[0] + sum[1]) + (sum[2] + sum[3]));
 }
 
 // sum_j p_j e_kj over k's neighbours in float (the search direction's force without V_k and q_k)
 Vec4f gather8(const std::int32_t* nb, const std::int32_t* neighbor, const Vec4f* e, const float* p, std::int64_t k) {
   Lanes8 acc0 = {}, acc1 = {};
-  std::int32_t a = nb[k];
-  const std::int32_t end = nb[k + 1];
-  for (; a + 3 < end; a += 4) {
+  for (std::int32_t a = nb[k], end = nb[k + 1]; a < end; a += 4) {
     const float p0 = p[neighbor[a]], p1 = p[neighbor[a + 1]], p2 = p[neighbor[a + 2]], p3 = p[neighbor[a + 3]];
     acc0 += load8(e + a) * Lanes8{p0, p0, p0, p0, p1, p1, p1, p1};
     acc1 += load8(e + a + 2) * Lanes8{p2, p2, p2, p2, p3, p3, p3, p3};
   }
   const Lanes8 acc = acc0 + acc1;
-  Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
-  for (; a < end; ++a) sum += load4(e[a]) * p[neighbor[a]];
+  const Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
   return Vec4f(sum[0], sum[1], sum[2], sum[3]);
 }
 
@@ -115,12 +115,12 @@ void for_particles(ThreadPool& pool, std::int64_t n, Fn&& fn) {
 
 }  // namespace
 
-void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPool& pool) {
+void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPool& pool, SplitPasses passes) {
   if (!m.elastic.enabled) return;
+  const bool fused = passes == SplitPasses::kKickSolveDrift;
   const ElasticModel& e = m.elastic;
   VolumeSolveScratch& v = w.volume;
   const std::int64_t n = m.particle_count();
-  const auto& nb = e.neighbor_begin;
 
   // M^-1 f of a volumetric force f, held along held axes, and along the instrument's normal where it
   // pushes: M^-1 (I - n n^T) f
@@ -132,7 +132,7 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   // (J y)_i in float: the rounding (1e-7 of the velocities) is far below the solve's tolerance, and a
   // pair reads half the bytes
   auto divergence = [&](const std::vector<Vec4f>& y, std::int64_t i) {
-    return divergence8(nb.data(), e.neighbor.data(), v.c.data(), y.data(), i);
+    return divergence8(v.padded_begin.data(), v.padded_neighbor.data(), v.c.data(), y.data(), i);
   };
   // the velocity after the kick; a particle the instrument pushed moves with the instrument along its
   // normal: as the contact left it, not as the explicit kick would take it into the instrument
@@ -144,15 +144,17 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
     return u;
   };
 
-  // from sigma0, the current pressure: y = v* + dt M^-1 f_vol(sigma0), and the Jacobi diagonal
+  // from sigma0, the current pressure: y = v* + dt M^-1 f_vol(sigma0) (the force pass summed
+  // f_vol(sigma0)), and the Jacobi diagonal
   for_particles(pool, n, [&](std::int64_t k) {
+    if (fused) s.velocity[k] += (dt * m.inverse_mass[k]) * w.force[k];  // the explicit kick
     v.sigma[k] = v.pressure[k];
     v.compliance[k] = e.volume[k] / v.tangent[k];
     v.inverse_diagonal[k] = 1.0 / (v.compliance[k] + dt * dt * v.diagonal_mass[k]);
-    const Vec4 f = volumetric_force4(e, v, v.pressure, k);  // of sigma0 (sigma's neighbours are not all set yet)
     const Vec4 u = kicked_velocity(k);
     v.velocity[k] = u.cast<float>();
-    v.y[k] = (u + dt * held_velocity(f, k)).cast<float>();
+    v.y[k] = (u + dt * held_velocity(v.start_force[k], k)).cast<float>();
+    v.force_change[k].setZero();
   });
   // r = b - A sigma0 = dt V J y (the V k^-1 sigma0 terms cancel), b = V k^-1 sigma0 + dt V J v*
   double bz = 0.0;
@@ -171,10 +173,18 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   const double tol2 = m.implicit_tolerance * m.implicit_tolerance;
   int it = 0;
   double unused = 0.0;
+  // f_vol is linear in sigma: f_vol(sigma) = f_vol(sigma0) + sum over the steps of alpha f_vol(p).
+  // Each step's f_vol(p) is summed into force_change by the next gather pass, as it overwrites
+  // it, and the last one by the final pass: no pass of its own.
+  double pending_alpha = 0.0;
   for (; it < m.implicit_max_iterations && rz > tol2 * bz; ++it) {
+    const double add_alpha = pending_alpha;
+    pending_alpha = 0.0;
     for_particles(pool, n, [&](std::int64_t k) {  // M^-1 f_vol(p) in float, held along held axes
-      const Vec4f g = gather8(nb.data(), e.neighbor.data(), v.e.data(), v.p_f.data(), k);
-      v.direction_velocity[k] = v.volume_inverse_mass_f[k].cwiseProduct(v.p_f[k] * v.q_f[k] + g);
+      if (add_alpha != 0.0) v.force_change[k] += add_alpha * v.direction_force[k].cast<double>();
+      const Vec4f f = v.p_f[k] * v.q_f[k] + gather8(v.padded_begin.data(), v.padded_neighbor.data(), v.e.data(), v.p_f.data(), k);
+      v.direction_force[k] = f;
+      v.direction_velocity[k] = v.volume_inverse_mass_f[k].cwiseProduct(f);
     });
     for (const std::int32_t k : v.pushed) {  // ... and along the instrument's normal: (I - n n^T)
       const Vec4f nk = v.normal[k].cast<float>();
@@ -188,6 +198,7 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
     });
     if (!(pAp > 0.0)) break;  // converged to rounding (or a broken state, which the check reports)
     const double alpha = rz / pAp;
+    pending_alpha = alpha;
     const double rz_next = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
       v.sigma[i] += alpha * v.p[i];
       v.r[i] -= alpha * v.Ap[i];
@@ -209,13 +220,27 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   // pushed by an instrument) takes its pressure force too, so the impulse with which the grasp or the
   // contact then holds it, the instrument's reaction, includes it (constraints zero the fixed axes)
   for_particles(pool, n, [&](std::int64_t k) {
-    s.velocity[k] += (dt * m.inverse_mass[k]) * volumetric_force4(e, v, v.sigma, k).head<3>();
+    Vec4 change = v.force_change[k];
+    if (pending_alpha != 0.0) change += pending_alpha * v.direction_force[k].cast<double>();
+    v.solved_force[k] = v.start_force[k] + e.volume[k] * change;
+    s.velocity[k] += (dt * m.inverse_mass[k]) * v.solved_force[k].head<3>();
+    if (fused) s.position[k] += dt * s.velocity[k];  // the drift
   });
 }
 
 void init_volumetric(const Model& m, Scratch& w) {
   VolumeSolveScratch& v = w.volume;
   const std::int32_t n = m.particle_count();
+  const ElasticModel& e = m.elastic;
+  v.padded_begin.assign(static_cast<std::size_t>(n) + 1, 0);
+  v.padded_neighbor.clear();
+  for (std::int32_t i = 0; i < n; ++i) {
+    v.padded_neighbor.insert(v.padded_neighbor.end(), e.neighbor.begin() + e.neighbor_begin[i], e.neighbor.begin() + e.neighbor_begin[i + 1]);
+    while (v.padded_neighbor.size() % 4 != 0) v.padded_neighbor.push_back(i);
+    v.padded_begin[static_cast<std::size_t>(i) + 1] = static_cast<std::int32_t>(v.padded_neighbor.size());
+  }
+  v.c.assign(v.padded_neighbor.size(), Vec4f::Zero());  // the padding's stay zero
+  v.e.assign(v.padded_neighbor.size(), Vec4f::Zero());
   v.model_inverse_mass.assign(static_cast<std::size_t>(n), Vec4::Zero());
   v.model_volume_inverse_mass_f.assign(static_cast<std::size_t>(n), Vec4f::Zero());
   for (std::int32_t i = 0; i < n; ++i) {

@@ -34,11 +34,17 @@ void accumulate_hourglass_forces(const Model& model, const State& state, Scratch
 // The split integrator's implicit volumetric step (src/engine/volume_solve.cpp). prepare_volumetric
 // before each force pass: (model, state.grasped, state.tool_contact) => (scratch.volume.inverse_mass);
 // solve_volumetric per substep, after the explicit kick: (scratch.volume from the force pass,
-// state.velocity) => (state.velocity)
+// state.velocity) => (state.velocity). With SplitPasses::kKickSolveDrift it also does the kick
+// before it (v += dt M^-1 f, f the explicit force) and the drift after it (x += dt v) inside its
+// own first and last passes: two passes over the particles fewer a substep. Only without XSPH,
+// whose drift reads the neighbours' velocities (split_fuses_kick_and_drift).
 // The model's held axes in the solve's inverse masses (make_scratch, once).
+enum class SplitPasses { kSolveOnly, kKickSolveDrift };
+inline bool split_fuses_kick_and_drift(const Model& m) { return m.elastic.enabled && m.elastic.settings.xsph == 0.0; }
 void init_volumetric(const Model& model, Scratch& scratch);
 void prepare_volumetric(const Model& model, const State& state, Scratch& scratch);
-void solve_volumetric(const Model& model, double dt, State& state, Scratch& scratch, ThreadPool& pool);
+void solve_volumetric(const Model& model, double dt, State& state, Scratch& scratch, ThreadPool& pool,
+                      SplitPasses passes = SplitPasses::kSolveOnly);
 
 // The volumetric force on particle k of a pressure field p, from the operator the last split force
 // pass stored: f_k = V_k (p_k q_k + sum_i p_i e_ki) = -(J^T V p)_k. With p = scratch.volume.pressure
@@ -46,13 +52,11 @@ void solve_volumetric(const Model& model, double dt, State& state, Scratch& scra
 inline Vec4 volumetric_force4(const ElasticModel& e, const VolumeSolveScratch& v, const std::vector<double>& p, std::int64_t k) {
   const auto k_ = static_cast<std::size_t>(k);
   Vec4 f0 = p[k_] * v.q[k_], f1 = Vec4::Zero();  // two sums: the adds of one do not wait on the other
-  auto a = static_cast<std::size_t>(e.neighbor_begin[k_]);
-  const auto end = static_cast<std::size_t>(e.neighbor_begin[k_ + 1]);
-  for (; a + 1 < end; a += 2) {
-    f0 += p[static_cast<std::size_t>(e.neighbor[a])] * v.e[a].cast<double>();
-    f1 += p[static_cast<std::size_t>(e.neighbor[a + 1])] * v.e[a + 1].cast<double>();
+  // the solve's padded lists: whole groups of four pairs, the padding's e zero
+  for (auto a = static_cast<std::size_t>(v.padded_begin[k_]), end = static_cast<std::size_t>(v.padded_begin[k_ + 1]); a < end; a += 2) {
+    f0 += p[static_cast<std::size_t>(v.padded_neighbor[a])] * v.e[a].cast<double>();
+    f1 += p[static_cast<std::size_t>(v.padded_neighbor[a + 1])] * v.e[a + 1].cast<double>();
   }
-  if (a < end) f0 += p[static_cast<std::size_t>(e.neighbor[a])] * v.e[a].cast<double>();
   return e.volume[k_] * (f0 + f1);
 }
 inline Vec3 volumetric_force(const ElasticModel& e, const VolumeSolveScratch& v, const std::vector<double>& p, std::int64_t k) {

@@ -75,7 +75,12 @@ struct VolumeSolveScratch {
   std::vector<Mat43> gradient;       // (n) H_i = (dt/dF)_i B_i, padded
   std::vector<Vec4> inverse_mass;    // (n) 1/m per axis, 0 along held axes (clamped, fixed, grasped, pushed), padded
   std::vector<Vec4> normal;          // (n) State::tool_contact's normal, zero elsewhere: held along it
-  std::vector<Vec4f> c, e;           // (nnz) H_i d_ij and H_j d_ij, padded (float: the solve's tolerance is far coarser)
+  // The solve's own copy of the neighbour lists, each padded with pairs of i with itself (zero
+  // coefficients) to a multiple of four pairs: its loops take four pairs at a time with no
+  // remainder, so their trip counts are whole and branch alike. c and e are in this layout.
+  std::vector<std::int32_t> padded_begin;     // (n + 1)
+  std::vector<std::int32_t> padded_neighbor;  // (padded nnz) j, or i itself in the padding
+  std::vector<Vec4f> c, e;           // (padded nnz) H_i d_ij and H_j d_ij, padded (float: the solve's tolerance is far coarser)
   std::vector<Vec4> q;               // (n) H_i g_i, padded
   std::vector<Vec4f> q_f;            // (n) q in float, for the CG iterations
   std::vector<Vec4f> volume_inverse_mass_f;  // (n) V_i times inverse_mass, float
@@ -93,6 +98,10 @@ struct VolumeSolveScratch {
   std::vector<double> sigma, r, z, p, Ap;  // (n) conjugate gradients
   std::vector<Vec4f> y, velocity;    // (n) the velocity with sigma0's force; the velocity after the kick (float, padded)
   std::vector<Vec4f> direction_velocity;  // (n) M^-1 f_vol of the search direction p (float, see volume_solve.cpp)
+  std::vector<Vec4f> direction_force;     // (n) f_vol of p over V (float): p_k q_k + sum_i p_i e_ki
+  std::vector<Vec4> start_force;     // (n) f_vol(sigma0), from the force pass
+  std::vector<Vec4> force_change;    // (n) f_vol(sigma) - f_vol(sigma0) over V, summed over the CG steps
+  std::vector<Vec4> solved_force;    // (n) f_vol(sigma): the pressure force the solve applied, N, padded
   std::vector<double> partial, partial2;  // per reduction block
   int iterations_last_tick = 0;      // over the tick's substeps
   int max_iterations = 0;            // most in one substep, this run

@@ -43,11 +43,11 @@ void drift(const Model& model, double dt, State& state, Scratch& scratch, Thread
 
 // (model.clamped) => (state.position, state.velocity): clamped particles held at rest.
 void apply_constraints(const Model& model, State& state, ThreadPool& pool);
-// (model.held, scratch.force, scratch.volume.sigma) => (scratch.reaction): what each fixed region
+// (model.held, scratch.force, scratch.volume.solved_force) => (scratch.reaction): what each fixed region
 // does to hold its particles, R = -sum of the force on them along their held axes (m a = f + R with
 // a = 0), from the last substep's force (and the split integrator's pressure force)
 void support_reactions(const Model& model, Scratch& scratch);
-// (model.force_probe_*, scratch.force, scratch.probe_external, scratch.volume.sigma) => (scratch.probe_force):
+// (model.force_probe_*, scratch.force, scratch.probe_external, scratch.volume.solved_force) => (scratch.probe_force):
 // the tissue's internal force on each force probe's particles (elastic stress, hourglass control,
 // the split integrator's pressure) at the last substep: the force the rest of the body exerts on
 // the region across its boundary (src/engine/force_probes.cpp)
