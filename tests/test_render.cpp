@@ -22,10 +22,13 @@ namespace {
 
 const std::string kSceneDir = std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes";
 
-Expected<BuiltScene> build(const std::string& scene_file, int width, int height, SceneDesc* out = nullptr) {
+// triangles: render.triangles (0 draws the display surfaces as prepared, whatever the frame)
+Expected<BuiltScene> build(const std::string& scene_file, int width, int height, SceneDesc* out = nullptr,
+                           long long triangles = RenderDesc::kAutoTriangles) {
   auto scene = load_scene(scene_file);
   if (!scene) return scene.error();
   scene->render.width = width, scene->render.height = height;
+  scene->render.triangles = triangles;
   if (out) *out = *scene;
   return build_scene(*scene);
 }
@@ -81,7 +84,7 @@ TEST(Render, HeadlessContextDrawsTheDefaultSceneDeterministically) {
 // edge crosses a pixel centre by rounding: under 1 % of them, PSNR over 40 dB.
 TEST(Render, GpuSkinningMatchesTheCpuPath) {
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
-  auto m = build(kSceneDir + "/default.json", 160, 120);
+  auto m = build(kSceneDir + "/default.json", 160, 120, nullptr, 0);  // every prepared vertex
   ASSERT_TRUE(m) << m.error().what();
   State state;
   state.position = m->model.rest_position;
@@ -257,7 +260,7 @@ TEST(Render, BadResolutionAndMissingShadersAreRefused) {
 // vertices behind by millimetres at 20 degrees, as the issue measured.
 TEST(Render, OrderOneSkinningFollowsARigidRotation) {
   setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
-  auto m = build(kSceneDir + "/default.json", 160, 120);
+  auto m = build(kSceneDir + "/default.json", 160, 120, nullptr, 0);  // every prepared vertex
   ASSERT_TRUE(m) << m.error().what();
   const Mat3 R = Eigen::AngleAxisd(20.0 * M_PI / 180.0, Vec3(0.3, -0.5, 0.8).normalized()).toRotationMatrix();
   const Vec3 centre(0.05, 0.15, 0.38), t(0.004, -0.002, 0.003);
@@ -415,4 +418,73 @@ TEST(Render, StrainAndStressSpritesShowTheDeformation) {
     EXPECT_GT(red_b, 200) << name;
     EXPECT_LT(blue_b, red_b / 10) << name << ": stretched, the sprites are red";
   }
+}
+
+// The frame's level of detail (render.triangles, "auto" by default: one organ triangle per 12
+// pixels). At 320x240 the default scene's 25,000 prepared triangles are 3 pixels each; the organs
+// are drawn decimated to 6,400 together, each a closed, outward surface of its share, skinned from
+// the same particles (weights summing to 1), while the VTK surfaces keep the prepared mesh. The
+// frame hardly changes: with the organs bent (so that the skin, not only the rest surface, is
+// compared) the decimated frame scores SSIM 0.990 against the full one (0.989 for the default
+// scene at 0.1 s against its golden); the bound is 1.5x that deficit, 0.985, and a frame of the
+// full mesh bent 1.4x as far scores below it.
+TEST(Render, SmallFramesDrawTheOrgansAtTheirLevelOfDetail) {
+  setenv("LP_NATIVE_VECTOR_WIDTH", "256", 1);
+  SceneDesc desc;
+  auto small = build(kSceneDir + "/default.json", 320, 240, &desc);
+  ASSERT_TRUE(small) << small.error().what();
+  std::size_t drawn = 0, prepared = 0;
+  for (const BodyInfo& b : small->config.bodies) {
+    ASSERT_FALSE(b.decimated_surface.triangles.empty()) << "both organs are decimated at 320x240";
+    drawn += b.drawn_surface().triangles.size(), prepared += b.surface.triangles.size();
+    EXPECT_EQ(b.drawn_surface().open_or_inconsistent_edges(), 0) << "a closed, consistently oriented surface";
+    EXPECT_GT(b.drawn_surface().enclosed_volume(), 0.97 * b.surface.enclosed_volume()) << "the organ keeps its volume";
+    EXPECT_LT(b.drawn_surface().enclosed_volume(), 1.03 * b.surface.enclosed_volume());
+    const SkinWeights& w = b.drawn_skin();
+    ASSERT_EQ(w.begin.size(), b.drawn_surface().vertices.size() + 1);
+    for (std::size_t v = 0; v + 1 < w.begin.size(); ++v) {
+      double sum = 0.0;
+      for (std::int32_t k = w.begin[v]; k < w.begin[v + 1]; ++k) sum += w.weight[static_cast<std::size_t>(k)];
+      ASSERT_NEAR(sum, 1.0, 1e-12) << "vertex " << v;
+    }
+  }
+  EXPECT_EQ(prepared, 25000u) << "the VTK surfaces keep the prepared mesh";
+  EXPECT_LE(drawn, 320u * 240u / 12u);
+  EXPECT_GE(drawn, 320u * 240u / 12u - 10u) << "each organ its share of the budget";
+  auto large = build(kSceneDir + "/default.json", 640, 480);
+  ASSERT_TRUE(large);
+  for (const BodyInfo& b : large->config.bodies) EXPECT_TRUE(b.decimated_surface.triangles.empty()) << "25,000 fit 640x480";
+  desc.render.triangles = 0;  // "all": as prepared, whatever the frame
+  auto all = build_scene(desc);
+  ASSERT_TRUE(all);
+  for (const BodyInfo& b : all->config.bodies) EXPECT_TRUE(b.decimated_surface.triangles.empty());
+
+  auto r_small = Renderer::create(*small, small->config.render, default_shader_dir());
+  auto r_all = Renderer::create(*all, all->config.render, default_shader_dir());
+  ASSERT_TRUE(r_small && r_all);
+  // the organs bent: x moves with the square of the height from their centre, up to about 1 cm (and
+  // 1.4 times that for the comparison frame). Not an affine field, which order-1 skinning would
+  // carry exactly whichever particles a vertex were bound to
+  Vec3 centre = Vec3::Zero();
+  for (const Vec3& p : small->model.rest_position) centre += p;
+  centre /= static_cast<double>(small->model.rest_position.size());
+  auto sheared = [&](double k) {
+    State s;
+    s.position = small->model.rest_position;
+    s.velocity.assign(s.position.size(), Vec3::Zero());
+    for (Vec3& p : s.position) p.x() += k * (p.z() - centre.z()) * (p.z() - centre.z());
+    return s;
+  };
+  Image coarse, full, full_more;
+  ASSERT_TRUE((*r_small)->render(*small, sheared(4.0), coarse));
+  ASSERT_TRUE((*r_all)->render(*all, sheared(4.0), full));
+  ASSERT_TRUE((*r_all)->render(*all, sheared(5.6), full_more));
+  auto same = compare_images(full, coarse);
+  auto more = compare_images(full, full_more);
+  ASSERT_TRUE(same && more);
+  std::printf("  decimated to %zu triangles: SSIM %.4f, PSNR %.1f dB against all 25,000; bent 1.4x: SSIM %.4f\n", drawn, same->ssim,
+              same->psnr_db, more->ssim);
+  EXPECT_GT(same->ssim, 0.985);
+  EXPECT_GT(more->ssim, 0.0);
+  EXPECT_LT(more->ssim, 0.985) << "the bound tells a frame bent 1.4x apart";
 }

@@ -322,6 +322,15 @@ TEST(SceneParse, RenderSkinningContactsAndSurfaceBlur) {
   expect_error(edit(scene, "\"skinning\": \"gpu\"", "\"skinning_order\": 2"), "render.skinning_order", "expected 0 (eq. 12) or 1 (with each particle's F), found 2");
   expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": 12"), "bodies[0].surface.blur_voxels", "from 0 (the binary mask) to 10 voxels, found 12");
   expect_error(edit(scene, "\"blur_voxels\": 1.5", "\"blur_voxels\": -1"), "bodies[0].surface.blur_voxels", "found -1");
+  // the frames' triangle budget: "auto" unless the scene says "all" or a number
+  EXPECT_EQ(defaults->render.triangles, RenderDesc::kAutoTriangles);
+  for (auto [value, expected] : {std::pair{"\"all\"", 0LL}, std::pair{"\"auto\"", RenderDesc::kAutoTriangles}, std::pair{"8000", 8000LL}}) {
+    auto t = parse_scene(edit(scene, "\"contacts\": true", std::string("\"triangles\": ") + value), "scenes/ok.json");
+    ASSERT_TRUE(t) << t.error().what();
+    EXPECT_EQ(t->render.triangles, expected) << value;
+  }
+  for (const char* bad : {"50", "2000.5", "\"some\""})
+    expect_error(edit(scene, "\"contacts\": true", std::string("\"triangles\": ") + bad), "render.triangles", bad[0] == '"' ? "some" : "expected");
 }
 
 // (from the material tests: the scene names the parameter of an unstable law)

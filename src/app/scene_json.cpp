@@ -472,6 +472,16 @@ RenderDesc read_render(const std::string& file, const json* j) {
     if (std::filesystem::path(d.video).has_parent_path()) fail(file, o.at("video"), "expected a file name (it is written into the output folder), found \"" + d.video + "\"");
   }
   d.organs = o.boolean("organs", d.organs);
+  if (const json* t = o.get("triangles")) {
+    if (t->is_string()) {
+      d.triangles = o.choice("triangles", {"auto", "all"}) == 0 ? RenderDesc::kAutoTriangles : 0;
+    } else {
+      const double x = o.number("triangles");
+      if (x != std::floor(x) || x < 100 || x > 1e8)
+        fail(file, o.at("triangles"), "expected \"auto\", \"all\" or a whole number of triangles from 100 to 1e8, found " + fmt(x));
+      d.triangles = static_cast<long long>(x);
+    }
+  }
   d.skinning = static_cast<RenderDesc::Skinning>(o.choice("skinning", {"cpu", "gpu"}, 0));
   if (o.get("skinning_order")) {
     const double order = o.number("skinning_order");

@@ -13,7 +13,9 @@
 #include "lapsph/build/sampling.h"
 #include "lapsph/engine/elastic.h"
 #include "lapsph/engine/scratch.h"
+#include "lapsph/engine/kernels.h"
 #include "lapsph/organ/prepare.h"
+#include "lapsph/organ/surface.h"
 
 namespace lapsph {
 namespace {
@@ -125,6 +127,18 @@ Status select_or_fail(const SceneDesc& scene, const Model& m, const RegionSelect
 }
 
 // The engine's stages under the names the step times them by (stage_name), then the outputs.
+// what the frames draw of the organs' surfaces, for the renderer's stage line
+std::string drawn_triangles(const RenderDesc& r, const RunConfig& cfg) {
+  std::size_t drawn = 0, prepared = 0;
+  for (const BodyInfo& b : cfg.bodies) drawn += b.drawn_surface().triangles.size(), prepared += b.surface.triangles.size();
+  if (prepared == 0) return "";
+  const std::string why = r.triangles == RenderDesc::kAutoTriangles
+                              ? "render.triangles auto: one per " + std::to_string(RenderDesc::kPixelsPerTriangle) + " pixels"
+                              : "render.triangles " + std::to_string(r.triangles);
+  if (drawn == prepared) return ", " + std::to_string(drawn) + " organ triangles";
+  return ", " + std::to_string(drawn) + " organ triangles (the display surfaces' " + std::to_string(prepared) + " decimated to " + why + ")";
+}
+
 void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   auto add = [&](std::string name, bool built, std::string reason) { cfg.stages.push_back({std::move(name), built, std::move(reason)}); };
   const bool gravity = m.gravity.squaredNorm() > 0.0;
@@ -193,7 +207,8 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
                                  (scene.render.camera.kind == CameraDesc::kLaparoscope
                                       ? std::to_string(static_cast<int>(scene.render.camera.optic_deg)) + "-degree laparoscope"
                                       : std::string("free camera")) +
-                                 (scene.render.png ? ", PNG frames" : "") + (scene.render.video.empty() ? "" : ", video " + scene.render.video)
+                                 (scene.render.png ? ", PNG frames" : "") + (scene.render.video.empty() ? "" : ", video " + scene.render.video) +
+                                 drawn_triangles(scene.render, cfg)
                            : "no \"render\" section");
   if (cfg.task) {
     const TaskDesc& t = cfg.task->desc;
@@ -340,6 +355,16 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
   cfg.ticks_total = std::max<std::int64_t>(1, std::llround(scene.simulation.duration * scene.simulation.haptic_rate));
   cfg.ticks_per_frame = std::max<std::int64_t>(1, std::llround(scene.simulation.haptic_rate / scene.outputs.frame_rate));
 
+  // the frames' triangle budget (render.triangles) against the organs' display surfaces
+  std::size_t organ_triangles = 0;
+  for (const BodySource& src : sources)
+    if (src.organ) organ_triangles += src.organ->surface.triangles.size();
+  const long long triangle_budget = !scene.render.enabled ? 0
+                                    : scene.render.triangles == RenderDesc::kAutoTriangles
+                                        ? std::max<long long>(1, static_cast<long long>(scene.render.width) * scene.render.height / RenderDesc::kPixelsPerTriangle)
+                                        : scene.render.triangles;
+  const bool decimate_drawn = triangle_budget > 0 && static_cast<long long>(organ_triangles) > triangle_budget;
+
   // bodies: lattice particles with the cell volume dx^3
   for (std::size_t b = 0; b < scene.bodies.size(); ++b) {
     const BodyDesc& d = scene.bodies[b];
@@ -374,6 +399,15 @@ Expected<BuiltScene> build_scene(const SceneDesc& scene, const BuildLimits& limi
     if (src.organ) {
       info.surface = src.organ->surface;
       info.skin = src.organ->skin;
+      // the organ's share of the frame's budget, at least kMinDrawnTriangles (a recognisable
+      // shape); skinned from the same particles with the same kernel (eq. 12)
+      constexpr long long kMinDrawnTriangles = 100;
+      const auto own = static_cast<long long>(info.surface.triangles.size());
+      const long long share = std::max(kMinDrawnTriangles, own * triangle_budget / static_cast<long long>(std::max<std::size_t>(1, organ_triangles)));
+      if (decimate_drawn && share < own) {
+        info.decimated_surface = decimate(info.surface, share);
+        info.decimated_skin = compute_skin_weights(info.decimated_surface.vertices, src.organ->points, Kernel{KernelKind::kSpiky, src.organ->skin_h});
+      }
     }
     info.color = body_color(&d, d.name, b);
     for (std::size_t k = 0; k < points.size(); ++k) {

@@ -23,6 +23,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <utility>
 
 #include "lapsph/engine/elastic.h"
 
@@ -75,6 +76,12 @@ Lanes8 load8(const Vec4f* x) {  // two consecutive pairs: one 32-byte load
   std::memcpy(&v, x->data(), 32);
   return v;
 }
+// the eight lanes' sum: the two pairs' halves first, then their x, y, z (and zero) lanes
+double sum8(Lanes8 acc) {
+  const Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
+  return static_cast<double>((sum[0] + sum[1]) + (sum[2] + sum[3]));
+}
+
 
 // (J y)_i = sum_j c_ij . (y_j - y_i) in float, four pairs an iteration in two sums (the padded
 // lists: whole groups of four, the padding's pairs zero)
@@ -88,9 +95,25 @@ double divergence8(const std::int32_t* nb, const std::int32_t* neighbor, const V
     acc0 += load8(c + a) * (y0 - yi);
     acc1 += load8(c + a + 2) * (y1 - yi);
   }
-  const Lanes8 acc = acc0 + acc1;
-  const Lanes4 sum = __builtin_shufflevector(acc, acc, 0, 1, 2, 3) + __builtin_shufflevector(acc, acc, 4, 5, 6, 7);
-  return static_cast<double>((sum[0] + sum[1]) + (sum[2] + sum[3]));
+  return sum8(acc0 + acc1);
+}
+
+// (J y)_i and (J u)_i in one pass over i's pairs (the solve's start: its residual and its right-hand
+// side), each summed as divergence8 sums it: the same bits as two calls
+std::pair<double, double> divergence8_two(const std::int32_t* nb, const std::int32_t* neighbor, const Vec4f* c, const Vec4f* y, const Vec4f* u,
+                                          std::int64_t i) {
+  const Lanes4 yi4 = load4(y[i]), ui4 = load4(u[i]);
+  const Lanes8 yi = join(yi4, yi4), ui = join(ui4, ui4);
+  Lanes8 y_acc0 = {}, y_acc1 = {}, u_acc0 = {}, u_acc1 = {};
+  for (std::int32_t a = nb[i], end = nb[i + 1]; a < end; a += 4) {
+    const std::int32_t j0 = neighbor[a], j1 = neighbor[a + 1], j2 = neighbor[a + 2], j3 = neighbor[a + 3];
+    const Lanes8 c0 = load8(c + a), c1 = load8(c + a + 2);
+    y_acc0 += c0 * (join(load4(y[j0]), load4(y[j1])) - yi);
+    y_acc1 += c1 * (join(load4(y[j2]), load4(y[j3])) - yi);
+    u_acc0 += c0 * (join(load4(u[j0]), load4(u[j1])) - ui);
+    u_acc1 += c1 * (join(load4(u[j2]), load4(u[j3])) - ui);
+  }
+  return {sum8(y_acc0 + y_acc1), sum8(u_acc0 + u_acc1)};
 }
 
 // sum_j p_j e_kj over k's neighbours in float (the search direction's force without V_k and q_k)
@@ -160,8 +183,10 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   double bz = 0.0;
   double rz = blocked_sum(pool, n, v.partial, v.partial2, bz, [&](std::int64_t i, double& b_part) {
     const double Vi = e.volume[i];
-    const double r = dt * Vi * divergence(v.y, i);
-    const double b = v.compliance[i] * v.pressure[i] + dt * Vi * divergence(v.velocity, i);
+    const auto [div_y, div_velocity] =
+        divergence8_two(v.padded_begin.data(), v.padded_neighbor.data(), v.c.data(), v.y.data(), v.velocity.data(), i);
+    const double r = dt * Vi * div_y;
+    const double b = v.compliance[i] * v.pressure[i] + dt * Vi * div_velocity;
     v.r[i] = r;
     v.z[i] = r * v.inverse_diagonal[i];
     v.p[i] = v.z[i];
@@ -179,9 +204,10 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   double pending_alpha = 0.0;
   for (; it < m.implicit_max_iterations && rz > tol2 * bz; ++it) {
     const double add_alpha = pending_alpha;
+    const float add_alpha_f = static_cast<float>(add_alpha);
     pending_alpha = 0.0;
     for_particles(pool, n, [&](std::int64_t k) {  // M^-1 f_vol(p) in float, held along held axes
-      if (add_alpha != 0.0) v.force_change[k] += add_alpha * v.direction_force[k].cast<double>();
+      if (add_alpha != 0.0) v.force_change[k] += add_alpha_f * v.direction_force[k];
       const Vec4f f = v.p_f[k] * v.q_f[k] + gather8(v.padded_begin.data(), v.padded_neighbor.data(), v.e.data(), v.p_f.data(), k);
       v.direction_force[k] = f;
       v.direction_velocity[k] = v.volume_inverse_mass_f[k].cwiseProduct(f);
@@ -220,7 +246,7 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   // pushed by an instrument) takes its pressure force too, so the impulse with which the grasp or the
   // contact then holds it, the instrument's reaction, includes it (constraints zero the fixed axes)
   for_particles(pool, n, [&](std::int64_t k) {
-    Vec4 change = v.force_change[k];
+    Vec4 change = v.force_change[k].cast<double>();
     if (pending_alpha != 0.0) change += pending_alpha * v.direction_force[k].cast<double>();
     v.solved_force[k] = v.start_force[k] + e.volume[k] * change;
     s.velocity[k] += (dt * m.inverse_mass[k]) * v.solved_force[k].head<3>();

@@ -93,10 +93,12 @@ void skinning_maps(const Model& model, std::int32_t body, const State& state, in
 
 // CPU skinning (order 1, or eq. 12) and area-weighted vertex normals, interleaved for upload.
 void skin_on_cpu(const BodyModel& body, const BodyInfo& info, const State& state, OrganMesh& o) {
+  const TriangleMesh& surface = info.drawn_surface();  // the frame's level of detail
+  const SkinWeights& skin = info.drawn_skin();
   o.moved.assign(state.position.begin() + body.first, state.position.begin() + body.first + body.count);
-  skin_vertices(info.skin, info.surface.vertices, o.rest_particles, o.moved, o.deformation, o.skinned);
+  skin_vertices(skin, surface.vertices, o.rest_particles, o.moved, o.deformation, o.skinned);
   o.normals.assign(o.skinned.size(), Vec3::Zero());
-  for (const auto& t : info.surface.triangles) {
+  for (const auto& t : surface.triangles) {
     const Vec3 n = (o.skinned[t[1]] - o.skinned[t[0]]).cross(o.skinned[t[2]] - o.skinned[t[0]]);
     for (std::int32_t v : t) o.normals[static_cast<std::size_t>(v)] += n;
   }
@@ -121,20 +123,22 @@ GLuint storage_buffer(const std::vector<T>& data, GLenum usage = GL_STATIC_DRAW)
 
 // The storage the skinning shaders read (see shaders/skin.comp and shaders/normals.comp).
 void upload_skin_storage(const BodyModel& body, const BodyInfo& info, OrganMesh& o) {
-  const std::size_t n = info.surface.vertices.size();
+  const TriangleMesh& surface = info.drawn_surface();  // the frame's level of detail
+  const SkinWeights& skin = info.drawn_skin();
+  const std::size_t n = surface.vertices.size();
   std::vector<float> rest(4 * n);
   for (std::size_t v = 0; v < n; ++v)
-    for (int k = 0; k < 3; ++k) rest[4 * v + static_cast<std::size_t>(k)] = static_cast<float>(info.surface.vertices[v][k]);
-  std::vector<std::uint32_t> begin(info.skin.begin.begin(), info.skin.begin.end()), particle(info.skin.particle.begin(), info.skin.particle.end());
-  std::vector<float> weight(info.skin.weight.begin(), info.skin.weight.end());
+    for (int k = 0; k < 3; ++k) rest[4 * v + static_cast<std::size_t>(k)] = static_cast<float>(surface.vertices[v][k]);
+  std::vector<std::uint32_t> begin(skin.begin.begin(), skin.begin.end()), particle(skin.particle.begin(), skin.particle.end());
+  std::vector<float> weight(skin.weight.begin(), skin.weight.end());
   // each vertex's triangles, in ascending order (the CPU path's summation order)
-  std::vector<std::uint32_t> tri_begin(n + 1, 0), tri_list(3 * info.surface.triangles.size());
-  for (const auto& t : info.surface.triangles)
+  std::vector<std::uint32_t> tri_begin(n + 1, 0), tri_list(3 * surface.triangles.size());
+  for (const auto& t : surface.triangles)
     for (std::int32_t v : t) ++tri_begin[static_cast<std::size_t>(v) + 1];
   for (std::size_t v = 0; v < n; ++v) tri_begin[v + 1] += tri_begin[v];
   std::vector<std::uint32_t> fill(tri_begin.begin(), tri_begin.end() - 1);
-  for (std::size_t t = 0; t < info.surface.triangles.size(); ++t)
-    for (std::int32_t v : info.surface.triangles[t]) tri_list[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(t);
+  for (std::size_t t = 0; t < surface.triangles.size(); ++t)
+    for (std::int32_t v : surface.triangles[t]) tri_list[fill[static_cast<std::size_t>(v)]++] = static_cast<std::uint32_t>(t);
   o.rest_ssbo = storage_buffer(rest), o.begin_ssbo = storage_buffer(begin), o.particle_ssbo = storage_buffer(particle);
   o.weight_ssbo = storage_buffer(weight), o.tri_begin_ssbo = storage_buffer(tri_begin), o.tri_list_ssbo = storage_buffer(tri_list);
   o.affine.assign(12 * static_cast<std::size_t>(body.count), 0.0f);
@@ -362,7 +366,7 @@ double upload(Renderer::Impl& r, const BuiltScene& scene, const RenderDesc& d, b
     // GPU skinning: the affine maps up, then one pass for positions and one for normals, which
     // write the vertex buffer the draw reads
     const auto t_dispatch = Clock::now();
-    const auto vertices = static_cast<GLuint>(scene.config.bodies[static_cast<std::size_t>(o.body)].surface.vertices.size());
+    const auto vertices = static_cast<GLuint>(scene.config.bodies[static_cast<std::size_t>(o.body)].drawn_surface().vertices.size());
     glBindBuffer(GL_SHADER_STORAGE_BUFFER, o.affine_ssbo);
     glBufferSubData(GL_SHADER_STORAGE_BUFFER, 0, static_cast<GLsizeiptr>(o.affine.size() * sizeof(float)), o.affine.data());
     glBindBufferBase(GL_SHADER_STORAGE_BUFFER, 0, o.vbo);
@@ -449,7 +453,7 @@ Expected<std::unique_ptr<Renderer>> Renderer::create(const BuiltScene& scene, co
   for (std::size_t b = 0; b < model.bodies.size(); ++b) {
     const BodyModel& body = model.bodies[b];
     const BodyInfo& info = scene.config.bodies[b];
-    if (info.surface.triangles.empty()) continue;
+    if (info.drawn_surface().triangles.empty()) continue;
     OrganMesh o;
     o.body = static_cast<std::int32_t>(b);
     o.color = info.color;
@@ -458,13 +462,13 @@ Expected<std::unique_ptr<Renderer>> Renderer::create(const BuiltScene& scene, co
     glBindVertexArray(o.vao);
     glGenBuffers(1, &o.vbo);
     glBindBuffer(GL_ARRAY_BUFFER, o.vbo);
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(info.surface.vertices.size() * 6 * sizeof(float)), nullptr, GL_STREAM_DRAW);
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(info.drawn_surface().vertices.size() * 6 * sizeof(float)), nullptr, GL_STREAM_DRAW);
     glEnableVertexAttribArray(0);
     glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), nullptr);
     glEnableVertexAttribArray(1);
     glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, 6 * sizeof(float), reinterpret_cast<void*>(3 * sizeof(float)));
     std::vector<std::uint32_t> index;
-    for (const auto& t : info.surface.triangles)
+    for (const auto& t : info.drawn_surface().triangles)
       for (std::int32_t v : t) index.push_back(static_cast<std::uint32_t>(v));
     glGenBuffers(1, &o.ebo);
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, o.ebo);

@@ -4,7 +4,8 @@
 //     read-back (bar: 25 ms on llvmpipe);
 //   - the bare draw of the same meshes in the same run (our overhead: at most 20 % of the frame);
 //   - skinning 20k vertices on the CPU (bar: 0.5 ms);
-//   - a 320x240 regression frame (bar: 15 ms);
+//   - a 320x240 regression frame (bar: 15 ms), with all triangles and at the frame's level of
+//     detail (render.triangles "auto", the default: 6,400 triangles at 320x240);
 //   - the frame at two render-mesh levels of detail (the scene's surface.triangles);
 //   - the same frames skinned on the GPU (compute shaders; render.skinning = "gpu"): the frame minus
 //     the bare draw is what skinning and upload cost on each side.
@@ -35,10 +36,11 @@ struct Fixture {
 };
 
 // The default scene with the liver's display mesh at `liver_triangles`, deformed a little, skinned
-// on the CPU (gpu = 0) or the GPU (gpu = 1).
-Fixture& fixture(int width, int height, long long liver_triangles, long long gpu = 0) {
-  static std::map<std::tuple<int, int, long long, long long>, Fixture> cache;
-  auto key = std::make_tuple(width, height, liver_triangles, gpu);
+// on the CPU (gpu = 0) or the GPU (gpu = 1), drawn whole (fitted = 0: render.triangles "all") or at
+// the frame's level of detail (fitted = 1: "auto", one triangle per 12 pixels).
+Fixture& fixture(int width, int height, long long liver_triangles, long long gpu = 0, long long fitted = 0) {
+  static std::map<std::tuple<int, int, long long, long long, long long>, Fixture> cache;
+  auto key = std::make_tuple(width, height, liver_triangles, gpu, fitted);
   auto it = cache.find(key);
   if (it != cache.end()) return it->second;
   auto scene = load_scene(std::string(LAPSPH_SOURCE_DIR) + "/assets/scenes/default.json");
@@ -46,6 +48,7 @@ Fixture& fixture(int width, int height, long long liver_triangles, long long gpu
   scene->render.width = width, scene->render.height = height;
   scene->render.skinning = gpu ? RenderDesc::kGpuSkinning : RenderDesc::kCpuSkinning;
   scene->bodies[0].organ->triangles = liver_triangles;
+  scene->render.triangles = fitted ? RenderDesc::kAutoTriangles : 0;
   auto built = build_scene(*scene);
   if (!built) std::abort();
   Fixture f;
@@ -61,12 +64,12 @@ Fixture& fixture(int width, int height, long long liver_triangles, long long gpu
 
 std::size_t triangles(const BuiltScene& scene) {
   std::size_t n = 0;
-  for (const BodyInfo& b : scene.config.bodies) n += b.surface.triangles.size();
+  for (const BodyInfo& b : scene.config.bodies) n += b.drawn_surface().triangles.size();
   return n;
 }
 
 void BM_Frame(benchmark::State& st) {
-  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2), st.range(3));
+  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2), st.range(3), st.range(4));
   Image image;
   double skin = 0, upload = 0, draw = 0;
   for (auto _ : st) {
@@ -84,18 +87,19 @@ void BM_Frame(benchmark::State& st) {
   st.SetLabel(std::string(st.range(3) ? "gpu skinning, " : "cpu skinning, ") + f.renderer->gl_renderer());
 }
 BENCHMARK(BM_Frame)
-    ->ArgNames({"w", "h", "tris", "gpu"})
-    ->Args({1280, 720, 20000, 0})
-    ->Args({1280, 720, 20000, 1})
-    ->Args({1280, 720, 5000, 0})
-    ->Args({1280, 720, 5000, 1})
-    ->Args({320, 240, 20000, 0})
-    ->Args({320, 240, 20000, 1})
+    ->ArgNames({"w", "h", "tris", "gpu", "fitted"})
+    ->Args({1280, 720, 20000, 0, 0})
+    ->Args({1280, 720, 20000, 1, 0})
+    ->Args({1280, 720, 5000, 0, 0})
+    ->Args({1280, 720, 5000, 1, 0})
+    ->Args({320, 240, 20000, 0, 0})
+    ->Args({320, 240, 20000, 1, 0})
+    ->Args({320, 240, 20000, 0, 1})
     ->Unit(benchmark::kMillisecond)
     ->MinTime(1.0);
 
 void BM_BareDraw(benchmark::State& st) {
-  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2));
+  Fixture& f = fixture(static_cast<int>(st.range(0)), static_cast<int>(st.range(1)), st.range(2), 0, st.range(3));
   Image image;
   if (!f.renderer->render(f.built, f.state, image)) st.SkipWithError("render failed");
   const CameraPose pose = camera_pose(f.built.config.render.camera, 0.0);
@@ -103,7 +107,12 @@ void BM_BareDraw(benchmark::State& st) {
     if (!f.renderer->redraw(pose, image)) st.SkipWithError("draw failed");
   st.counters["triangles"] = static_cast<double>(triangles(f.built));
 }
-BENCHMARK(BM_BareDraw)->ArgNames({"w", "h", "tris"})->Args({1280, 720, 20000})->Args({1280, 720, 5000})->Args({320, 240, 20000})->Unit(benchmark::kMillisecond)->MinTime(1.0);
+BENCHMARK(BM_BareDraw)
+    ->ArgNames({"w", "h", "tris", "fitted"})
+    ->Args({1280, 720, 20000, 0})
+    ->Args({1280, 720, 5000, 0})
+    ->Args({320, 240, 20000, 0})
+    ->Args({320, 240, 20000, 1})->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 // CPU skinning (eq. 12) of the liver's display mesh at about 20k vertices (40k triangles).
 void BM_Skin20kVertices(benchmark::State& st) {

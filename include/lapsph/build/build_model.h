@@ -25,6 +25,13 @@ struct BodyInfo {
   double mass = 0.0;            // kg
   TriangleMesh surface;         // organs: the display surface at rest (empty for primitives)
   SkinWeights skin;             // organs: surface vertex -> this body's particles (local indices), eq. 12
+  // organs, where the frame's triangle budget (render.triangles) is below the display surfaces':
+  // `surface` decimated to this organ's share, with its own skin weights; empty otherwise
+  TriangleMesh decimated_surface;
+  SkinWeights decimated_skin;
+  // what the frames draw (the VTK surfaces are `surface` always)
+  const TriangleMesh& drawn_surface() const { return decimated_surface.triangles.empty() ? surface : decimated_surface; }
+  const SkinWeights& drawn_skin() const { return decimated_surface.triangles.empty() ? skin : decimated_skin; }
   Vec3 color = Vec3::Ones();    // display colour, linear RGB
 };
 

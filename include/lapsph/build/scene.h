@@ -149,6 +149,13 @@ struct RenderDesc {
   // stress (red at 10 % of the body's Young's modulus)
   enum ParticleView { kNone, kStrain, kStress } particles = kNone;
   bool organs = true;               // draw the organs' skinned surfaces
+  // The most organ triangles a frame draws, all organs together: each organ's display surface is
+  // decimated at build to its share when they have more. kAutoTriangles: one per
+  // kPixelsPerTriangle pixels of the frame (a 25k-triangle surface is wasted on 320x240); 0: the
+  // surfaces as prepared (surface.triangles), whatever the frame.
+  static constexpr long long kAutoTriangles = -1;
+  static constexpr long long kPixelsPerTriangle = 12;
+  long long triangles = kAutoTriangles;
   // where the surfaces are skinned (eq. 12): on the CPU, or in compute shaders that write the
   // vertex buffer (bench/bench_render.cpp measures both)
   enum Skinning { kCpuSkinning, kGpuSkinning } skinning = kCpuSkinning;

@@ -100,7 +100,7 @@ struct VolumeSolveScratch {
   std::vector<Vec4f> direction_velocity;  // (n) M^-1 f_vol of the search direction p (float, see volume_solve.cpp)
   std::vector<Vec4f> direction_force;     // (n) f_vol of p over V (float): p_k q_k + sum_i p_i e_ki
   std::vector<Vec4> start_force;     // (n) f_vol(sigma0), from the force pass
-  std::vector<Vec4> force_change;    // (n) f_vol(sigma) - f_vol(sigma0) over V, summed over the CG steps
+  std::vector<Vec4f> force_change;   // (n) f_vol(sigma) - f_vol(sigma0) over V, summed over the CG steps (float, as its terms)
   std::vector<Vec4> solved_force;    // (n) f_vol(sigma): the pressure force the solve applied, N, padded
   std::vector<double> partial, partial2;  // per reduction block
   int iterations_last_tick = 0;      // over the tick's substeps
