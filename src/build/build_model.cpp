@@ -12,8 +12,8 @@
 #include "build_contact.h"
 #include "lapsph/build/sampling.h"
 #include "lapsph/engine/elastic.h"
-#include "lapsph/engine/scratch.h"
 #include "lapsph/engine/kernels.h"
+#include "lapsph/engine/scratch.h"
 #include "lapsph/organ/prepare.h"
 #include "lapsph/organ/surface.h"
 
@@ -126,19 +126,19 @@ Status select_or_fail(const SceneDesc& scene, const Model& m, const RegionSelect
   return Ok{};
 }
 
-// The engine's stages under the names the step times them by (stage_name), then the outputs.
 // what the frames draw of the organs' surfaces, for the renderer's stage line
 std::string drawn_triangles(const RenderDesc& r, const RunConfig& cfg) {
   std::size_t drawn = 0, prepared = 0;
   for (const BodyInfo& b : cfg.bodies) drawn += b.drawn_surface().triangles.size(), prepared += b.surface.triangles.size();
   if (prepared == 0) return "";
   const std::string why = r.triangles == RenderDesc::kAutoTriangles
-                              ? "render.triangles auto: one per " + std::to_string(RenderDesc::kPixelsPerTriangle) + " pixels"
+                              ? "render.triangles auto, one per " + std::to_string(RenderDesc::kPixelsPerTriangle) + " pixels"
                               : "render.triangles " + std::to_string(r.triangles);
   if (drawn == prepared) return ", " + std::to_string(drawn) + " organ triangles";
-  return ", " + std::to_string(drawn) + " organ triangles (the display surfaces' " + std::to_string(prepared) + " decimated to " + why + ")";
+  return ", " + std::to_string(drawn) + " organ triangles (the display surfaces' " + std::to_string(prepared) + ", decimated: " + why + ")";
 }
 
+// The engine's stages under the names the step times them by (stage_name), then the outputs.
 void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
   auto add = [&](std::string name, bool built, std::string reason) { cfg.stages.push_back({std::move(name), built, std::move(reason)}); };
   const bool gravity = m.gravity.squaredNorm() > 0.0;
