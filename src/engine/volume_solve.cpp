@@ -82,7 +82,6 @@ double sum8(Lanes8 acc) {
   return static_cast<double>((sum[0] + sum[1]) + (sum[2] + sum[3]));
 }
 
-
 // (J y)_i = sum_j c_ij . (y_j - y_i) in float, four pairs an iteration in two sums (the padded
 // lists: whole groups of four, the padding's pairs zero)
 double divergence8(const std::int32_t* nb, const std::int32_t* neighbor, const Vec4f* c, const Vec4f* y, std::int64_t i) {
@@ -99,7 +98,8 @@ double divergence8(const std::int32_t* nb, const std::int32_t* neighbor, const V
 }
 
 // (J y)_i and (J u)_i in one pass over i's pairs (the solve's start: its residual and its right-hand
-// side), each summed as divergence8 sums it: the same bits as two calls
+// side), each summed in divergence8's order (GCC may still contract the multiply-adds otherwise than
+// in two calls, so the bits can differ from theirs in the last place)
 std::pair<double, double> divergence8_two(const std::int32_t* nb, const std::int32_t* neighbor, const Vec4f* c, const Vec4f* y, const Vec4f* u,
                                           std::int64_t i) {
   const Lanes4 yi4 = load4(y[i]), ui4 = load4(u[i]);
