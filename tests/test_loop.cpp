@@ -2,6 +2,10 @@
 // nothing here measures wall time), and the stop on non-finite numbers.
 #include <gtest/gtest.h>
 
+#if defined(__linux__)
+#include <sys/prctl.h>
+#endif
+
 #include "lapsph/app/loop.h"
 #include "test_scenes.h"
 
@@ -122,6 +126,25 @@ TEST(Loop, RealtimeCatchesUpAfterASlowTick) {
   RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
   EXPECT_EQ(r.pacing.deadlines_missed, 9 * 3 + 1);
   EXPECT_NEAR(r.pacing.worst_lateness, 1.5e-3, 1e-9);
+}
+
+// The real clock's wait (SteadyClock::sleep_until): it never returns before its deadline, however
+// short the wait (the last stretch is a spin), returns at once for a deadline already past, and on
+// Linux has asked the kernel for a 1 ns timer slack for the waiting thread, so that a sleep is not
+// woken the default 50 us late. No time is asserted beyond "not early".
+TEST(SteadyClock, WaitsUntilItsDeadlineAndNotEarlier) {
+  SteadyClock clock;
+  for (const double wait : {0.0, 1e-6, 20e-6, 80e-6, 300e-6, 2e-3}) {
+    const double deadline = clock.now() + wait;
+    clock.sleep_until(deadline);
+    EXPECT_GE(clock.now(), deadline) << "a wait of " << wait << " s returned early";
+  }
+  const double before = clock.now();
+  clock.sleep_until(before - 1.0);  // a deadline gone by: no wait at all (the loop calls it only when early)
+  EXPECT_LT(clock.now() - before, 0.5);
+#if defined(__linux__)
+  EXPECT_EQ(prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0), 1) << "the waiting thread's timer slack";
+#endif
 }
 
 TEST(Loop, ObserverErrorStopsTheRun) {

@@ -6,6 +6,7 @@
 # deadlines met (summary.json has the rest).
 # A timing, not a test: the machine's load moves it (README "Real time in --realtime").
 #   bash tools/realtime-bar.sh [S] [lapsph run options...]    e.g. bash tools/realtime-bar.sh 10 --threads 2
+# LAPSPH_BIN=path/to/lapsph runs another build (to compare two builds, alternate their runs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 duration="${1:-10}"
@@ -22,4 +23,4 @@ if ! grep -q '"frame_rate": 30.303030303030305' "$work/assets/scenes/realtime_ba
   echo "realtime-bar.sh: the default scene's outputs line changed; update the edit above" >&2
   exit 1
 fi
-./build/lapsph run "$work/assets/scenes/realtime_bar.json" --realtime --duration "$duration" --resolution 320x240 --out out/realtime_bar "$@"
+"${LAPSPH_BIN:-./build/lapsph}" run "$work/assets/scenes/realtime_bar.json" --realtime --duration "$duration" --resolution 320x240 --out out/realtime_bar "$@"

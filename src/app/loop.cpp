@@ -7,20 +7,50 @@
 #include <sstream>
 #include <thread>
 
+#if defined(__linux__)
+#include <sys/prctl.h>
+#endif
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
 #include "lapsph/app/haptics.h"
 #include "lapsph/app/output_thread.h"
 #include "lapsph/engine/rigid.h"
 #include "lapsph/engine/step.h"
 
 namespace lapsph {
+namespace {
+
+void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#endif
+}
+
+}  // namespace
 
 double SteadyClock::now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
 }
 
+// A tick that ends early waits for its deadline, often for less than 0.1 ms. A plain sleep wakes
+// late by the thread's timer slack (50 us by default on Linux) and the wake-up: 68 us measured in
+// the median on a 2-core VM, most of the margin of a 0.9 ms tick, and every late wake starts the
+// next tick late. So the thread's slack is set to 1 ns, it sleeps to an absolute time kSpinMargin
+// before the deadline (measured overshoot then 17 us median, 27 us at the 99th percentile), and
+// spins the rest. The spin costs the core at most kSpinMargin a tick.
 void SteadyClock::sleep_until(double t) {
-  const double wait = t - now();
-  if (wait > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(wait));
+  constexpr double kSpinMargin = 50e-6;  // s
+#if defined(__linux__)
+  static thread_local const bool precise_timers = prctl(PR_SET_TIMERSLACK, 1UL, 0UL, 0UL, 0UL) == 0;
+  (void)precise_timers;
+#endif
+  using Ticks = std::chrono::steady_clock::duration;  // rounded up: never before t
+  const auto deadline = std::chrono::steady_clock::time_point(std::chrono::ceil<Ticks>(std::chrono::duration<double>(t)));
+  const auto wake = deadline - std::chrono::ceil<Ticks>(std::chrono::duration<double>(kSpinMargin));
+  if (std::chrono::steady_clock::now() < wake) std::this_thread::sleep_until(wake);
+  while (std::chrono::steady_clock::now() < deadline) cpu_relax();
 }
 
 namespace {
