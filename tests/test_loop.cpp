@@ -126,6 +126,30 @@ TEST(Loop, RealtimeCatchesUpAfterASlowTick) {
   RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
   EXPECT_EQ(r.pacing.deadlines_missed, 9 * 3 + 1);
   EXPECT_NEAR(r.pacing.worst_lateness, 1.5e-3, 1e-9);
+  // how long the ticks were busy (not their waits): 90 of 0.4 ms and 10 of 2.5 ms, so the median is
+  // a fast one and the 99th percentile a slow one, each to the histogram's bin (10 us, rounded up)
+  EXPECT_GE(r.pacing.tick_busy_median, 0.4e-3 - 1e-9);
+  EXPECT_LE(r.pacing.tick_busy_median, 0.4e-3 + TickTimes::kBin);
+  EXPECT_GE(r.pacing.tick_busy_p99, 2.5e-3 - 1e-9);
+  EXPECT_LE(r.pacing.tick_busy_p99, 2.5e-3 + TickTimes::kBin);
+  EXPECT_NEAR(r.pacing.tick_busy_max, 2.5e-3, 1e-9);
+}
+
+// The busy-time histogram: quantiles to the bin above, the largest exact, and a tick longer than
+// the histogram's range counted in its last bin (its quantile is then the largest itself).
+TEST(TickTimes, QuantilesToTheirBinAndTheLargestExactly) {
+  TickTimes t;
+  EXPECT_EQ(t.quantile(0.5), 0.0) << "no tick yet";
+  for (int k = 0; k < 98; ++k) t.add(0.8e-3);
+  t.add(3.2e-3);
+  t.add(0.5);  // a stall past the 100 ms range
+  EXPECT_EQ(t.count(), 100);
+  EXPECT_GT(t.quantile(0.5), 0.8e-3);
+  EXPECT_LE(t.quantile(0.5), 0.8e-3 + TickTimes::kBin);
+  EXPECT_GT(t.quantile(0.99), 3.2e-3);
+  EXPECT_LE(t.quantile(0.99), 3.2e-3 + TickTimes::kBin);
+  EXPECT_EQ(t.quantile(1.0), 0.5);
+  EXPECT_EQ(t.largest(), 0.5);
 }
 
 // The real clock's wait (SteadyClock::sleep_until): it never returns before its deadline, however

@@ -53,6 +53,23 @@ void SteadyClock::sleep_until(double t) {
   while (std::chrono::steady_clock::now() < deadline) cpu_relax();
 }
 
+void TickTimes::add(double seconds) {
+  const double bin = std::floor(std::max(0.0, seconds) / kBin);
+  ++bins_[static_cast<std::size_t>(std::min(bin, static_cast<double>(kBins - 1)))];
+  ++count_;
+  largest_ = std::max(largest_, seconds);
+}
+
+double TickTimes::quantile(double q) const {
+  if (count_ == 0) return 0.0;
+  const auto needed = static_cast<std::int64_t>(std::ceil(q * static_cast<double>(count_)));
+  std::int64_t seen = 0;
+  for (int b = 0; b < kBins; ++b)
+    if ((seen += bins_[static_cast<std::size_t>(b)]) >= std::max<std::int64_t>(1, needed))
+      return b == kBins - 1 ? largest_ : std::min(largest_, (b + 1) * kBin);  // the last bin holds all longer ones
+  return largest_;
+}
+
 namespace {
 
 // First particle whose position or velocity is not finite, or -1.
@@ -137,6 +154,8 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
   if (options.realtime && output_thread && r.failure.empty())
     if (Status st = output_thread->drain(); !st) r.failure = st.error().what();
   const double t_start = clock.now();
+  TickTimes busy;
+  double tick_start = t_start;  // the clock is read once a tick, after its outputs are posted
   for (std::int64_t k = 0; k < options.ticks && r.failure.empty(); ++k) {
     Controls controls = scripted_controls(model, state_time(model, state));
     if (!model.instruments.empty() && !device.read(model, state.tick, controls.tool_end)) {
@@ -175,15 +194,18 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
       r.ended_early = "the task was decided (the run ends with it at tick " + std::to_string(state.tick) + ")";
       break;
     }
+    const double now = clock.now();
+    busy.add(now - tick_start);
+    tick_start = now;
     if (options.realtime) {
       // tick k is due at t_start + (k + 1) * tick_dt of wall time
       const double deadline = t_start + static_cast<double>(state.tick - first_tick) * model.tick_dt;
-      const double now = clock.now();
       if (now > deadline) {
         ++r.pacing.deadlines_missed;
         r.pacing.worst_lateness = std::max(r.pacing.worst_lateness, now - deadline);
       } else {
         clock.sleep_until(deadline);
+        tick_start = deadline;  // the next tick starts as the wait ends (SteadyClock's to within its spin)
       }
     }
   }
@@ -196,6 +218,9 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
     r.pacing.frames_dropped = output_thread->frames_dropped();
     r.pacing.output_waits = output_thread->waits();
   }
+  r.pacing.tick_busy_median = busy.quantile(0.5);
+  r.pacing.tick_busy_p99 = busy.quantile(0.99);
+  r.pacing.tick_busy_max = busy.largest();
   if (watchdog) r.pacing.stalls = watchdog->stalls(), r.pacing.lowest_gain = watchdog->lowest_gain();
   r.completed = r.failure.empty();
   r.pacing.wall_seconds = clock.now() - t_start;

@@ -246,9 +246,10 @@ int cmd_run(const RunArgs& args) {
               report.completed ? "completed" : "FAILED", static_cast<long long>(report.ticks),
               static_cast<long long>(report.frames), p.wall_seconds, p.achieved_tick_rate, p.target_tick_rate);
   if (p.realtime)
-    std::printf("real time: %lld of %lld deadlines missed, worst %.3f ms late; frames %.1f/s (target %.1f)\n",
+    std::printf("real time: %lld of %lld deadlines missed, worst %.3f ms late; frames %.1f/s (target %.1f); "
+                "a tick busy %.2f ms (median), %.2f ms (99th percentile), %.2f ms at most\n",
                 static_cast<long long>(p.deadlines_missed), static_cast<long long>(report.ticks), 1e3 * p.worst_lateness,
-                p.achieved_frame_rate, p.target_frame_rate);
+                p.achieved_frame_rate, p.target_frame_rate, 1e3 * p.tick_busy_median, 1e3 * p.tick_busy_p99, 1e3 * p.tick_busy_max);
   if (const auto& score = session->score)
     std::printf("task %s: %s%s%s: %s\n", score->task.c_str(), score->passed ? "passed" : "FAILED", score->passed ? "" : " - ",
                 score->reason.c_str(), score->message.c_str());

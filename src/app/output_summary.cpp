@@ -61,7 +61,8 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
        std::to_string(p.deadlines_missed) + ", \"worst_lateness\": " + number(p.worst_lateness) +
        ", \"outputs_on_thread\": " + (p.outputs_on_thread ? "true" : "false") + ", \"frames_dropped\": " +
        std::to_string(p.frames_dropped) + ", \"output_waits\": " + std::to_string(p.output_waits) +
-       ", \"stalls\": " + std::to_string(p.stalls) + ", \"lowest_device_gain\": " + number(p.lowest_gain) + "},\n";
+       ", \"stalls\": " + std::to_string(p.stalls) + ", \"lowest_device_gain\": " + number(p.lowest_gain) + ", \"tick_busy\": {\"median\": " + number(p.tick_busy_median) +
+       ", \"p99\": " + number(p.tick_busy_p99) + ", \"max\": " + number(p.tick_busy_max) + "}},\n";
   s += "  \"stages\": [";
   for (std::size_t k = 0; k < config.stages.size(); ++k) {
     const Stage& st = config.stages[k];

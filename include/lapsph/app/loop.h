@@ -62,6 +62,28 @@ struct PacingReport {
   std::int64_t output_waits = 0;      // ... ticks that waited for the output thread (its queue was full)
   std::int64_t stalls = 0;            // realtime: times a tick ran past haptics.stall and the device force faded
   double lowest_gain = 1.0;           // realtime: the lowest wall-clock gain the device force had
+  // s, the wall time each tick was busy, from its start to its outputs handed over (not the wait for
+  // its deadline): median, 99th percentile (to TickTimes' bin, rounded up) and largest. A median
+  // near the tick means the machine is too slow for real time; a p99 or largest well above it means
+  // stalls, each of which makes the ticks after it late until the margin has caught up
+  double tick_busy_median = 0.0, tick_busy_p99 = 0.0, tick_busy_max = 0.0;
+};
+
+// How long the ticks were busy, in fixed memory whatever the run's length: a histogram of 10 us bins
+// up to 100 ms (longer ones in the last), and the largest exactly.
+class TickTimes {
+ public:
+  static constexpr double kBin = 10e-6;  // s
+  static constexpr int kBins = 10000;
+  void add(double seconds);
+  double quantile(double q) const;       // s: the upper edge of the bin where the fraction q is reached
+  double largest() const { return largest_; }
+  std::int64_t count() const { return count_; }
+
+ private:
+  std::vector<std::int64_t> bins_ = std::vector<std::int64_t>(kBins, 0);
+  std::int64_t count_ = 0;
+  double largest_ = 0.0;
 };
 
 struct RunReport {
