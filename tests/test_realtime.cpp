@@ -19,6 +19,7 @@
 #include "lapsph/app/haptics.h"
 #include "lapsph/app/loop.h"
 #include "lapsph/app/output.h"
+#include "lapsph/app/output_thread.h"
 #include "lapsph/app/session.h"
 #include "test_scenes.h"
 
@@ -114,6 +115,50 @@ class RecordingDevice final : public HapticDevice {
 // frame that is still being written when the next is due is skipped, and the simulation does not
 // wait. The run's clock starts once tick 0's outputs are written (the renderer's set-up is not late
 // ticks).
+// A frame's snapshot carries the contact grid only when an observer draws it (render.grid): the
+// copy costs the loop's thread tens of microseconds a frame. With such an observer the grid comes
+// through whole; without one the frame sees none.
+class GridReader final : public RunObserver {
+ public:
+  explicit GridReader(bool reads) : reads_(reads) {}
+  bool reads_contact_grid() const override { return reads_; }
+  Status on_frame(const BuiltScene&, const State&, const TickFindings& found) override {
+    saw_grid.push_back(found.contact_grid != nullptr);
+    if (found.contact_grid) cells.push_back(found.contact_grid->start.size()), sorted.push_back(found.contact_grid->particle);
+    return Ok{};
+  }
+  std::vector<bool> saw_grid;
+  std::vector<std::size_t> cells;
+  std::vector<std::vector<std::int32_t>> sorted;
+
+ private:
+  bool reads_;
+};
+
+TEST(OutputThread, AFrameCarriesTheContactGridOnlyForAnObserverThatDrawsIt) {
+  const BuiltScene built = build(kBeamScene);
+  State state = initial_state(built.model);
+  SpatialGrid grid;
+  grid.build(state.position, 0.01);
+  ASSERT_GT(grid.start.size(), 1u);
+  TickFindings found;
+  found.contact_grid = &grid;
+  for (const bool reads : {false, true}) {
+    GridReader reader(reads);
+    {
+      OutputThread thread(built, {&reader});
+      ASSERT_TRUE(thread.post(state, found, true).ok());
+      ASSERT_TRUE(thread.finish().ok());
+    }
+    ASSERT_EQ(reader.saw_grid.size(), 1u);
+    EXPECT_EQ(reader.saw_grid[0], reads) << (reads ? "the observer that draws the grid gets it" : "no copy for one that does not");
+    if (reads) {
+      EXPECT_EQ(reader.cells[0], grid.start.size());
+      EXPECT_EQ(reader.sorted[0], grid.particle) << "the grid as the loop had it";
+    }
+  }
+}
+
 TEST(OutputThread, WritesEveryTickFromSnapshotsAndSkipsFramesThatDoNotFit) {
   // frames every 5 ticks; the beam's load is a step that it has not settled from by 0.1 s
   const BuiltScene built = build(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.08"));

@@ -7,7 +7,9 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <unistd.h>
 
+#include "lapsph/app/output.h"
 #include "lapsph/app/scene_json.h"
 #include "lapsph/render/image.h"
 #include "lapsph/render/render.h"
@@ -35,6 +37,26 @@ Expected<BuiltScene> build(const std::string& scene_file, int width, int height,
 
 
 }  // namespace
+
+// The frame writer asks the output thread for the contact grid only when its frames draw it
+// (render.grid): otherwise a frame's snapshot leaves the grid out (test_realtime checks the copy).
+TEST(Render, TheFrameWriterAsksForTheContactGridOnlyWhenItDrawsIt) {
+  const fs::path dir = fs::temp_directory_path() / ("lapsph-frame-writer-" + std::to_string(::getpid()));
+  for (const bool grid : {false, true}) {
+    auto scene = load_scene(kSceneDir + "/default.json");
+    ASSERT_TRUE(scene) << scene.error().what();
+    scene->render.width = 64, scene->render.height = 48, scene->render.grid = grid;
+    auto m = build_scene(*scene);
+    ASSERT_TRUE(m) << m.error().what();
+    auto r = Renderer::create(*m, m->config.render, default_shader_dir());
+    ASSERT_TRUE(r) << r.error().what();
+    RenderInfo info;
+    auto w = FrameWriter::open(*m, dir.string(), **r, info);
+    ASSERT_TRUE(w) << w.error().what();
+    EXPECT_EQ((*w)->reads_contact_grid(), grid) << "render.grid " << grid;
+  }
+  fs::remove_all(dir);
+}
 
 // Determinism of the renderer: the same frame twice, bit for bit (a property, not a snapshot).
 TEST(Render, HeadlessContextDrawsTheDefaultSceneDeterministically) {

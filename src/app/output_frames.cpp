@@ -16,6 +16,7 @@ Expected<std::unique_ptr<FrameWriter>> FrameWriter::open(const BuiltScene& scene
   std::unique_ptr<FrameWriter> w(new FrameWriter(dir, renderer, info));
   const RenderDesc& d = config.render;
   w->png_ = d.png;
+  w->draws_grid_ = d.grid;
   info.rendered = true;
   info.gl_renderer = renderer.gl_renderer(), info.gl_version = renderer.gl_version();
   info.width = d.width, info.height = d.height;

@@ -14,6 +14,7 @@ namespace lapsph {
 OutputThread::OutputThread(const BuiltScene& scene, std::vector<RunObserver*> observers, std::size_t queue)
     : scene_(scene), observers_(std::move(observers)), queue_(std::max<std::size_t>(queue, 2)) {
   particles_every_tick_ = std::any_of(observers_.begin(), observers_.end(), [](const RunObserver* o) { return o->reads_particles_every_tick(); });
+  contact_grid_ = std::any_of(observers_.begin(), observers_.end(), [](const RunObserver* o) { return o->reads_contact_grid(); });
   thread_ = std::thread([this] { run(); });
 }
 
@@ -50,7 +51,7 @@ Status OutputThread::post(const State& state, const TickFindings& found, bool fr
     s.state.tool_contact_normal = state.tool_contact_normal;
   }
   s.frame = frame;
-  s.has_grid = frame && found.contact_grid;
+  s.has_grid = frame && contact_grid_ && found.contact_grid;
   if (frame) s.contact_points.assign(found.contact_points.begin(), found.contact_points.end());
   s.tool_touches.assign(found.tool_touches.begin(), found.tool_touches.end());
   s.tool_body_impulse.assign(found.tool_body_impulse.begin(), found.tool_body_impulse.end());

@@ -45,6 +45,9 @@ class RunObserver {
   // thread's snapshot of a tick that is not a frame then leaves the particle arrays out (empty), so
   // handing the tick over copies a few hundred bytes instead of the whole State.
   virtual bool reads_particles_every_tick() const { return true; }
+  // Whether on_frame reads the contact grid (TickFindings::contact_grid): only then does a frame's
+  // snapshot copy it (tens of kB, about 70 us on the loop's thread when it is not needed).
+  virtual bool reads_contact_grid() const { return false; }
 };
 
 struct PacingReport {

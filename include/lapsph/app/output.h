@@ -103,6 +103,7 @@ class FrameWriter final : public RunObserver {
   Status on_frame(const BuiltScene& scene, const State& state, const TickFindings& found) override;
   void release_thread() override { renderer_.release_thread(); }
   bool reads_particles_every_tick() const override { return false; }  // frames only
+  bool reads_contact_grid() const override { return draws_grid_; }      // render.grid
   // Closes the video and writes frames.csv: each frame's tick and the camera that drew it (eye,
   // forward, up, vertical field of view), so that a point of the scene can be found in a frame.
   Status finish();
@@ -115,6 +116,7 @@ class FrameWriter final : public RunObserver {
   Renderer& renderer_;
   RenderInfo& info_;
   bool png_ = true;
+  bool draws_grid_ = false;
   std::unique_ptr<VideoOutput> video_;
   std::vector<std::string> files_;
   Image image_;

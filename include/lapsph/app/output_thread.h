@@ -62,6 +62,7 @@ class OutputThread {
   const BuiltScene& scene_;
   std::vector<RunObserver*> observers_;
   bool particles_every_tick_ = true;   // an observer reads the particles in on_tick
+  bool contact_grid_ = false;          // an observer reads the contact grid in on_frame
   std::vector<Snapshot> queue_;        // a ring: [tail_, tail_ + count_) waits or is being written
   std::size_t head_ = 0, tail_ = 0, count_ = 0;
   bool frame_pending_ = false;         // a frame is queued or being written
