@@ -216,7 +216,8 @@ constexpr const char* kFineTipOfTheLiver = R"("bodies": [{"name": "liver", "mate
               {"body": "liver", "region": {"type": "box", "center": [0.1, 0.15, 0.335], "size": [1, 0.012, 1]}},
               {"body": "liver", "region": {"type": "box", "center": [0.1, 0.2, 0.37], "size": [1, 1, 0.012]}}])";
 
-std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const char* liver = kDefaultSpacingLiver) {
+std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const char* liver = kDefaultSpacingLiver,
+                                 double held_tissue_clearance = 0.0) {
   std::string text = R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 0.30, "haptic_rate": 1000, "gravity": [0, 0, 0]},
     "elasticity": ELASTICITY,
@@ -237,6 +238,8 @@ std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const 
   text.replace(text.find("ELASTICITY"), 10, std::string(R"({"correction": "linear", )") + (elasticity + 1));
   text.replace(text.find("LAW"), 3, law);
   text.replace(text.find("LIVER"), 5, liver);
+  if (held_tissue_clearance > 0.0)
+    text.replace(text.find("\"holding_force\": 50"), 19, "\"holding_force\": 50, \"held_tissue_clearance\": " + std::to_string(held_tissue_clearance));
   return text;
 }
 
@@ -246,8 +249,8 @@ std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const 
 // see below), or none (reported only).
 enum class NoInversion { kAll, kFree, kReportOnly };
 void grasp_and_lift_the_ct_liver(const char* law, const char* liver, const char* elasticity, double far, double far_fraction,
-                                 NoInversion check) {
-  Sim s = make_sim(ct_liver_grasp_scene(law, elasticity, liver));
+                                 NoInversion check, double held_tissue_clearance = 0.0) {
+  Sim s = make_sim(ct_liver_grasp_scene(law, elasticity, liver, held_tissue_clearance));
   ThreadPool pool(2);
   std::vector<GraspedParticle> held;
   Vec3 grasp_centre = Vec3::Zero();
@@ -309,20 +312,25 @@ TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithThePaperLawClamped) {
 TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) {
   grasp_and_lift_the_ct_liver("organ_hyperelastic", kDefaultSpacingLiver, R"({"damping": 5})", 0.06, 0.4, NoInversion::kAll);
 }
-// At 2.5 mm (the fine tip above) with "stiffening_cap": 10 (README Physics notes 8). As written, the
-// hyperelastic law stops at tick 220 (a particle stiffened to a stable step of 7.6e-10 s). Capped,
-// both laws complete, the grasp holds and the tip rises 2 cm. With the hyperelastic law no free
-// particle inverts. Held particles at the grasp's rim do (det F down to -1.67), and with the paper
-// law three free particle-ticks too (det F = -0.19 at tick 292, reported, not asserted): while the
-// jaws hold, their faces act through the grasp alone and let the free tissue beside it through, so
-// free neighbours are dragged past held ones. Tissue over 5 cm from the grasp moves at most 4.2 mm
-// (paper law) and 3.7 mm (hyperelastic), asserted 0.3 of the lift, about 1.5x the most measured.
+// At 2.5 mm (the fine tip above) with "stiffening_cap": 10 (README Physics notes 8) and the
+// grasper's "held_tissue_clearance": 0.75. As written, the hyperelastic law stops at tick 220 (a
+// particle stiffened to a stable step of 7.6e-10 s). Capped, both laws complete, the grasp holds
+// and the tip rises 2 cm. With the paper law no particle inverts, held or free (det F >= 0.13
+// measured); with the hyperelastic law no free particle does, but held particles at the grasp's
+// rim do (det F down to -1.08), asserted as such. The clearance keeps the free tissue beside the
+// grasp out of the held tissue (contact.cpp, step 4). Without it the free tissue flowed in between
+// held particles: the paper law inverted free particles (det F -0.29) and held ones (-0.04), the
+// hyperelastic law held ones to -1.67. With 0.85, 0.9 or 1 the hyperelastic law's free tissue
+// inverted in pockets between held particles. Tissue over 5 cm from the grasp moves at most
+// 3.2 mm (paper law) and 3.4 mm (hyperelastic), asserted 0.25 of the lift, about 1.5x the most
+// measured.
+constexpr double kClearance = 0.75;
 constexpr const char* kCapped = R"({"damping": 5, "stiffening_cap": 10})";
 TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithThePaperLaw) {
-  grasp_and_lift_the_ct_liver("organ_paper", kFineTipOfTheLiver, kCapped, 0.05, 0.3, NoInversion::kReportOnly);
+  grasp_and_lift_the_ct_liver("organ_paper", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kAll, kClearance);
 }
 TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLaw) {
-  grasp_and_lift_the_ct_liver("organ_hyperelastic", kFineTipOfTheLiver, kCapped, 0.05, 0.3, NoInversion::kFree);
+  grasp_and_lift_the_ct_liver("organ_hyperelastic", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kFree, kClearance);
 }
 
 }  // namespace

@@ -12,7 +12,10 @@
 //      pressure mask (eq. 11) the contact is shared by the instrument particles around j with
 //      normalised kernel weights W(x_j - x_q) / sum W: the plane is their weighted plane, which
 //      moves continuously as the instrument slides (the nearest particle's plane jumps facet to facet)
-//   4. organ-organ: surface particles of different bodies closer than r_i + r_j (or than they were
+//   4. held tissue (opt-in: InstrumentModel::held_tissue_clearance): while jaws hold tissue, the
+//      held particles are part of the instrument: a free particle of the same body closer to a
+//      held one than the clearance (in lattice spacings) is pushed back out to it
+//   5. organ-organ: surface particles of different bodies closer than r_i + r_j (or than they were
 //      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass: all
 //      the way (rigid), or through a pair compliance (contact.organ_stiffness) as XPBD does
 // The velocity answer is an inelastic impulse with Coulomb friction (the paper's ref. [9]):
@@ -138,8 +141,8 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
       }
     }
     std::sort(w.touched.begin(), w.touched.end());
-    // while the jaws hold tissue they act through the grasp alone: their faces would pinch the
-    // tissue around the held particles against them
+    // while the jaws hold tissue they act through the grasp alone (and the held tissue, step 4):
+    // their faces would pinch the tissue around the held particles against them
     const bool holding = std::any_of(s.grasped.begin(), s.grasped.end(), [&](const GraspedParticle& g) { return g.tool == static_cast<std::int32_t>(t); });
     std::int32_t touching = 0;
     for (std::int32_t j : w.touched) {
@@ -189,6 +192,37 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
       }
     }
     w.tool_contacts[t] = std::max(w.tool_contacts[t], touching);
+  }
+}
+
+// Held tissue is part of the jaws (step 4 above). Without it, while the jaws hold, nothing but
+// elasticity keeps the free tissue beside the grasp out of the held tissue, and at fine spacings it
+// flows in between held particles and inverts them. The impulse is a frictionless inelastic contact
+// against the held particle, which moves with the jaws; the jaws apply it through the grasp, so it
+// counts towards the holding force (grasp_impulse) as well as the instrument's contact force.
+void held_tissue(const Model& m, State& s, ContactScratch& w) {
+  const bool record_contacts = m.integrator == IntegratorKind::kSplit;
+  for (const GraspedParticle& g : s.grasped) {
+    const double spacings = m.instruments[static_cast<std::size_t>(g.tool)].held_tissue_clearance;
+    if (spacings == 0.0) continue;
+    const std::int32_t i = g.particle;
+    const std::int32_t body = m.body_of[i];
+    // the contact diameter 2r is the body's lattice spacing; the grid's cell is at least that
+    const double clearance = spacings * 2.0 * m.contact.radius[static_cast<std::size_t>(body)];
+    w.grid.for_each_near(s.position[i], [&](std::int32_t j) {
+      if (w.held[j] || m.inverse_mass[j] == 0.0 || m.body_of[j] != body) return;
+      const Vec3 d = s.position[j] - s.position[i];
+      const double dist = d.norm();
+      if (dist >= clearance || dist == 0.0) return;
+      const Vec3 n = d / dist;
+      s.position[j] += (clearance - dist) * n;
+      const Vec3 J = impulse(s.velocity[j] - s.velocity[i], n, m.mass[j], 0.0);
+      s.velocity[j] += J * m.inverse_mass[j];
+      w.tool_impulse[g.tool] += J;
+      w.grasp_impulse[g.tool] += J;
+      w.tool_body_impulse[static_cast<std::size_t>(g.tool) * m.bodies.size() + static_cast<std::size_t>(body)] += J;
+      if (record_contacts) w.pushed.emplace_back(j, n);
+    });
   }
 }
 
@@ -299,6 +333,7 @@ void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, d
     place_tools(m, c, s, f0, f1, dt, reach, w);
     w.pushed.clear();
     tool_organ(m, s, w, last);
+    if (!s.grasped.empty()) held_tissue(m, s, w);
     if (m.integrator == IntegratorKind::kSplit) {  // by particle; the first instrument's normal where two push
       std::stable_sort(w.pushed.begin(), w.pushed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
       s.tool_contact.clear(), s.tool_contact_normal.clear();

@@ -47,7 +47,8 @@ void update_grasps(const Model& m, const Controls& c, State& s, Scratch& scratch
       continue;
     }
     // slip: the force with which the jaws held the tissue over this tick (the grasped particles'
-    // impulse over the tick) exceeded what the grasp can hold
+    // impulse over the tick, and the held tissue's pushes on the tissue beside it) exceeded what
+    // the grasp can hold
     if (holding && w.grasp_impulse[t].norm() > tool.holding_force * m.tick_dt) {
       std::erase_if(s.grasped, [&](const GraspedParticle& g) { return g.tool == tool_id; });
       ++s.tools[t].grasp_losses;

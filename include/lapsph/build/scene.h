@@ -194,6 +194,9 @@ struct InstrumentDesc {
   // N: a grasp holds the tissue until the jaws must pull on it harder than this; then it slips out.
   // 5 N is the pull at which Heijnsdijk et al. (2004) held pig bowel in laparoscopic graspers.
   double holding_force = 5.0;
+  // lattice spacings: while the jaws hold, free tissue is kept this far from the held tissue
+  // (0: off, the jaws act through the grasp alone); at most 1
+  double held_tissue_clearance = 0.0;
   std::vector<ToolKeyframe> keyframes;
   std::string json_path;
 };
