@@ -316,7 +316,9 @@ TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) {
 // grasper's "held_tissue_clearance": 0.75. As written, the hyperelastic law stops at tick 220 (a
 // particle stiffened to a stable step of 7.6e-10 s). Capped, both laws complete, the grasp holds
 // and the tip rises 2 cm. With the paper law no particle inverts, held or free (det F >= 0.13
-// measured); with the hyperelastic law no free particle does, but held particles at the grasp's
+// measured, at tick 76, before the grasp, as the open jaws press into the tip: the thinnest
+// margin of the run; built by clang, as the sanitizer build is, a particle reached det F = -0.011
+// at tick 71, so the approach is near the edge for this law at this spacing); with the hyperelastic law no free particle does, but held particles at the grasp's
 // rim do (det F down to -1.08), asserted as such. The clearance keeps the free tissue beside the
 // grasp out of the held tissue (contact.cpp, step 4). Without it the free tissue flowed in between
 // held particles: the paper law inverted free particles (det F -0.29) and held ones (-0.04), the
