@@ -124,6 +124,11 @@ TEST(ContactInput, BadInstrumentsAreRefusedByField) {
   EXPECT_NE(inside.find("instruments[0].trocar"), std::string::npos) << inside;
   EXPECT_NE(inside.find("inside body \"pad\""), std::string::npos) << inside;
 
+  const std::string clearance = build_error(edit(kGrasperScene, "\"up\": [0, 1, 0],", "\"up\": [0, 1, 0], \"held_tissue_clearance\": 1.5,"));
+  EXPECT_NE(clearance.find("instruments[0].held_tissue_clearance"), std::string::npos) << clearance;
+  EXPECT_NE(clearance.find("at most 1 lattice spacing, found 1.5"), std::string::npos) << clearance;
+  EXPECT_EQ(build_error(edit(kGrasperScene, "\"up\": [0, 1, 0],", "\"up\": [0, 1, 0], \"held_tissue_clearance\": 0.75,")), "");
+
   const std::string order = build_error(edit(kGrasperScene, "{\"time\": 0.05, \"insertion\"", "{\"time\": 0, \"insertion\""));
   EXPECT_NE(order.find("instruments[0].keyframes[1].time"), std::string::npos) << order;
   EXPECT_NE(order.find("increasing time order"), std::string::npos) << order;
