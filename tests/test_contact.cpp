@@ -499,7 +499,11 @@ TEST(Contact, AThinPartsRimPushesABeadAsideNotThroughIt) {
 // (the internal forces on the clamped particles), plus the mass-proportional damping's drag
 // (c sum m v), plus the rate of change of the strip's momentum. At the last tick held it is within
 // 3 % of the holding force. After the slip the closed jaws do not take hold again.
-TEST(Grasp, APullPastTheHoldingForceSlipsOutOfTheJaws) {
+// Also with a held-tissue clearance of one spacing (contact.cpp, step 4), where the held tissue
+// pushes the free tissue as the jaws retract: the pushes count towards the holding force, so the
+// slip still comes at it (measured 0.0800 N; 0.0749 N, 6 % low, when they were not counted).
+class GraspSlip : public ::testing::TestWithParam<double> {};
+TEST_P(GraspSlip, APullPastTheHoldingForceSlipsOutOfTheJaws) {
   const double holding = 0.08;  // N
   // the flap scene's grasper and tissue, on a strip 4 cm long, pulled back along the shaft
   std::string text = edit(kFlapScene, "\"duration\": 0.30", "\"duration\": 0.36");
@@ -509,7 +513,8 @@ TEST(Grasp, APullPastTheHoldingForceSlipsOutOfTheJaws) {
               R"("name": "liver", "material": "liver", "spacing": 0.0025,
                 "shape": {"type": "box", "center": [0.01, 0, 0], "size": [0.04, 0.015, 0.006]}}],
     "fixed": [{"body": "liver", "region": {"type": "box", "center": [-0.007, 0, 0], "size": [0.006, 1, 1]}}],)");
-  text = edit(text, "\"spacing\": 0.0015,", "\"spacing\": 0.0015, \"holding_force\": " + std::to_string(holding) + ",");
+  text = edit(text, "\"spacing\": 0.0015,", "\"spacing\": 0.0015, \"holding_force\": " + std::to_string(holding) +
+                                               ", \"held_tissue_clearance\": " + std::to_string(GetParam()) + ",");
   text = edit(text, R"({"time": 0.24, "insertion": 0.112, "jaw_deg": 35, "pitch": 0.165},
                     {"time": 0.30, "insertion": 0.112, "jaw_deg": 35, "pitch": 0.165})",
               R"({"time": 0.14, "insertion": 0.112, "jaw_deg": 35},
@@ -556,6 +561,8 @@ TEST(Grasp, APullPastTheHoldingForceSlipsOutOfTheJaws) {
   EXPECT_EQ(s.state.tools[0].grasp_losses, 1);
   EXPECT_TRUE(s.state.grasped.empty()) << "closed jaws do not take hold again by themselves";
 }
+INSTANTIATE_TEST_SUITE_P(HeldTissueClearance, GraspSlip, ::testing::Values(0.0, 1.0),
+                         [](const auto& info) { return info.param == 0.0 ? std::string("Off") : std::string("OneSpacing"); });
 
 // The safety filter, tick by tick (README Physics notes 6): clamp, rate limit, ramp-in, fade.
 TEST(Haptics, TheFilterClampsRateLimitsRampsAndFades) {
