@@ -155,6 +155,37 @@ TEST(Materials, PaperLawStiffensWithDilationAndTheStepEstimateCoversItsTangent) 
   EXPECT_LT(tangent(-0.05), 0.2 * tangent(0)) << "compression softens";
 }
 
+// README (organ_paper): under uniform compression, F = s I with tr E = t = 3 (s^2 - 1) / 2, the
+// paper's tensor gives the mean stress S_m(t) = eta(t) t + 2/3 mu t. Its slope eta + eta' t + 2/3 mu
+// turns negative at the root found here by bisection on the closed form (t = -0.071 for the liver),
+// where |S_m| peaks at 8.4 kPa; squeezed further, the law pushes back less. The peak's place and
+// size are read off second_piola_stress on a grid of 1e-4 in t, so both agree with the closed form
+// to the grid's resolution (1e-4 in t; the peak is flat, so 1e-6 relative in stress).
+TEST(Materials, PaperLawUnderUniformCompressionPushesBackLessPastItsPeak) {
+  const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
+  const double l1 = kLiverPreset.lambda1, l2 = kLiverPreset.lambda2, l3 = kLiverPreset.lambda3, mu = -2 * l2;
+  auto eta = [&](double t) { return 4 * l1 * l3 * l3 * std::exp(2 * l3 * t) + 4 * l2; };
+  auto slope = [&](double t) { return 4 * l1 * l3 * l3 * std::exp(2 * l3 * t) * (1 + 2 * l3 * t) + 4 * l2 + 2.0 / 3.0 * mu; };
+  double lo = -0.3, hi = 0.0;  // slope(lo) < 0 < slope(hi)
+  for (int k = 0; k < 100; ++k) (slope(0.5 * (lo + hi)) > 0 ? hi : lo) = 0.5 * (lo + hi);
+  const double t_peak = 0.5 * (lo + hi), s_peak = eta(t_peak) * t_peak + 2.0 / 3.0 * mu * t_peak;
+  auto mean_stress = [&](double t) {
+    return second_piola_stress(law, Mat3::Identity() * std::sqrt(1 + 2 * t / 3), StrainMeasure::kGreen).trace() / 3;
+  };
+  double t_most = 0, s_most = 0;
+  for (int k = 0; k <= 2000; ++k) {
+    const double t = -1e-4 * k;
+    if (const double sm = mean_stress(t); sm < s_most) s_most = sm, t_most = t;
+  }
+  std::printf("  liver, uniform compression: mean stress peaks at %.1f Pa at tr E = %.4f (closed form %.1f Pa at %.4f)\n", s_most,
+              t_most, s_peak, t_peak);
+  EXPECT_NEAR(t_most, t_peak, 1e-4);
+  EXPECT_NEAR(s_most, s_peak, 1e-6 * std::abs(s_peak));
+  EXPECT_NEAR(s_peak, -8.4e3, 0.05e3) << "the README's figure";
+  // at about twice the peak's compression it pushes back with two thirds of the peak (0.67 measured)
+  EXPECT_GT(mean_stress(-0.15), 0.75 * s_peak) << "squeezed past the peak, the law pushes back less";
+}
+
 TEST(MaterialChecks, KidneyAsPrintedIsRejected) {
   auto problem = check_material(organ(MaterialModel::kOrganPaper, kKidneyPreset));
   ASSERT_TRUE(problem.has_value());
