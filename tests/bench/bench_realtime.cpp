@@ -94,7 +94,8 @@ void BM_DefaultScene(benchmark::State& st) {
   if (finer && st.range(0) >= 2) scene.simulation.cfl = 0.8;
   Model m = build_model(scene).value();
   auto rigid = RigidWorld::create(m);
-  st.SetLabel(finer && st.range(0) >= 2 ? (st.range(0) == 2 ? "split cfl 0.8" : "split cfl 0.8 accurate") : variant_name(static_cast<int>(st.range(0))));
+  const int variant = static_cast<int>(st.range(0));
+  st.SetLabel(finer && variant >= 2 ? (variant == 2 ? "split cfl 0.8" : "split cfl 0.8 accurate") : variant_name(variant));
   step_and_report(st, m, rigid.get(), static_cast<int>(st.range(1)));
 }
 
