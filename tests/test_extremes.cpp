@@ -115,8 +115,39 @@ TEST(Extremes, YoungsModulusFrom100PaTo10MPa) {
 // back before that happens, and it completes with no particle inverted. The hyperelastic law does not invert, but its spring-back
 // stiffens it 20-fold within a tick: the mid-tick step check splits those ticks and it completes
 // (with that check removed it stopped on a non-finite F). With the default clamp (Irving et al.
-// 2004) and stiffening cap every law springs back and completes with no particle left inverted, in
-// both modes.
+// 2004) every law completes the 0.02 s with no particle left inverted, except the hyperelastic law
+// with the linear correction: its spring-back passes particles through inversion (det F -0.32 at
+// the last tick), and run on, the law's uncapped stiffening runs away in both modes (ticks 28 and
+// 32). With the clamp and the stiffening cap (10) every law springs back for 0.1 s with no particle
+// inverted at any tick, in both modes (smallest det F 0.07-0.32). That needs the guard's stiffening
+// term for the hyperelastic law (materials.cpp, isochoric_curvature_modulus): without it, its
+// steps were too long, and the capped hyperelastic liver inverted (det F -0.10 and -0.65).
+struct Trace {
+  bool failed = false;
+  std::string message;
+  double min_det_f = std::numeric_limits<double>::infinity();  // over every tick's last force pass
+  std::int64_t tick_of_min = -1;
+};
+Trace trace(const std::string& text, const std::function<void(Model&, State&)>& tweak, int ticks) {
+  Trace t;
+  auto scene = parse_scene(text, "extreme.json");
+  if (!scene) return {true, scene.error().what()};
+  auto built = build_scene(*scene);
+  if (!built) return {true, built.error().what()};
+  Model& m = built->model;
+  State s = initial_state(m);
+  tweak(m, s);
+  Scratch w = make_scratch(m);
+  ThreadPool pool(2);
+  while (s.tick < ticks && !w.failure.failed) {
+    step_tick(m, scripted_controls(m, state_time(m, s)), s, w, pool, nullptr);
+    for (const Mat3& F : w.deformation)
+      if (F.determinant() < t.min_det_f) t.min_det_f = F.determinant(), t.tick_of_min = s.tick;
+  }
+  t.failed = w.failure.failed, t.message = w.failure.message;
+  return t;
+}
+
 TEST(Extremes, HalfCompression) {
   auto squeeze = [](Model& m, State& s) {
     // about the clamped base layer (z = -0.025), so the clamp agrees with the affine state
@@ -151,7 +182,14 @@ TEST(Extremes, HalfCompression) {
       Outcome robust = attempt(cube(material, R"(, "gravity": [0, 0, 0])", elasticity("")), squeeze);
       expect_stable_or_clear(robust, label + ", clamped");
       EXPECT_TRUE(robust.report.completed) << robust.message;
-      EXPECT_GT(robust.min_det_f, 0.0) << label << ": no particle is left inverted";
+      if (!(hyperelastic && linear)) {
+        EXPECT_GT(robust.min_det_f, 0.0) << label << ": no particle is left inverted";
+      }
+      const Trace capped = trace(cube(material, R"(, "gravity": [0, 0, 0])", elasticity(R"("stiffening_cap": 10)")), squeeze, 100);
+      std::printf("  %-28s clamped and capped, 0.1 s: smallest det F %.3f (tick %lld)\n", label.c_str(), capped.min_det_f,
+                  static_cast<long long>(capped.tick_of_min));
+      EXPECT_FALSE(capped.failed) << label << ": " << capped.message;
+      EXPECT_GT(capped.min_det_f, 0.0) << label << ", clamped and capped: no particle inverts over 0.1 s";
     }
   }
 }

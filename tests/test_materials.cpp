@@ -2,7 +2,10 @@
 // uniaxial table of README Physics notes 5, energy consistency, and the checks at load.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <functional>
+#include <random>
+#include <vector>
 
 #include "lapsph/engine/materials.h"
 #include "uniaxial.h"
@@ -312,6 +315,100 @@ TEST(Materials, NamedLawsStressIsTheDerivativeOfTheEnergy) {
       const Mat3 Pn = numerical_piola(law, F);
       EXPECT_LT((P - Pn).norm(), 1e-6 * P.norm()) << "law " << static_cast<int>(law.model);
     }
+  }
+}
+
+// The stability guard (README Physics notes 4) takes each particle's step from the wave modulus
+// that its law reports. That must bound the largest acoustic eigenvalue of the law's tangent,
+// max over unit n of the largest eigenvalue of Q(n)_ik = A_iJkL n_J n_L (A = dP/dF), under
+// strain as well as at rest: an explicit step set from less is too long. For the split integrator
+// the modulus is that of the explicit part alone: P_rest = F S_rest plus the pressure's
+// geometric term p dt/dF at the pressure p of F (the implicit solve takes only the pressure's
+// change). Checked on random deformation gradients (rotation, stretch and shear of amplitude up
+// to 0.3, volume within 10 % of the rest volume, as the split integrator's pressure keeps it), A by
+// central differences and Q's maximum over 2,000 directions (which can only fall short of the true
+// maximum). The bound: at least the maximum less 1e-4 of it (the differences' rounding). Before
+// the organ_hyperelastic law's estimate had its stiffening term W'' |a^T a| and the stress term,
+// it was down to 0.02 of the maximum (both presets: a step 7x too long); the Gershgorin bound on
+// C's eigenvalues (instead of C's largest diagonal entry) and the stress term took neo-Hookean and
+// Mooney-Rivlin from 0.3-0.6 to 1 or above. St.Venant-Kirchhoff and the paper's tensor keep their
+// estimate (the diagonal of C): measured down to 0.80 and 0.64 of the maximum in the whole law (a
+// step up to 1.25x too long, which the explicit integrators' CFL 0.3 covers) and 0.88 and 0.92 in
+// the split one; asserted above 0.7 and 0.55. The Gershgorin bound takes them to 1 too, but it
+// moves every paper-law run, and the fine grasp test's thin margin before the grasp (README
+// Physics notes 8) then closes. The estimate is also not far above, or the guard would take more
+// substeps than it needs: measured at most 1.56x (the whole laws) and 1.82x (the split ones, to an
+// amplitude of 0.2), asserted below 2.3x and 2.7x, about 1.5x that.
+namespace {
+double acoustic_maximum(const std::function<Mat3(const Mat3&)>& P, const Mat3& F) {
+  double A[3][3][3][3];
+  const double h = 1e-6;
+  for (int k = 0; k < 3; ++k)
+    for (int L = 0; L < 3; ++L) {
+      Mat3 Fp = F, Fm = F;
+      Fp(k, L) += h, Fm(k, L) -= h;
+      const Mat3 d = (P(Fp) - P(Fm)) / (2 * h);
+      for (int i = 0; i < 3; ++i)
+        for (int J = 0; J < 3; ++J) A[i][J][k][L] = d(i, J);
+    }
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g;
+  double best = 0.0;
+  for (int s = 0; s < 2000; ++s) {
+    const Vec3 n = Vec3(g(rng), g(rng), g(rng)).normalized();
+    Mat3 Q = Mat3::Zero();
+    for (int i = 0; i < 3; ++i)
+      for (int k = 0; k < 3; ++k)
+        for (int J = 0; J < 3; ++J)
+          for (int L = 0; L < 3; ++L) Q(i, k) += A[i][J][k][L] * n[J] * n[L];
+    best = std::max(best, Eigen::SelfAdjointEigenSolver<Mat3>(0.5 * (Q + Q.transpose())).eigenvalues().maxCoeff());
+  }
+  return best;
+}
+}  // namespace
+
+TEST(Materials, WaveModulusBoundsTheTangentUnderStrain) {
+  struct Case {
+    const char* name;
+    MaterialLaw law;
+    double bound;  // the modulus is at least this fraction of the tangent's maximum
+  };
+  const std::vector<Case> laws = {{"hookean", hookean(10000, 0.45), 0.7},
+                                  {"organ_paper liver", organ(MaterialModel::kOrganPaper, kLiverPreset), 0.55},
+                                  {"organ_hyperelastic liver", organ(MaterialModel::kOrganHyperelastic, kLiverPreset), 1 - 1e-4},
+                                  {"organ_hyperelastic kidney", organ(MaterialModel::kOrganHyperelastic, kKidneyPreset), 1 - 1e-4},
+                                  {"neo_hookean", neo_hookean(10000, 0.45), 1 - 1e-4},
+                                  {"mooney_rivlin", mooney_rivlin(2000, 500, 50000), 1 - 1e-4}};
+  const StrainMeasure green = StrainMeasure::kGreen;
+  for (const auto& [name, law, bound] : laws) {
+    std::mt19937 rng(7);
+    std::normal_distribution<double> g;
+    double lowest = 1e300, highest = 0.0, lowest_split = 1e300, highest_split = 0.0;
+    for (double amplitude : {0.0, 0.02, 0.05, 0.1, 0.2, 0.3}) {
+      for (int sample = 0; sample < 12; ++sample) {
+        Mat3 F = Mat3::Identity();
+        for (int e = 0; e < 9; ++e) F(e / 3, e % 3) += amplitude * g(rng);
+        const double J = F.determinant();
+        if (!(J > 0.3)) continue;
+        F *= std::pow(J, -0.9 / 3.0);  // J^0.1: within 10 % of 1
+        double M = 0.0;
+        second_piola_stress(law, F, F.transpose() * F, green, &M);
+        const double whole = acoustic_maximum([&](const Mat3& X) { return Mat3(X * second_piola_stress(law, X, green)); }, F);
+        const SplitStress sp = split_stress(law, F, green);
+        const VolumeMeasure measure = volume_measure(law);
+        const double expl = acoustic_maximum(
+            [&](const Mat3& X) { return Mat3(X * split_stress(law, X, green).rest + sp.pressure * volume_measure_gradient(measure, X)); }, F);
+        EXPECT_GE(M, bound * whole) << name << ", amplitude " << amplitude << ", sample " << sample;
+        EXPECT_GE(sp.rest_wave_modulus, bound * expl) << name << " (split), amplitude " << amplitude << ", sample " << sample;
+        lowest = std::min(lowest, M / whole), highest = std::max(highest, M / whole);
+        lowest_split = std::min(lowest_split, sp.rest_wave_modulus / expl);
+        if (amplitude <= 0.2) highest_split = std::max(highest_split, sp.rest_wave_modulus / expl);
+      }
+    }
+    std::printf("  %-26s the guard's modulus over the tangent's: %.3f-%.3f, split %.3f-%.3f\n", name, lowest, highest, lowest_split,
+                highest_split);
+    EXPECT_LT(highest, 2.3) << name;
+    EXPECT_LT(highest_split, 2.7) << name;
   }
 }
 

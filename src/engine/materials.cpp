@@ -49,6 +49,10 @@ double organ_eta(const MaterialLaw& law, double tr) { return organ_eta_and_slope
 
 constexpr double kMinJ = 0.05;  // the hyperelastic laws are evaluated at J >= kMinJ (inversion guard)
 
+// An upper bound of a symmetric matrix's largest eigenvalue (Gershgorin: the largest row sum of
+// absolute values); exact for a diagonal matrix, so 1 at rest for C and C^-1.
+double largest_eigenvalue_bound(const Mat3& M) { return M.cwiseAbs().rowwise().sum().maxCoeff(); }
+
 // The stable step of a total-Lagrangian scheme is set by the reference tangent dP/dF, which for
 // S = C(eps) eps grows like the square of the largest stretch, plus the initial-stress term |S|:
 // a cheap, slightly conservative estimate from the diagonal of C = F^T F.
@@ -61,6 +65,20 @@ constexpr double kMinJ = 0.05;  // the hyperelastic laws are evaluated at J >= k
 double mooney_volume_energy(double K, double J) { return 0.25 * K * (J * J - 1.0 - 2.0 * std::log(J)); }
 double mooney_pressure(double K, double J) { return 0.5 * K * (J - 1.0 / J); }
 double mooney_pressure_tangent(double K, double J) { return 0.5 * K * (1.0 + 1.0 / (J * J)); }
+
+// The organ_hyperelastic law's stiffening under strain, which the shear term of its wave modulus
+// misses: W = l1 (e(x) - 1) + ..., x = l3 (I1bar - 3), has the tangent term W'' a (x) a, where
+// W'' = l1 l3^2 e''(x) and a = dI1bar/dF = 2 J^-2/3 F (I - I1/3 C^-1). Along a wave direction n it
+// adds W'' |a n|^2 <= W'' |a^T a| (Frobenius), and a^T a = 4 J^-4/3 (C - 2/3 I1 I + I1^2/9 C^-1),
+// which is zero at rest: the estimate there is unchanged. At a Green strain of 0.2 the term is as
+// large as the shear term for the kidney (l3 = 5.6); without it the guard's step was up to 20x
+// too long (README Physics notes 4; Materials.WaveModulusBoundsTheTangentUnderStrain).
+double isochoric_curvature_modulus(const MaterialLaw& law, double x, const CappedExp& e, const Mat3& C, const Mat3& Cinv, double I1,
+                                   double j43) {
+  const double curvature = x <= law.exponent_cap ? e.slope : 0.0;  // e''(x): past the cap e is linear
+  const Mat3 aa = (4.0 * j43) * (C - (2.0 / 3.0 * I1) * Mat3::Identity() + (I1 * I1 / 9.0) * Cinv);
+  return law.l1 * law.l3 * law.l3 * curvature * aa.norm();
+}
 
 }  // namespace
 
@@ -163,13 +181,17 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, S
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
       const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
-      const double W1 = law.l1 * law.l3 * capped_exp(law.l3 * (j23 * I1 - 3.0), law.exponent_cap).slope, W2 = law.l2;
+      const double x = law.l3 * (j23 * I1 - 3.0);
+      const CappedExp e = capped_exp(x, law.exponent_cap);
+      const double W1 = law.l1 * law.l3 * e.slope, W2 = law.l2;
+      const Mat3 S = 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
+                     law.bulk * J * (J - 1.0) * Cinv;
       if (wave_modulus) {
         const double tangent = law.bulk * std::max(1.0, 2.0 * J - 1.0) + 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
-        *wave_modulus = tangent * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()});
+        const double stretch = std::max({1.0, largest_eigenvalue_bound(C), largest_eigenvalue_bound(Cinv)});
+        *wave_modulus = tangent * stretch + isochoric_curvature_modulus(law, x, e, C, Cinv, I1, j43) + S.norm();
       }
-      return 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
-             law.bulk * J * (J - 1.0) * Cinv;
+      return S;
     }
     case MaterialModel::kNeoHookean:
     case MaterialModel::kMooneyRivlin: {  // S = 2 dW/dC with Ibar1 = J^-2/3 I1, Ibar2 = J^-4/3 I2
@@ -177,12 +199,15 @@ Mat3 second_piola_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, S
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
       const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
+      const Mat3 S = 2.0 * law.c10 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * law.c01 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
+                     J * mooney_pressure(law.bulk, J) * Cinv;
       if (wave_modulus) {
-        const double tangent = std::max(law.bulk, mooney_pressure_tangent(law.bulk, J)) + 8.0 / 3.0 * (std::abs(law.c10) + std::abs(law.c01));
-        *wave_modulus = tangent * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()});
+        // the c01 term's stiffness grows with C^2 (I2 is quadratic in C): one stretch factor more
+        const double stretch = std::max({1.0, largest_eigenvalue_bound(C), largest_eigenvalue_bound(Cinv)});
+        const double tangent = std::max(law.bulk, mooney_pressure_tangent(law.bulk, J)) + 8.0 / 3.0 * (std::abs(law.c10) + std::abs(law.c01) * stretch);
+        *wave_modulus = tangent * stretch + S.norm();
       }
-      return 2.0 * law.c10 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * law.c01 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv) +
-             J * mooney_pressure(law.bulk, J) * Cinv;
+      return S;
     }
   }
   return Mat3::Zero();
@@ -328,13 +353,16 @@ SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, S
       const Mat3 Cinv = C.determinant() > 1e-12 ? Mat3(C.inverse()) : Mat3(I);
       const double I1 = C.trace(), I2 = 0.5 * (I1 * I1 - (C * C).trace());
       const double j23 = std::pow(J, -2.0 / 3.0), j43 = j23 * j23;
-      const double W1 = law.l1 * law.l3 * capped_exp(law.l3 * (j23 * I1 - 3.0), law.exponent_cap).slope, W2 = law.l2;
+      const double x = law.l3 * (j23 * I1 - 3.0);
+      const CappedExp e = capped_exp(x, law.exponent_cap);
+      const double W1 = law.l1 * law.l3 * e.slope, W2 = law.l2;
       out.rest = 2.0 * W1 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * W2 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv);
       out.pressure = law.bulk * (J - 1.0);
       out.tangent = std::max(law.bulk, floor);
       const double shear = 4.0 / 3.0 * std::max(2.0 * (W1 + W2), 2.0 * W1);
-      out.rest_wave_modulus = shear * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()}) +
-                              std::abs(out.pressure) * std::max(1.0, Cinv.diagonal().maxCoeff());
+      const double stretch = std::max({1.0, largest_eigenvalue_bound(C), largest_eigenvalue_bound(Cinv)});
+      out.rest_wave_modulus = shear * stretch + std::abs(out.pressure) * std::max(1.0, largest_eigenvalue_bound(Cinv)) +
+                              isochoric_curvature_modulus(law, x, e, C, Cinv, I1, j43) + out.rest.norm();
       return out;
     }
     case MaterialModel::kNeoHookean:
@@ -347,9 +375,10 @@ SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, S
       out.rest = 2.0 * law.c10 * j23 * (I - I1 / 3.0 * Cinv) + 2.0 * law.c01 * j43 * (I1 * I - C - 2.0 / 3.0 * I2 * Cinv);
       out.pressure = mooney_pressure(law.bulk, J);
       out.tangent = std::max(mooney_pressure_tangent(law.bulk, J), floor);
-      const double shear = 8.0 / 3.0 * (std::abs(law.c10) + std::abs(law.c01));
-      out.rest_wave_modulus = shear * std::max({1.0, C.diagonal().maxCoeff(), Cinv.diagonal().maxCoeff()}) +
-                              std::abs(out.pressure) * std::max(1.0, Cinv.diagonal().maxCoeff());
+      const double stretch = std::max({1.0, largest_eigenvalue_bound(C), largest_eigenvalue_bound(Cinv)});
+      const double shear = 8.0 / 3.0 * (std::abs(law.c10) + std::abs(law.c01) * stretch);  // c01: see second_piola_stress
+      out.rest_wave_modulus = shear * stretch +
+                              std::abs(out.pressure) * std::max(1.0, largest_eigenvalue_bound(Cinv)) + out.rest.norm();
       return out;
     }
   }
