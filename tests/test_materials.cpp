@@ -380,7 +380,10 @@ TEST(Materials, WaveModulusBoundsTheTangentUnderStrain) {
                                   {"neo_hookean", neo_hookean(10000, 0.45), 1 - 1e-4},
                                   {"mooney_rivlin", mooney_rivlin(2000, 500, 50000), 1 - 1e-4}};
   const StrainMeasure green = StrainMeasure::kGreen;
-  for (const auto& [name, law, bound] : laws) {
+  for (const Case& c : laws) {
+    const char* name = c.name;
+    const MaterialLaw& law = c.law;  // a reference, not a binding: the lambdas below capture it
+    const double bound = c.bound;
     std::mt19937 rng(7);
     std::normal_distribution<double> g;
     double lowest = 1e300, highest = 0.0, lowest_split = 1e300, highest_split = 0.0;
