@@ -320,7 +320,7 @@ TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) {
 // margin of the run; built by clang, as the sanitizer build is, a particle reached det F = -0.011
 // at tick 71, so the approach is near the edge for this law at this spacing). With the
 // hyperelastic law no free particle inverts; held particles at the grasp's rim do (det F down to
-// -1.08: reported, not asserted). The clearance keeps the free tissue beside the
+// -1.24: reported, not asserted). The clearance keeps the free tissue beside the
 // grasp out of the held tissue (contact.cpp, step 4). Without it the free tissue flowed in between
 // held particles: the paper law inverted free particles (det F -0.29) and held ones (-0.04), the
 // hyperelastic law held ones to -1.67. With 0.85, 0.9 or 1 the hyperelastic law's free tissue
