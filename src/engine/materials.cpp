@@ -55,7 +55,8 @@ double largest_eigenvalue_bound(const Mat3& M) { return M.cwiseAbs().rowwise().s
 
 // The stable step of a total-Lagrangian scheme is set by the reference tangent dP/dF, which for
 // S = C(eps) eps grows like the square of the largest stretch, plus the initial-stress term |S|:
-// a cheap, slightly conservative estimate from the diagonal of C = F^T F.
+// a cheap estimate from the diagonal of C = F^T F, exact at rest and down to 0.64 of the tangent
+// at strains of 0.2-0.3 (St.Venant-Kirchhoff, the paper's tensor; README Physics notes 4).
 [[gnu::always_inline]] inline double reference_wave_modulus_of_c(double material_tangent, const Mat3& C, const Mat3& S) {
   return material_tangent * std::max(1.0, C.diagonal().maxCoeff()) + S.norm();
 }
@@ -70,9 +71,10 @@ double mooney_pressure_tangent(double K, double J) { return 0.5 * K * (1.0 + 1.0
 // misses: W = l1 (e(x) - 1) + ..., x = l3 (I1bar - 3), has the tangent term W'' a (x) a, where
 // W'' = l1 l3^2 e''(x) and a = dI1bar/dF = 2 J^-2/3 F (I - I1/3 C^-1). Along a wave direction n it
 // adds W'' |a n|^2 <= W'' |a^T a| (Frobenius), and a^T a = 4 J^-4/3 (C - 2/3 I1 I + I1^2/9 C^-1),
-// which is zero at rest: the estimate there is unchanged. At a Green strain of 0.2 the term is as
-// large as the shear term for the kidney (l3 = 5.6); without it the guard's step was up to 20x
-// too long (README Physics notes 4; Materials.WaveModulusBoundsTheTangentUnderStrain).
+// which is zero at rest: the estimate there is unchanged. At a deviatoric strain of 0.2 the term is
+// about as large as the shear term for the kidney (l3 = 5.6); without it the estimate fell to 0.02
+// of the tangent, a step up to 7x too long (README Physics notes 4;
+// Materials.WaveModulusBoundsTheTangentUnderStrain).
 double isochoric_curvature_modulus(const MaterialLaw& law, double x, const CappedExp& e, const Mat3& C, const Mat3& Cinv, double I1,
                                    double j43) {
   const double curvature = x <= law.exponent_cap ? e.slope : 0.0;  // e''(x): past the cap e is linear
