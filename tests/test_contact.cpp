@@ -128,6 +128,11 @@ TEST(ContactInput, BadInstrumentsAreRefusedByField) {
   EXPECT_NE(clearance.find("instruments[0].held_tissue_clearance"), std::string::npos) << clearance;
   EXPECT_NE(clearance.find("at most 1 lattice spacing, found 1.5"), std::string::npos) << clearance;
   EXPECT_EQ(build_error(edit(kGrasperScene, "\"up\": [0, 1, 0],", "\"up\": [0, 1, 0], \"held_tissue_clearance\": 0.75,")), "");
+  const std::string held = build_error(edit(kGrasperScene, "\"up\": [0, 1, 0],", "\"up\": [0, 1, 0], \"held_tissue\": \"glued\","));
+  EXPECT_NE(held.find("instruments[0].held_tissue"), std::string::npos) << held;
+  EXPECT_NE(held.find("\"elastic\""), std::string::npos) << held;
+  EXPECT_NE(held.find("\"rigid\""), std::string::npos) << held;
+  EXPECT_EQ(build_error(edit(kGrasperScene, "\"up\": [0, 1, 0],", "\"up\": [0, 1, 0], \"held_tissue\": \"rigid\",")), "");
 
   const std::string order = build_error(edit(kGrasperScene, "{\"time\": 0.05, \"insertion\"", "{\"time\": 0, \"insertion\""));
   EXPECT_NE(order.find("instruments[0].keyframes[1].time"), std::string::npos) << order;
@@ -295,6 +300,48 @@ TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
     }
   }
   EXPECT_GE(held.size(), 8u);
+}
+
+// "held_tissue": "rigid": a held particle's F is the one it had when the jaws took it, turned with
+// them (F = R(t) R(grasp)^T F(grasp), to rounding: 1e-12 of |F|), and its stress is out of the force
+// pass (measured: equal bit for bit). With the default ("elastic") the same held particles' F, read
+// from their neighbours, moves away from that as the flap bends (measured 0.25 of |F|; asserted
+// above 0.05).
+TEST(Grasp, RigidHeldTissueKeepsItsDeformationTurnedWithTheJaws) {
+  for (const bool rigid : {true, false}) {
+    Sim s = make_sim(rigid ? edit(kFlapScene, "\"grasp_below_deg\": 45,", "\"grasp_below_deg\": 45, \"held_tissue\": \"rigid\",") : kFlapScene);
+    ThreadPool pool(2);
+    std::vector<Mat3> F_grasp;
+    Mat3 R_grasp = Mat3::Identity();
+    double most_apart = 0.0;
+    while (s.state.tick < s.config.ticks_total) {
+      ASSERT_TRUE(tick(s, pool)) << s.scratch.failure.message;
+      if (s.state.grasped.empty()) continue;
+      const Mat3 R = tool_pose(s.model.instruments[0], s.state.tools[0].controls).rotation;
+      if (F_grasp.empty()) {
+        R_grasp = R;
+        for (const GraspedParticle& g : s.state.grasped) F_grasp.push_back(s.scratch.deformation[g.particle]);
+        continue;
+      }
+      ASSERT_EQ(s.state.grasped.size(), F_grasp.size());
+      for (std::size_t k = 0; k < F_grasp.size(); ++k) {
+        const std::int32_t i = s.state.grasped[k].particle;
+        const Mat3 expected = R * R_grasp.transpose() * F_grasp[k];
+        most_apart = std::max(most_apart, (s.scratch.deformation[i] - expected).norm() / expected.norm());
+        if (rigid) {
+          ASSERT_TRUE(s.scratch.piola_b[i].isZero(0.0)) << "tick " << s.state.tick << ": a rigid held particle's stress acts";
+        }
+      }
+    }
+    ASSERT_FALSE(F_grasp.empty()) << "the jaws took hold";
+    std::printf("held tissue %s: %zu held, F apart from its turned grasp value by %.3g at most\n", rigid ? "rigid" : "elastic",
+                F_grasp.size(), most_apart);
+    if (rigid) {
+      EXPECT_LT(most_apart, 1e-12);
+    } else {
+      EXPECT_GT(most_apart, 0.05);
+    }
+  }
 }
 
 // Closing the jaws past grasp_below (45 degrees) grasps; opening them past 50 lets go (the flap

@@ -217,7 +217,7 @@ constexpr const char* kFineTipOfTheLiver = R"("bodies": [{"name": "liver", "mate
               {"body": "liver", "region": {"type": "box", "center": [0.1, 0.2, 0.37], "size": [1, 1, 0.012]}}])";
 
 std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const char* liver = kDefaultSpacingLiver,
-                                 double held_tissue_clearance = 0.0) {
+                                 double held_tissue_clearance = 0.0, bool rigid_held_tissue = false) {
   std::string text = R"({"format": "lapsph-scene", "version": 1,
     "simulation": {"duration": 0.30, "haptic_rate": 1000, "gravity": [0, 0, 0]},
     "elasticity": ELASTICITY,
@@ -240,6 +240,7 @@ std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const 
   text.replace(text.find("LIVER"), 5, liver);
   if (held_tissue_clearance > 0.0)
     text.replace(text.find("\"holding_force\": 50"), 19, "\"holding_force\": 50, \"held_tissue_clearance\": " + std::to_string(held_tissue_clearance));
+  if (rigid_held_tissue) text.replace(text.find("\"holding_force\": 50"), 19, "\"holding_force\": 50, \"held_tissue\": \"rigid\"");
   return text;
 }
 
@@ -249,8 +250,8 @@ std::string ct_liver_grasp_scene(const char* law, const char* elasticity, const 
 // see below), or none (reported only).
 enum class NoInversion { kAll, kFree, kReportOnly };
 void grasp_and_lift_the_ct_liver(const char* law, const char* liver, const char* elasticity, double far, double far_fraction,
-                                 NoInversion check, double held_tissue_clearance = 0.0) {
-  Sim s = make_sim(ct_liver_grasp_scene(law, elasticity, liver, held_tissue_clearance));
+                                 NoInversion check, double held_tissue_clearance = 0.0, bool rigid_held_tissue = false) {
+  Sim s = make_sim(ct_liver_grasp_scene(law, elasticity, liver, held_tissue_clearance, rigid_held_tissue));
   ThreadPool pool(2);
   std::vector<GraspedParticle> held;
   Vec3 grasp_centre = Vec3::Zero();
@@ -318,9 +319,14 @@ TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) {
 // and the tip rises 2 cm. With the paper law no particle inverts, held or free (det F >= 0.13
 // measured, at tick 76, before the grasp, as the open jaws press into the tip: the thinnest
 // margin of the run; built by clang, as the sanitizer build is, a particle reached det F = -0.011
-// at tick 71, so the approach is near the edge for this law at this spacing). With the
-// hyperelastic law no free particle inverts; held particles at the grasp's rim do (det F down to
-// -1.24: reported, not asserted). The clearance keeps the free tissue beside the
+// at tick 71, so the approach is near the edge for this law at this spacing). The hyperelastic law
+// runs with the grasper's "held_tissue": "rigid" (the held tissue keeps its F at the grasp, turned
+// with the jaws, and exerts no elastic force: elasticity.cpp), and no particle inverts, held or free
+// (det F >= 0.27 measured, held >= 0.83). With held tissue "elastic" (the default) its held particles
+// at the grasp's rim invert (det F down to -1.24), their F read from free neighbours drawn past the
+// jaws; with "rigid" the paper law inverts one free particle for one tick (-0.044 at tick 276, 8 mm
+// from the nearest held particle and flattened: singular values 1.27, 0.78, 0.04), so each law runs
+// with the mode it survives. The clearance keeps the free tissue beside the
 // grasp out of the held tissue (contact.cpp, step 4). Without it the free tissue flowed in between
 // held particles: the paper law inverted free particles (det F -0.29) and held ones (-0.04), the
 // hyperelastic law held ones to -1.67. With 0.85, 0.9 or 1 the hyperelastic law's free tissue
@@ -333,7 +339,7 @@ TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithThePaperLaw) {
   grasp_and_lift_the_ct_liver("organ_paper", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kAll, kClearance);
 }
 TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLaw) {
-  grasp_and_lift_the_ct_liver("organ_hyperelastic", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kFree, kClearance);
+  grasp_and_lift_the_ct_liver("organ_hyperelastic", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kAll, kClearance, true);
 }
 
 }  // namespace

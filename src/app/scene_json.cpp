@@ -618,6 +618,7 @@ std::vector<InstrumentDesc> read_instruments(const std::string& file, Obj& root,
     d.held_tissue_clearance = o.non_negative("held_tissue_clearance", "lattice spacings", d.held_tissue_clearance);
     if (d.held_tissue_clearance > 1.0)
       fail(file, o.at("held_tissue_clearance"), "expected at most 1 lattice spacing, found " + fmt(d.held_tissue_clearance));
+    d.held_tissue_rigid = o.choice("held_tissue", {"elastic", "rigid"}, 0) == 1;
     const json& keys = array_at(o, "keyframes", true);
     if (keys.empty()) fail(file, o.at("keyframes"), "expected at least one keyframe, found an empty array");
     for (std::size_t k = 0; k < keys.size(); ++k) {

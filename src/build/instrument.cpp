@@ -117,6 +117,7 @@ Expected<InstrumentModel> build_instrument(const std::string& scene_file, const 
   t.friction = d.friction;
   t.holding_force = d.holding_force;
   t.held_tissue_clearance = d.held_tissue_clearance;
+  t.held_tissue_rigid = d.held_tissue_rigid;
   t.keyframes = d.keyframes;
   double x_lo = 0.0, x_hi = 0.0;
   for (std::size_t p = 0; p < d.parts.size(); ++p) {

@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "lapsph/engine/elastic.h"
+#include "lapsph/engine/step.h"
 
 namespace lapsph {
 namespace {
@@ -120,12 +121,25 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // what its implicit solve needs: the pressure, its tangent and H = (dt/dF) B.
   const bool split = m.integrator == IntegratorKind::kSplit;
   const bool quadrature = !e.hessian.empty();
+  // Rigid held tissue (InstrumentModel::held_tissue_rigid): a grasped particle moves rigidly with
+  // the jaws, so its F is the one it had when they took hold, turned with them, whatever its free
+  // neighbours do (from them, at the grasp's rim, the sum of eq. 4 reads the free tissue drawn past
+  // the jaws, and can invert). Its strain energy is then constant, so it exerts no elastic force:
+  // its stress and its volumetric coupling are taken out of the force pass (a Dirichlet particle).
+  // The free tissue's own F still reads the held particles' positions.
+  if (!s.grasped.empty() && w.contact.grasp_rotation.size() != m.instruments.size()) set_grasp_rotations(m, s, w.contact);
+  for (const GraspedParticle& g : s.grasped) {
+    if (!m.instruments[static_cast<std::size_t>(g.tool)].held_tissue_rigid) continue;
+    w.is_held[static_cast<std::size_t>(g.particle)] = 1;
+    w.held_deformation[static_cast<std::size_t>(g.particle)] = w.contact.grasp_rotation[static_cast<std::size_t>(g.tool)] * g.deformation;
+  }
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
     for (std::int64_t i = begin; i < end; ++i) {
       // 3x3 products in padded 4-row columns (one AVX register each): with 3-row columns the
       // compiler moves them through the stack in pieces that a wider load then waits on
       const Mat3& B = e.correction[i];
-      const Mat43 F4 = padded(Mat3::Identity()) + displacement_gradient(e, w.displacement, i) * B;
+      const bool held = w.is_held[i] != 0;
+      const Mat43 F4 = held ? padded(w.held_deformation[i]) : Mat43(padded(Mat3::Identity()) + displacement_gradient(e, w.displacement, i) * B);
       const Mat3 F = F4.topRows<3>();
       const Mat3 C = F.transpose() * F;  // formed once: the law, the step's modulus and the check read it
       const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
@@ -145,18 +159,19 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
         }
         w.volume.pressure[i] = sp.pressure;
         w.volume.tangent[i] = sp.tangent;
-        w.volume.gradient[i] = padded(gradient * B);
+        w.volume.gradient[i] = held ? Mat43::Zero() : padded(gradient * B);
       } else {
         P = padded(first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus));
       }
       if (quadrature) P.topRows<3>() += strain_gradient_stress(m, w, F, i);
       w.deformation[i] = F;
-      w.piola_b[i] = P * B;
+      w.piola_b[i] = held ? Mat43::Zero() : Mat43(P * B);
       w.wave_modulus[i] = modulus;
       const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
       w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).squaredNorm() < kAbsurdStrain * kAbsurdStrain);
     }
   }, ThreadPool::kHeavyGrain);
+  for (const GraspedParticle& g : s.grasped) w.is_held[static_cast<std::size_t>(g.particle)] = 0;
 
   // pass 2: forces, f_i = V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij  (eqs. 6-7, -dE/dx_i)
   //       = V_i (P_i B_i g_i + sum_j P_j B_j V_j grad W_ij),  g_i = sum_j V_j grad W_ij precomputed

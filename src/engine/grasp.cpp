@@ -30,7 +30,13 @@ void follow_grasps(const Model& m, const Controls& c, State& s, double f0, doubl
     w.tool_body_impulse[static_cast<std::size_t>(g.tool) * m.bodies.size() + static_cast<std::size_t>(m.body_of[g.particle])] += impulse;
     s.position[g.particle] = x1;
     s.velocity[g.particle] = v;
+    w.grasp_rotation[g.tool] = p1.rotation;
   }
+}
+
+void set_grasp_rotations(const Model& m, const State& s, ContactScratch& w) {
+  w.grasp_rotation.resize(m.instruments.size());
+  for (std::size_t t = 0; t < m.instruments.size(); ++t) w.grasp_rotation[t] = tool_pose(m.instruments[t], s.tools[t].controls).rotation;
 }
 
 void update_grasps(const Model& m, const Controls& c, State& s, Scratch& scratch) {
@@ -73,7 +79,8 @@ void update_grasps(const Model& m, const Controls& c, State& s, Scratch& scratch
     take.erase(std::unique(take.begin(), take.end()), take.end());
     for (std::int32_t j : take) {
       if (m.inverse_mass[j] == 0.0) continue;
-      s.grasped.push_back({tool_id, j, pose.rotation.transpose() * (s.position[j] - pose.origin)});
+      const Mat3 F = scratch.deformation.empty() ? Mat3::Identity() : scratch.deformation[static_cast<std::size_t>(j)];
+      s.grasped.push_back({tool_id, j, pose.rotation.transpose() * (s.position[j] - pose.origin), pose.rotation.transpose() * F});
     }
   }
 }

@@ -43,6 +43,7 @@ std::uint64_t state_hash(const State& state) {
     h.mix(&g.tool, sizeof g.tool);
     h.mix(&g.particle, sizeof g.particle);
     h.mix(g.local.data(), 3 * sizeof(double));
+    h.mix(g.deformation.data(), 9 * sizeof(double));
   }
   if (!state.tool_contact.empty()) {
     const std::uint64_t k = state.tool_contact.size();

@@ -212,6 +212,8 @@ Scratch make_scratch(const Model& model) {
     s.piola_b.assign(n, Mat43::Zero());
     s.wave_modulus.assign(n, 0.0);
     s.bad.assign(n, 0);
+    s.held_deformation.assign(n, Mat3::Identity());
+    s.is_held.assign(n, 0);
     if (model.elastic.settings.xsph > 0.0) s.smoothed_velocity.assign(n, Vec3::Zero());
     if (!model.elastic.hessian.empty()) s.quadrature_q.assign(3 * n, Mat3::Zero()), s.quadrature_energy.assign(n, 0.0);
   }
@@ -242,6 +244,7 @@ void step_tick(const Model& m, const Controls& c, State& s, Scratch& w, ThreadPo
     return;
   }
   if (m.integrator == IntegratorKind::kSplit) prepare_volumetric(m, s, w), w.volume.iterations_last_tick = 0;
+  set_grasp_rotations(m, s, w.contact);
   forces(m, c, s, w, pool);
   if (!check_deformation(m, s, w)) return;
   int n = 1;

@@ -197,6 +197,9 @@ struct InstrumentDesc {
   // lattice spacings: while the jaws hold, free tissue is kept this far from the held tissue
   // (0: off, the jaws act through the grasp alone); at most 1
   double held_tissue_clearance = 0.0;
+  // true ("held_tissue": "rigid"): held tissue keeps the deformation it had when the jaws took it,
+  // turned with them, and exerts no elastic force; false ("elastic"): its F is the neighbour sum's
+  bool held_tissue_rigid = false;
   std::vector<ToolKeyframe> keyframes;
   std::string json_path;
 };

@@ -49,6 +49,7 @@ struct InstrumentModel {
   double spacing = 0.0, jaw_min = 0.0, jaw_max = 0.0, grasp_below = 0.0, friction = 0.0;
   double holding_force = 0.0;         // N: a grasp pulled harder than this slips (step.h, update_grasps)
   double held_tissue_clearance = 0.0; // lattice spacings a free particle keeps from a held one (0: off; contact.cpp)
+  bool held_tissue_rigid = false;     // held tissue keeps its F at the grasp, turned with the jaws (elasticity.cpp)
   bool can_grasp = false;             // has jaw parts
   double jaw_length = 0.0;            // m, how far the jaws reach along +z (the grasp wedge)
   double jaw_half_width = 0.0;        // m, half their extent along x

@@ -59,6 +59,7 @@ struct ContactScratch {
   std::vector<Vec3> body_lo, body_hi;         // (bodies) the box around each body's surface particles, this substep
   std::vector<Vec3> tool_impulse;             // (instruments) N s the organs received from each, this tick
   std::vector<Vec3> grasp_impulse;            // (instruments) the part of it the grasped particles received
+  std::vector<Mat3> grasp_rotation;           // (instruments) the instrument frame's rotation where the grasped particles last followed it
   std::vector<std::int32_t> tool_contacts;    // (instruments) most organ particles touched in one substep
   std::vector<Vec3> contact_points;           // organ particles touching an instrument in the last substep
   std::vector<std::pair<std::int32_t, std::int32_t>> jaw_contacts;  // (instrument, particle) touching a jaw, last substep
@@ -119,6 +120,8 @@ struct Scratch {
   std::vector<Mat43> piola_b;        // (n) P_i B_i: first Piola stress times the correction, padded
   std::vector<double> wave_modulus;  // (n) current p-wave modulus, Pa (sets the stable step)
   std::vector<std::uint8_t> bad;     // (n) 1 where F is not finite, absurdly strained, or inverted with the clamp off
+  std::vector<Mat3> held_deformation;   // (n) F of a grasped particle, set for the force pass (elasticity.cpp)
+  std::vector<std::uint8_t> is_held;    // (n) 1 during a force pass where the particle is grasped
   std::vector<Vec3> smoothed_velocity;         // (n) XSPH velocity used by the drift
   // second-order quadrature only: Q_i,d = 2 V_i c_i F_i T_i,d (3n, paired with dG_d) and each
   // particle's energy of its strain gradient (n)

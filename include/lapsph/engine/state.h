@@ -26,6 +26,9 @@ struct GraspedParticle {
   std::int32_t tool = 0;
   std::int32_t particle = 0;
   Vec3 local = Vec3::Zero();             // m, in the instrument frame
+  // F of the particle when the jaws took hold, in the instrument frame (R^T F): the held tissue
+  // moves rigidly with the jaws, so its deformation is this, turned with them (elasticity.cpp)
+  Mat3 deformation = Mat3::Identity();
 };
 
 struct State {

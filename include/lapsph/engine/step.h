@@ -71,6 +71,10 @@ void follow_grasps(const Model& model, const Controls& controls, State& state, d
 // let it go, and so do jaws that held it with more than holding_force over the tick (a slip).
 // (model, controls, scratch.contact) => (state.grasped, state.tools[].grasp_losses)
 void update_grasps(const Model& model, const Controls& controls, State& state, Scratch& scratch);
+// The instrument frames' rotations at the state's controls (a tick's start), for the held
+// tissue's deformation in the force pass before the first substep moves them.
+// (model, state.tools) => (scratch.grasp_rotation)
+void set_grasp_rotations(const Model& model, const State& state, ContactScratch& scratch);
 // The farthest any instrument particle moves over the tick, m (bounds the substep: no tunnelling).
 double tool_travel(const Model& model, const Controls& controls, const State& state);
 
