@@ -190,6 +190,42 @@ TEST_P(DefaultScene, RunsWholeWhileTheGrasperPressesTheLiver) {
 INSTANTIATE_TEST_SUITE_P(AsShippedAndExplicit, DefaultScene, ::testing::Bool(),
                          [](const auto& info) { return info.param ? std::string("VelocityVerlet") : std::string("Split"); });
 
+// The default scene's liver sampled finer (5,500 particles, 5.9 mm) resting on the kidney, with no
+// instrument, at the shipped CFL 0.9: organ-organ contact alone. Its corrections move the pairs
+// apart; they must also change the pairs' velocities by that move over the substep (XPBD's velocity,
+// contact.cpp). Without that the next drift took the kidney's surface particles back in, and their
+// strain rang with a period of two ticks and grew (stretch 1.03 to 1.11 in 30 ticks): 782
+// mid-tick resplits and 4.6 substeps a tick over 2 s, the stable step down to 0.11 ms, and with the
+// grasper pressing as well the same scene blew up (tick 786). With it, one substep every tick and
+// no resplit (measured over 2 s); checked over 0.5 s after the settle.
+TEST(OrganContact, AFinerLiverRestingOnTheKidneyStaysAtOneSubstepATick) {
+  auto scene = load_scene(LAPSPH_SOURCE_DIR "/assets/scenes/default.json");
+  ASSERT_TRUE(scene) << scene.error().what();
+  for (BodyDesc& b : scene->bodies)
+    if (b.name == "liver") b.particles = b.organ->particles = 5500;
+  scene->instruments.clear();
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built) << built.error().what();
+  const Model& m = built->model;
+  ASSERT_TRUE(m.contact.organ_organ);
+  State s = initial_state(m);
+  ThreadPool pool(2);
+  TickFailure settled;
+  ASSERT_TRUE(settle(m, s, pool, settled)) << settled.message;
+  Scratch w = make_scratch(m);
+  int most = 0;
+  while (s.tick < 500) {
+    step_tick(m, scripted_controls(m, state_time(m, s)), s, w, pool, nullptr);
+    ASSERT_FALSE(w.failure.failed) << w.failure.message;
+    most = std::max(most, w.substeps_last_tick);
+  }
+  std::printf("finer liver on the kidney, 0.5 s: %d substeps a tick at most, %lld mid-tick resplits, %lld organ pairs in contact\n", most,
+              static_cast<long long>(w.mid_tick_resplits), static_cast<long long>(w.contact.organ_pairs));
+  EXPECT_GT(w.contact.organ_pairs, 0) << "the liver rests on the kidney";
+  EXPECT_EQ(most, 1);
+  EXPECT_EQ(w.mid_tick_resplits, 0);
+}
+
 
 // The CT liver (TotalSegmentator label 5, the default scene's 3,000 particles, its cut face held)
 // grasped at the inferior tip of the right lobe and lifted 2 cm, with each of the paper's organ

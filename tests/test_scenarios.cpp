@@ -73,13 +73,17 @@ TEST(Scenarios, RetractionExpertLiftsAndHolds) {
   EXPECT_GE(s.metrics.task_time, 3.0) << "the lift is held 3 s";
 }
 
-TEST(Scenarios, RetractionNoviceYanksAndTheGraspSlips) {
+// The novice pitches the grasped edge up twice as far as the expert, five times as fast: the grasp
+// holds (the jaws pull 3.4 N at most, the grasp holds 15), and the liver beside the jaws is
+// strained past the damage limit.
+TEST(Scenarios, RetractionNoviceYanksAndTearsTheTissue) {
   std::int64_t last = 0;
   const TaskScore s = replay("retraction.json", "retraction_novice.csv.gz", &last);
   EXPECT_FALSE(s.passed);
-  EXPECT_EQ(s.reason, "grasp_lost") << s.message;
+  EXPECT_EQ(s.reason, "damage") << s.message;
   EXPECT_EQ(s.decided_tick, last);
-  EXPECT_EQ(s.metrics.grasp_losses, 1);
+  EXPECT_EQ(s.metrics.grasp_losses, 0);
+  EXPECT_GT(s.metrics.peak_damaged_volume, 2e-6) << "more than the 2 cm^3 the task allows";
 }
 
 // The scope is an instrument: the recording holds its controls, so the replay sees what it saw.

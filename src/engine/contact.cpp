@@ -299,6 +299,10 @@ void organ_organ(const Model& m, double dt, State& s, ContactScratch& w, ThreadP
       const Vec3 corr = (limit - dist) / (wi + wj + compliance * inv_dt2) * n;
       s.position[i] += wi * corr;
       s.position[j] -= wj * corr;
+      // the move is a velocity over the substep as well (XPBD's v = (x - x_prev) / dt): a move alone
+      // leaves the pair approaching, the next drift takes it back in, and the surface rings
+      s.velocity[i] += (wi / dt) * corr;
+      s.velocity[j] -= (wj / dt) * corr;
       const Vec3 J = impulse(s.velocity[i] - s.velocity[j], n, 1.0 / (wi + wj), mu);
       s.velocity[i] += wi * J;
       s.velocity[j] -= wj * J;

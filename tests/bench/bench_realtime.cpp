@@ -86,16 +86,12 @@ void BM_DefaultScene(benchmark::State& st) {
   if (st.range(2) > 0)
     for (BodyDesc& b : scene.bodies)
       if (b.name == "liver") b.particles = b.organ->particles = st.range(2);
-  // The finer variant runs the split integrator at CFL 0.8: at 0.9 (one substep a tick, at 0.80-0.89
-  // of the kidney's estimated limit) the kidney under the finer liver goes unstable, its strain
-  // ringing at 0.1-0.4 with mid-tick resplits until it blows up (tick 445 after the settle); at 0.8
-  // (two substeps) it runs 10 s clean, the laws as written (README "Benchmarks")
-  const bool finer = st.range(2) > 0;
-  if (finer && st.range(0) >= 2) scene.simulation.cfl = 0.8;
+  // The finer variant runs as shipped, at CFL 0.9: 10 s run clean there since the organ-organ
+  // corrections change the pairs' velocities too (README "Benchmarks"; before, the kidney's surface
+  // rang under the finer liver and blew up, and the variant ran at 0.8)
   Model m = build_model(scene).value();
   auto rigid = RigidWorld::create(m);
-  const int variant = static_cast<int>(st.range(0));
-  st.SetLabel(finer && variant >= 2 ? (variant == 2 ? "split cfl 0.8" : "split cfl 0.8 accurate") : variant_name(variant));
+  st.SetLabel(variant_name(static_cast<int>(st.range(0))));
   step_and_report(st, m, rigid.get(), static_cast<int>(st.range(1)));
 }
 
