@@ -10,6 +10,7 @@
 
 #include "lapsph/app/haptics.h"
 #include "lapsph/app/loop.h"
+#include "lapsph/engine/elastic.h"
 #include "lapsph/engine/instrument.h"
 #include "lapsph/engine/step.h"
 #include "contact_fixture.h"
@@ -308,8 +309,15 @@ TEST(Grasp, ALiverEdgeLiftedTwoCentimetresFollowsTheJaws) {
 // from their neighbours, moves away from that as the flap bends (measured 0.25 of |F|; asserted
 // above 0.05).
 TEST(Grasp, RigidHeldTissueKeepsItsDeformationTurnedWithTheJaws) {
-  for (const bool rigid : {true, false}) {
-    Sim s = make_sim(rigid ? edit(kFlapScene, "\"grasp_below_deg\": 45,", "\"grasp_below_deg\": 45, \"held_tissue\": \"rigid\",") : kFlapScene);
+  // rigid, elastic, and rigid with the quadratic correction
+  for (const int mode : {0, 1, 2}) {
+    const bool rigid = mode != 1;
+    std::string text = rigid ? edit(kFlapScene, "\"grasp_below_deg\": 45,", "\"grasp_below_deg\": 45, \"held_tissue\": \"rigid\",") : kFlapScene;
+    if (mode == 2) text = edit(text, "\"correction\": \"linear\"", "\"correction\": \"quadratic\"");
+    Sim s = make_sim(text);
+    if (mode == 2) {
+      ASSERT_FALSE(s.model.elastic.hessian.empty()) << "the cell terms are on";
+    }
     ThreadPool pool(2);
     std::vector<Mat3> F_grasp;
     Mat3 R_grasp = Mat3::Identity();
@@ -331,6 +339,10 @@ TEST(Grasp, RigidHeldTissueKeepsItsDeformationTurnedWithTheJaws) {
         if (rigid) {
           ASSERT_TRUE(s.scratch.piola_b[i].isZero(0.0)) << "tick " << s.state.tick << ": a rigid held particle's stress acts";
         }
+        if (mode == 2) {
+          for (int d = 0; d < 3; ++d)
+            ASSERT_TRUE(s.scratch.quadrature_q[3 * static_cast<std::size_t>(i) + d].isZero(0.0)) << "tick " << s.state.tick << ": its cell terms act";
+        }
       }
     }
     ASSERT_FALSE(F_grasp.empty()) << "the jaws took hold";
@@ -343,6 +355,67 @@ TEST(Grasp, RigidHeldTissueKeepsItsDeformationTurnedWithTheJaws) {
     }
   }
 }
+
+// A rigid held particle's strain energy is constant, so the force pass takes its stress out, and
+// with the quadratic correction its second-order cell terms as well: the pad of kGrasperScene (the
+// default quadratic correction and second-order quadrature), deformed smoothly, with the particles
+// within 4 mm of its centre held. After a force pass with nothing held (which leaves every
+// particle's cell terms non-zero), a pass with them held leaves their stress and cell terms zero,
+// and the forces on every particle are the same bits whatever deformation the held ones were taken
+// with.
+class RigidHeldTissue : public ::testing::TestWithParam<bool> {};  // split integrator?
+TEST_P(RigidHeldTissue, ExertsNoElasticForce) {
+  std::string text = edit(kGrasperScene, "\"up\": [0, 1, 0],", "\"up\": [0, 1, 0], \"held_tissue\": \"rigid\",");
+  if (GetParam()) text = edit(text, "\"haptic_rate\": 1000,", "\"haptic_rate\": 1000, \"integrator\": \"split\",");
+  Sim s = make_sim(text);
+  const Model& m = s.model;
+  ASSERT_EQ(m.integrator == IntegratorKind::kSplit, GetParam());
+  ASSERT_FALSE(m.elastic.hessian.empty());
+  ThreadPool pool(2);
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    const Vec3& X = m.rest_position[i];
+    s.state.position[i] = X + Vec3(0.1 * X.x() * X.z() + 3.0 * X.y() * X.y(), 0.05 * X.x() * X.x(), -2.0 * X.x() * X.x());
+  }
+  std::vector<std::int32_t> held;
+  for (std::int32_t i = 0; i < m.particle_count(); ++i)
+    if ((m.rest_position[i] - Vec3(0, 0, -0.005)).norm() < 0.004) held.push_back(i);
+  ASSERT_GE(held.size(), 8u);
+  auto force_pass = [&](const Mat3& F_held) {
+    std::fill(s.scratch.force.begin(), s.scratch.force.end(), Vec3::Zero());
+    s.state.grasped.clear();
+    for (std::int32_t i : held) s.state.grasped.push_back({0, i, Vec3::Zero(), F_held});
+    set_grasp_rotations(m, s.state, s.scratch.contact);
+    if (GetParam()) prepare_volumetric(m, s.state, s.scratch);
+    accumulate_elastic_forces(m, s.state, s.scratch, pool);
+    std::vector<Vec3> f = s.scratch.force;  // with the split integrator, its pressure's force of sigma0 too
+    if (GetParam())
+      for (std::size_t i = 0; i < f.size(); ++i) f[i] += s.scratch.volume.start_force[i].head<3>();
+    return f;
+  };
+  std::fill(s.scratch.force.begin(), s.scratch.force.end(), Vec3::Zero());
+  if (GetParam()) prepare_volumetric(m, s.state, s.scratch);
+  accumulate_elastic_forces(m, s.state, s.scratch, pool);  // nothing held
+  double q_free = 0.0;
+  for (std::int32_t i : held) q_free = std::max(q_free, s.scratch.quadrature_q[3 * static_cast<std::size_t>(i)].norm());
+  ASSERT_GT(q_free, 0.0) << "the deformation gives the held particles cell terms while free";
+  const std::vector<Vec3> f_identity = force_pass(Mat3::Identity());
+  for (std::int32_t i : held) {
+    EXPECT_TRUE(s.scratch.piola_b[i].isZero(0.0)) << "particle " << i;
+    if (GetParam()) {
+      EXPECT_TRUE(s.scratch.volume.gradient[i].isZero(0.0)) << "particle " << i << ": its pressure acts";
+    }
+    for (int d = 0; d < 3; ++d) EXPECT_TRUE(s.scratch.quadrature_q[3 * static_cast<std::size_t>(i) + d].isZero(0.0)) << "particle " << i;
+  }
+  const std::vector<Vec3> f_squeezed = force_pass(Vec3(1.0, 1.0, 0.7).asDiagonal());
+  double most = 0.0;
+  for (std::int32_t i = 0; i < m.particle_count(); ++i) {
+    ASSERT_EQ(f_identity[i], f_squeezed[i]) << "particle " << i;
+    most = std::max(most, f_identity[i].norm());
+  }
+  EXPECT_GT(most, 0.0);
+}
+INSTANTIATE_TEST_SUITE_P(Grasp, RigidHeldTissue, ::testing::Bool(),
+                         [](const auto& info) { return info.param ? std::string("Split") : std::string("VelocityVerlet"); });
 
 // Closing the jaws past grasp_below (45 degrees) grasps; opening them past 50 lets go (the flap
 // lifted 5 mm).

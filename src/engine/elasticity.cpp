@@ -163,7 +163,11 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       } else {
         P = padded(first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus));
       }
-      if (quadrature) P.topRows<3>() += strain_gradient_stress(m, w, F, i);
+      if (quadrature && !held) P.topRows<3>() += strain_gradient_stress(m, w, F, i);
+      if (quadrature && held) {  // nor do its cell terms act
+        for (int d = 0; d < 3; ++d) w.quadrature_q[3 * i + d].setZero();
+        w.quadrature_energy[i] = 0.0;
+      }
       w.deformation[i] = F;
       w.piola_b[i] = held ? Mat43::Zero() : Mat43(P * B);
       w.wave_modulus[i] = modulus;
