@@ -318,6 +318,7 @@ void begin_contact_tick(const Model& m, Scratch& scratch) {
   if (w.mask.size() != n) w.held.assign(n, 0), w.mask.assign(n, {}), w.part_mask.assign(n, {});
   w.tool_impulse.assign(m.instruments.size(), Vec3::Zero());
   w.grasp_impulse.assign(m.instruments.size(), Vec3::Zero());
+  w.grasp_rotation.resize(m.instruments.size(), Mat3::Identity());  // set by step_tick and follow_grasps
   w.tool_body_impulse.assign(m.instruments.size() * m.bodies.size(), Vec3::Zero());
   w.tool_contacts.assign(m.instruments.size(), 0);
   w.pairs_tested = w.organ_pairs = 0;

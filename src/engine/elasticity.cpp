@@ -10,7 +10,6 @@
 #include <cmath>
 
 #include "lapsph/engine/elastic.h"
-#include "lapsph/engine/step.h"
 
 namespace lapsph {
 namespace {
@@ -127,7 +126,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // the jaws, and can invert). Its strain energy is then constant, so it exerts no elastic force:
   // its stress and its volumetric coupling are taken out of the force pass (a Dirichlet particle).
   // The free tissue's own F still reads the held particles' positions.
-  if (!s.grasped.empty() && w.contact.grasp_rotation.size() != m.instruments.size()) set_grasp_rotations(m, s, w.contact);
+  // (the jaws' rotations: step_tick sets them at the tick's start, follow_grasps after each substep)
   for (const GraspedParticle& g : s.grasped) {
     if (!m.instruments[static_cast<std::size_t>(g.tool)].held_tissue_rigid) continue;
     w.is_held[static_cast<std::size_t>(g.particle)] = 1;

@@ -10,10 +10,14 @@
 namespace lapsph {
 
 
-// (model.elastic, state.position) => (scratch.deformation, piola_b, wave_modulus, bad, force +=)
+// (model.elastic, state.position, state.grasped, scratch.contact.grasp_rotation)
+//   => (scratch.deformation, piola_b, wave_modulus, bad, force +=)
 //   F_i = I + sum_j V_j (u_j - u_i) grad W_ij^T B_i                eq. 4, corrected
 //   S_i = C(eps_i) eps_i (or the hyperelastic law), P_i = F_i S_i   eqs. 3, 5, 8-10
 //   f_i += V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij              eqs. 6-7, gathered
+// A particle held by an instrument with held_tissue_rigid has F = R F(grasp) instead and no
+// stress in the force (its rotation: scratch.contact.grasp_rotation, set by step_tick and
+// follow_grasps; a caller outside step_tick sets it with set_grasp_rotations).
 // F_i = I + (sum_j V_j (u_j - u_i) grad W_ij^T) B_i: eq. 4 with the Bonet-Lok correction, from the
 // displacements u = x - X (so the rest state gives F = I exactly).
 inline Mat3 deformation_gradient(const ElasticModel& e, const std::vector<Vec3>& displacement, std::int64_t i) {

@@ -63,8 +63,8 @@ void resolve_contacts(const Model& model, const Controls& controls, double f0, d
                       Scratch& scratch, ThreadPool& pool);
 // Grasping (src/engine/grasp.cpp). Each substep, grasped particles follow their instrument's frame
 // from fraction f0 to f1 of the tick; the impulse that moves them is the instrument's.
-// (model, controls, state.grasped) => (state.position, state.velocity, scratch.contact.tool_impulse
-// and grasp_impulse)
+// (model, controls, state.grasped) => (state.position, state.velocity, scratch.contact.tool_impulse,
+// grasp_impulse and grasp_rotation)
 void follow_grasps(const Model& model, const Controls& controls, State& state, double f0, double f1, double dt,
                    ContactScratch& scratch);
 // After a tick: jaws that closed past grasp_below hold the tissue between them; jaws that opened
