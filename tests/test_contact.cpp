@@ -360,8 +360,8 @@ TEST(Grasp, RigidHeldTissueKeepsItsDeformationTurnedWithTheJaws) {
 // with the quadratic correction its second-order cell terms as well: the pad of kGrasperScene (the
 // default quadratic correction and second-order quadrature), deformed smoothly, with the particles
 // within 4 mm of its centre held. After a force pass with nothing held (which leaves every
-// particle's cell terms non-zero), a pass with them held leaves their stress and cell terms zero,
-// and the forces on every particle are the same bits whatever deformation the held ones were taken
+// particle's cell terms non-zero), a pass with them held leaves their stress, cell terms and wave
+// modulus (they take no step of their own and push nothing) zero, and the forces on every particle are the same bits whatever deformation the held ones were taken
 // with.
 class RigidHeldTissue : public ::testing::TestWithParam<bool> {};  // split integrator?
 TEST_P(RigidHeldTissue, ExertsNoElasticForce) {
@@ -401,6 +401,7 @@ TEST_P(RigidHeldTissue, ExertsNoElasticForce) {
   const std::vector<Vec3> f_identity = force_pass(Mat3::Identity());
   for (std::int32_t i : held) {
     EXPECT_TRUE(s.scratch.piola_b[i].isZero(0.0)) << "particle " << i;
+    EXPECT_EQ(s.scratch.wave_modulus[i], 0.0) << "particle " << i << ": it sets no stable step";
     if (GetParam()) {
       EXPECT_TRUE(s.scratch.volume.gradient[i].isZero(0.0)) << "particle " << i << ": its pressure acts";
     }

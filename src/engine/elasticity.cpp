@@ -169,7 +169,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       }
       w.deformation[i] = F;
       w.piola_b[i] = held ? Mat43::Zero() : Mat43(P * B);
-      w.wave_modulus[i] = modulus;
+      w.wave_modulus[i] = held ? 0.0 : modulus;  // a rigid held particle takes no step of its own, and pushes nothing
       const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
       w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).squaredNorm() < kAbsurdStrain * kAbsurdStrain);
     }
