@@ -358,7 +358,7 @@ TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) {
 // at tick 71, so the approach is near the edge for this law at this spacing). The hyperelastic law
 // runs with the grasper's "held_tissue": "rigid" (the held tissue keeps its F at the grasp, turned
 // with the jaws, and exerts no elastic force: elasticity.cpp), and no particle inverts, held or free
-// (det F >= 0.27 measured, held >= 0.83). With held tissue "elastic" (the default) its held particles
+// (det F >= 0.37 measured, held >= 0.83). With held tissue "elastic" (the default) its held particles
 // at the grasp's rim invert (det F down to -1.24), their F read from free neighbours drawn past the
 // jaws; with "rigid" the paper law inverts one free particle for one tick (-0.044 at tick 276, 8 mm
 // from the nearest held particle and flattened: singular values 1.27, 0.78, 0.04), so each law runs
