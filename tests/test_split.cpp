@@ -107,7 +107,8 @@ TEST(Split, OneSubstepAgreesWithTheExplicitKickToFirstOrder) {
 
 // The solve sums the force it applies, f_vol(sigma0) + sum of alpha f_vol(p) over its steps, inside its
 // own passes instead of a pass over the solved pressure (src/engine/volume_solve.cpp). It must be
-// f_vol(sigma) of the pressure the CG ended at, and the force pass's f_vol(sigma0) that of sigma0.
+// f_vol(sigma) of the pressure the CG ended at, and the force pass's f_vol of the solve's start that
+// of the start (sigma0 plus the State's last increment).
 // Both sides come from the float operator; the running sum adds float rounding of each step's
 // force, about 1e-7 of the largest each (measured 4e-7), so 1e-5 of the largest force bounds it;
 // dropping the last step's term is off by 6e-3 (measured), and half of sigma0's force by 1.2.
@@ -116,11 +117,15 @@ TEST(Split, TheAppliedPressureForceIsThatOfTheSolvedPressure) {
   Model m = with_integrator(b.model, IntegratorKind::kSplit);
   m.implicit_tolerance = 1e-3;
   State s = still_at(deformed(m));
+  // a last increment, varying over the block, for the solve to start from
+  for (int i = 0; i < m.particle_count(); ++i) s.pressure_increment.push_back(50.0 * std::sin(300.0 * m.rest_position[i].x()));
   Scratch w = make_scratch(m);
   ThreadPool pool(2);
   for (Vec3& f : w.force) f.setZero();
   prepare_volumetric(m, s, w);
   accumulate_elastic_forces(m, s, w, pool);
+  for (int i = 0; i < m.particle_count(); ++i)
+    ASSERT_EQ(w.volume.start_pressure[i], w.volume.pressure[i] + s.pressure_increment[i]) << "the start is sigma0 plus the increment";
   const std::vector<Vec3> before = s.velocity;
   const double dt = 2e-4;
   solve_volumetric(m, dt, s, w, pool, SplitPasses::kKickSolveDrift);
@@ -128,13 +133,13 @@ TEST(Split, TheAppliedPressureForceIsThatOfTheSolvedPressure) {
   double scale = 0, start_error = 0, solved_error = 0, kick_error = 0;
   for (int i = 0; i < m.particle_count(); ++i) scale = std::max(scale, w.volume.solved_force[i].norm());
   for (int i = 0; i < m.particle_count(); ++i) {
-    start_error = std::max(start_error, (w.volume.start_force[i].head<3>() - volumetric_force(m.elastic, w.volume, w.volume.pressure, i)).norm());
+    start_error = std::max(start_error, (w.volume.start_force[i].head<3>() - volumetric_force(m.elastic, w.volume, w.volume.start_pressure, i)).norm());
     solved_error = std::max(solved_error, (w.volume.solved_force[i].head<3>() - volumetric_force(m.elastic, w.volume, w.volume.sigma, i)).norm());
     // the fused kick: v = v0 + dt M^-1 (f_explicit + f_vol(sigma))
     const Vec3 expected = before[i] + dt * m.inverse_mass[i] * (w.force[i] + w.volume.solved_force[i].head<3>());
     kick_error = std::max(kick_error, (s.velocity[i] - expected).norm() / std::max(1e-300, expected.norm() + before[i].norm()));
   }
-  std::printf("  %lld CG steps; largest pressure force %.3e N; f_vol(sigma0) off by %.2e of it, f_vol(sigma) by %.2e; velocity %.1e\n",
+  std::printf("  %lld CG steps; largest pressure force %.3e N; f_vol(start) off by %.2e of it, f_vol(sigma) by %.2e; velocity %.1e\n",
               static_cast<long long>(w.volume.iterations_total), scale, start_error / scale, solved_error / scale, kick_error);
   EXPECT_GT(scale, 0.0);
   EXPECT_LT(start_error, 1e-5 * scale);
@@ -167,6 +172,68 @@ TEST(Split, DeterministicAcrossThreadsAndResumable) {
   EXPECT_EQ(state_hash(one), state_hash(run(3, initial_state(m), 10)));
   const State half = run(2, initial_state(m), 4);
   EXPECT_EQ(state_hash(one), state_hash(run(2, half, 6))) << "a saved state resumes bit for bit";
+}
+
+// Each solve starts from sigma0 plus the increment the last one added to its own sigma0
+// (State::pressure_increment): the pressure changes smoothly from substep to substep, so that
+// start is closer. The loaded beam of the paper's liver law at 5 mm (split, 3 substeps a tick), as
+// run, against the same run with the increment dropped before every tick (a start from
+// sigma0): the increment is the last solve's sigma - sigma0 bit for bit; the runs agree to the
+// solve's tolerance, and the carried start takes fewer iterations. And it is part of the State: a
+// run resumed without it takes other iterations and ends elsewhere.
+TEST(Split, EachSolveStartsFromTheLastOnesIncrement) {
+  const std::string text = edit(edit(edit(kBeamScene, "\"spacing\": 0.01", "\"spacing\": 0.005"), "\"max_substep\": 0.00025,",
+                                     "\"integrator\": \"split\", \"implicit_tolerance\": 1e-3,"),
+                                R"({"model": "hookean", "youngs_modulus": 10000, "poisson_ratio": 0.45, "density": 1000})",
+                                R"({"model": "organ_paper", "preset": "liver"})");
+  auto scene = parse_scene(text, "t.json");
+  ASSERT_TRUE(scene.ok()) << scene.error().what();
+  auto built = build_scene(*scene);
+  ASSERT_TRUE(built.ok()) << built.error().what();
+  const Model& m = built->model;
+  ASSERT_EQ(m.integrator, IntegratorKind::kSplit);
+  ThreadPool pool(2);
+  struct Result {
+    State state;
+    std::int64_t iterations = 0;
+    double increment_error = 0.0, largest_increment = 0.0;
+  };
+  auto run = [&](State s, int ticks, bool carry) {
+    Result r;
+    Scratch w = make_scratch(m);
+    for (int t = 0; t < ticks; ++t) {
+      if (!carry) s.pressure_increment.clear();
+      step_tick(m, scripted_controls(m, state_time(m, s)), s, w, pool, nullptr);
+      EXPECT_FALSE(w.failure.failed) << w.failure.message;
+      for (int i = 0; i < m.particle_count(); ++i) {
+        r.increment_error = std::max(r.increment_error, std::abs(s.pressure_increment[i] - (w.volume.sigma[i] - w.volume.pressure[i])));
+        r.largest_increment = std::max(r.largest_increment, std::abs(s.pressure_increment[i]));
+      }
+    }
+    r.iterations = w.volume.iterations_total;
+    r.state = std::move(s);
+    return r;
+  };
+  const int ticks = 40;
+  const Result carried = run(initial_state(m), ticks, true), fresh = run(initial_state(m), ticks, false);
+  double diff = 0.0, travel = 0.0;
+  for (int i = 0; i < m.particle_count(); ++i) {
+    diff = std::max(diff, (carried.state.position[i] - fresh.state.position[i]).norm());
+    travel = std::max(travel, (carried.state.position[i] - m.rest_position[i]).norm());
+  }
+  std::printf("  %d ticks: %lld CG iterations from the last increment, %lld from sigma0; largest increment %.3g Pa; "
+              "the runs differ by %.2e m of %.2e m travelled\n",
+              ticks, static_cast<long long>(carried.iterations), static_cast<long long>(fresh.iterations), carried.largest_increment, diff, travel);
+  EXPECT_EQ(carried.increment_error, 0.0);
+  EXPECT_GT(carried.largest_increment, 0.0);
+  EXPECT_LT(carried.iterations, fresh.iterations);
+  EXPECT_LT(diff, 1e-4 * travel);  // measured 2.7e-6: each solve stops at a relative residual of 1e-3
+  // part of the State: resumed without it, the run goes elsewhere
+  const Result first = run(initial_state(m), ticks / 2, true);
+  State dropped = first.state;
+  dropped.pressure_increment.clear();
+  EXPECT_EQ(state_hash(run(first.state, ticks / 2, true).state), state_hash(carried.state));
+  EXPECT_NE(state_hash(run(dropped, ticks / 2, true).state), state_hash(carried.state));
 }
 
 // A nearly incompressible block (nu = 0.499) released from a 10 % simple shear (isochoric, as

@@ -42,9 +42,9 @@ Status OutputThread::post(const State& state, const TickFindings& found, bool fr
   if (frame || particles_every_tick_) {
     s.state = state;
   } else {  // no observer reads this tick's particles: all but them (clear keeps the storage for the next frame)
-    static_assert(sizeof(State) == sizeof(std::int64_t) + 6 * sizeof(std::vector<Vec3>), "a new State field: copy it here too");
+    static_assert(sizeof(State) == sizeof(std::int64_t) + 7 * sizeof(std::vector<Vec3>), "a new State field: copy it here too");
     s.state.tick = state.tick;
-    s.state.position.clear(), s.state.velocity.clear();
+    s.state.position.clear(), s.state.velocity.clear(), s.state.pressure_increment.clear();
     s.state.tools = state.tools;
     s.state.grasped = state.grasped;
     s.state.tool_contact = state.tool_contact;

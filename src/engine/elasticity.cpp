@@ -119,6 +119,8 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // split integrator takes the volumetric part out of P here (README Physics notes 7) and keeps
   // what its implicit solve needs: the pressure, its tangent and H = (dt/dF) B.
   const bool split = m.integrator == IntegratorKind::kSplit;
+  // the solve's start: sigma0 plus the last solve's increment (State::pressure_increment)
+  const double* increment = split && s.pressure_increment.size() == s.position.size() ? s.pressure_increment.data() : nullptr;
   const bool quadrature = !e.hessian.empty();
   // Rigid held tissue (InstrumentModel::held_tissue_rigid): a grasped particle moves rigidly with
   // the jaws, so its F is the one it had when they took hold, turned with them, whatever its free
@@ -157,6 +159,7 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
           modulus = std::max(modulus, law.rest_wave_modulus());
         }
         w.volume.pressure[i] = sp.pressure;
+        w.volume.start_pressure[i] = sp.pressure + (increment ? increment[i] : 0.0);
         w.volume.tangent[i] = sp.tangent;
         w.volume.gradient[i] = held ? Mat43::Zero() : padded(gradient * B);
       } else {
@@ -179,8 +182,9 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
   // pass 2: forces, f_i = V_i sum_j (P_i B_i + P_j B_j) V_j grad W_ij  (eqs. 6-7, -dE/dx_i)
   //       = V_i (P_i B_i g_i + sum_j P_j B_j V_j grad W_ij),  g_i = sum_j V_j grad W_ij precomputed
   // The split integrator's operator comes out of the same loop: c_ij = H_i d_ij, e_ij = H_j d_ij,
-  // q_i = H_i g_i, the mass part of the Jacobi diagonal and the volumetric force of the pressure
-  // sigma0 that pass 1 took out of P (src/engine/volume_solve.cpp).
+  // q_i = H_i g_i, the mass part of the Jacobi diagonal and the volumetric force of the solve's
+  // starting pressure (sigma0, which pass 1 took out of P, plus the last increment;
+  // src/engine/volume_solve.cpp).
   // d'_ij, the force's coefficient: d_ij itself but with the quadratic correction (see model.h)
   const Vec3* force_coefficient = e.vgrad_force.empty() ? e.vgrad.data() : e.vgrad_force.data();
   if (quadrature) strain_gradient_forces(m, w, pool);
@@ -208,13 +212,13 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
         const Vec4 ej = v.gradient[j] * df;
         v.c[a + shift] = c.cast<float>();
         v.e[a + shift] = ej.cast<float>();
-        fp += v.pressure[j] * ej;
+        fp += v.start_pressure[j] * ej;
         diag += c.cwiseAbs2().cwiseProduct(v.inverse_mass[j]);
       }
       const Vec4 q = Hi * e.vgrad_sum[i];
       v.q[i] = q;
       v.q_f[i] = q.cast<float>();
-      v.start_force[i] = e.volume[i] * (v.pressure[i] * q + fp);  // f_vol(sigma0), the solve's start
+      v.start_force[i] = e.volume[i] * (v.start_pressure[i] * q + fp);  // f_vol of the solve's start
       const double qn = q.dot(v.normal[i]);
       v.diagonal_mass[i] = e.volume[i] * e.volume[i] *
                            std::max(0.0, diag.sum() + q.cwiseAbs2().dot(v.inverse_mass[i]) - v.inverse_mass[i][0] * qn * qn);

@@ -39,6 +39,7 @@ bool settle(const Model& model, State& state, ThreadPool& pool, TickFailure& fai
   }
   state.tick = 0;
   state.velocity = start.velocity;  // at rest, or the bodies' initial velocities
+  state.pressure_increment = start.pressure_increment;  // and the pressure solve starts afresh
   // the instruments keep their pose and their grasps; what they felt while the tissue settled
   // (force, ramp-in, gain, counts) is not the run's
   for (std::size_t t = 0; t < state.tools.size(); ++t) {

@@ -51,6 +51,7 @@ std::uint64_t state_hash(const State& state) {
     h.mix(state.tool_contact.data(), k * sizeof(std::int32_t));
     for (const Vec3& n : state.tool_contact_normal) h.mix(n.data(), 3 * sizeof(double));
   }
+  if (!state.pressure_increment.empty()) h.mix(state.pressure_increment.data(), state.pressure_increment.size() * sizeof(double));
   return h.value;
 }
 

@@ -227,7 +227,7 @@ Scratch make_scratch(const Model& model) {
     v.start_force.assign(n, Vec4::Zero()), v.force_change.assign(n, Vec4f::Zero()), v.solved_force.assign(n, Vec4::Zero());
     v.q_f.assign(n, Vec4f::Zero()), v.volume_inverse_mass_f.assign(n, Vec4f::Zero());
     v.p_f.assign(n, 0.0f);
-    for (auto* a : {&v.diagonal_mass, &v.inverse_diagonal, &v.compliance, &v.sigma, &v.r, &v.z, &v.p, &v.Ap}) a->assign(n, 0.0);
+    for (auto* a : {&v.diagonal_mass, &v.inverse_diagonal, &v.compliance, &v.sigma, &v.r, &v.z, &v.p, &v.Ap, &v.start_pressure}) a->assign(n, 0.0);
     init_volumetric(model, s);
   }
   if (model.integrator == IntegratorKind::kRK2) {

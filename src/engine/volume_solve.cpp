@@ -9,18 +9,23 @@
 // H_i = (dt/dF)_i B_i and d_ij = V_j grad W_ij (eq. 7). f_vol = -J^T V sigma exactly (the gradient
 // of the energy, as in accumulate_elastic_forces), so eliminating v gives the SPD system
 //   (V k^-1 + dt^2 V J M^-1 J^T V) sigma = V k^-1 sigma0 + dt V J v*
-// solved by Jacobi-preconditioned conjugate gradients from sigma0 (the pressure the State implies,
-// so a resumed run repeats the same iterations). Held particles (clamped, fixed axes, grasped) have
+// solved by Jacobi-preconditioned conjugate gradients. They start from sigma0 (the pressure the
+// State implies) plus the increment the last solve added to its own sigma0
+// (State::pressure_increment): the pressure changes smoothly between substeps, and on the default
+// scene that start needs 4.5 iterations a substep against 5.0 from sigma0. Both are in the State,
+// so a resumed run repeats the same iterations. Held particles (clamped, fixed axes, grasped) have
 // M^-1 = 0 along their held axes in the system, and the particles an instrument pushed in the last
 // substep (State::tool_contact) along its normal: they move with the instrument there. Every
 // sum is gathered, and the dot products are summed over fixed blocks in a fixed order: the same
 // bits for any thread count.
 //
 // Passes over the particles are what a tick costs, so the solve makes few: the force pass already
-// summed f_vol(sigma0), the applied force f_vol(sigma) = f_vol(sigma0) + sum of alpha f_vol(p) is
-// summed inside the iterations' own passes, and with SplitPasses::kKickSolveDrift the explicit kick
-// and the drift ride in the first and last passes.
+// summed the start's f_vol, the applied force f_vol(sigma) = f_vol(start) + sum of alpha f_vol(p) is
+// summed inside the iterations' own passes, an iteration's step and next direction are one pass
+// (the residual's new norm comes from sums of the pass before), and with
+// SplitPasses::kKickSolveDrift the explicit kick and the drift ride in the first and last passes.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <utility>
@@ -32,29 +37,23 @@ namespace {
 
 constexpr std::int64_t kBlock = 128;  // particles per reduction block (fixed: the sums' order)
 
-// sum over particles of fn(i, second), blockwise in a fixed order whatever the thread count; fn may
-// add a second sum into `second`, returned in `second_total`
-template <class Fn>
-double blocked_sum(ThreadPool& pool, std::int64_t n, std::vector<double>& partial, std::vector<double>& partial2,
-                   double& second_total, Fn&& fn, std::int64_t grain_particles = ThreadPool::kHeavyGrain) {
+// K sums over particles of fn(i, sums), blockwise in a fixed order whatever the thread count: fn
+// adds particle i's terms into sums[0..K)
+template <int K, class Fn>
+std::array<double, K> blocked_sums(ThreadPool& pool, std::int64_t n, std::vector<double>& partial, Fn&& fn,
+                                   std::int64_t grain_particles = ThreadPool::kHeavyGrain) {
   const std::int64_t blocks = (n + kBlock - 1) / kBlock;
-  partial.assign(static_cast<std::size_t>(blocks), 0.0);
-  partial2.assign(static_cast<std::size_t>(blocks), 0.0);
+  partial.assign(static_cast<std::size_t>(blocks * K), 0.0);
   pool.parallel_for(blocks, [&](std::int64_t b0, std::int64_t b1) {
     for (std::int64_t b = b0; b < b1; ++b) {
-      double sum = 0.0, sum2 = 0.0;
-      for (std::int64_t i = b * kBlock, end = std::min(n, (b + 1) * kBlock); i < end; ++i) {
-        double second = 0.0;
-        sum += fn(i, second);
-        sum2 += second;
-      }
-      partial[static_cast<std::size_t>(b)] = sum;
-      partial2[static_cast<std::size_t>(b)] = sum2;
+      double sums[K] = {};
+      for (std::int64_t i = b * kBlock, end = std::min(n, (b + 1) * kBlock); i < end; ++i) fn(i, sums);
+      for (int k = 0; k < K; ++k) partial[static_cast<std::size_t>(b * K + k)] = sums[k];
     }
   }, std::max<std::int64_t>(1, grain_particles / kBlock));
-  double total = 0.0;
-  second_total = 0.0;
-  for (std::size_t b = 0; b < partial.size(); ++b) total += partial[b], second_total += partial2[b];
+  std::array<double, K> total{};
+  for (std::int64_t b = 0; b < blocks; ++b)
+    for (int k = 0; k < K; ++k) total[static_cast<std::size_t>(k)] += partial[static_cast<std::size_t>(b * K + k)];
   return total;
 }
 
@@ -167,11 +166,11 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
     return u;
   };
 
-  // from sigma0, the current pressure: y = v* + dt M^-1 f_vol(sigma0) (the force pass summed
-  // f_vol(sigma0)), and the Jacobi diagonal
+  // from the start sigma_s (sigma0, the pressure the State implies, plus the State's last increment):
+  // y = v* + dt M^-1 f_vol(sigma_s) (the force pass summed f_vol(sigma_s)), and the Jacobi diagonal
   for_particles(pool, n, [&](std::int64_t k) {
     if (fused) s.velocity[k] += (dt * m.inverse_mass[k]) * w.force[k];  // the explicit kick
-    v.sigma[k] = v.pressure[k];
+    v.sigma[k] = v.start_pressure[k];
     v.compliance[k] = e.volume[k] / v.tangent[k];
     v.inverse_diagonal[k] = 1.0 / (v.compliance[k] + dt * dt * v.diagonal_mass[k]);
     const Vec4 u = kicked_velocity(k);
@@ -179,26 +178,25 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
     v.y[k] = (u + dt * held_velocity(v.start_force[k], k)).cast<float>();
     v.force_change[k].setZero();
   });
-  // r = b - A sigma0 = dt V J y (the V k^-1 sigma0 terms cancel), b = V k^-1 sigma0 + dt V J v*
-  double bz = 0.0;
-  double rz = blocked_sum(pool, n, v.partial, v.partial2, bz, [&](std::int64_t i, double& b_part) {
+  // r = b - A sigma_s = V k^-1 (sigma0 - sigma_s) + dt V J y, b = V k^-1 sigma0 + dt V J v*
+  const auto [rz_start, bz] = blocked_sums<2>(pool, n, v.partial, [&](std::int64_t i, double* sums) {
     const double Vi = e.volume[i];
     const auto [div_y, div_velocity] =
         divergence8_two(v.padded_begin.data(), v.padded_neighbor.data(), v.c.data(), v.y.data(), v.velocity.data(), i);
-    const double r = dt * Vi * div_y;
+    const double r = v.compliance[i] * (v.pressure[i] - v.start_pressure[i]) + dt * Vi * div_y;
     const double b = v.compliance[i] * v.pressure[i] + dt * Vi * div_velocity;
     v.r[i] = r;
     v.z[i] = r * v.inverse_diagonal[i];
     v.p[i] = v.z[i];
     v.p_f[i] = static_cast<float>(v.p[i]);
-    b_part = b * b * v.inverse_diagonal[i];
-    return r * v.z[i];
+    sums[0] += r * v.z[i];
+    sums[1] += b * b * v.inverse_diagonal[i];
   });
+  double rz = rz_start;
 
   const double tol2 = m.implicit_tolerance * m.implicit_tolerance;
   int it = 0;
-  double unused = 0.0;
-  // f_vol is linear in sigma: f_vol(sigma) = f_vol(sigma0) + sum over the steps of alpha f_vol(p).
+  // f_vol is linear in sigma: f_vol(sigma) = f_vol(sigma_s) + sum over the steps of alpha f_vol(p).
   // Each step's f_vol(p) is summed into force_change by the next gather pass, as it overwrites
   // it, and the last one by the final pass: no pass of its own.
   double pending_alpha = 0.0;
@@ -216,25 +214,31 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
       const Vec4f nk = v.normal[k].cast<float>();
       v.direction_velocity[k] -= v.direction_velocity[k].dot(nk) * nk;
     }
-    const double pAp = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
+    // A p, and with p.Ap the two sums that give the next r.z without a pass of their own:
+    // r' = r - alpha A p, z' = D^-1 r', so r'.z' = r.z - 2 alpha r.D^-1 Ap + alpha^2 Ap.D^-1 Ap
+    const auto [pAp, rAp, ApAp] = blocked_sums<3>(pool, n, v.partial, [&](std::int64_t i, double* sums) {
       const double Vi = e.volume[i];
       const double Ap = v.compliance[i] * v.p[i] - dt * dt * Vi * divergence(v.direction_velocity, i);
       v.Ap[i] = Ap;
-      return v.p[i] * Ap;
+      const double DAp = Ap * v.inverse_diagonal[i];
+      sums[0] += v.p[i] * Ap;
+      sums[1] += v.r[i] * DAp;
+      sums[2] += Ap * DAp;
     });
     if (!(pAp > 0.0)) break;  // converged to rounding (or a broken state, which the check reports)
     const double alpha = rz / pAp;
     pending_alpha = alpha;
-    const double rz_next = blocked_sum(pool, n, v.partial, v.partial2, unused, [&](std::int64_t i, double&) {
+    // (rounding can take the difference below zero only once the residual is at rounding: converged)
+    const double rz_next = std::max(0.0, rz - 2.0 * alpha * rAp + alpha * alpha * ApAp);
+    const double beta = rz_next / rz;
+    rz = rz_next;
+    // the step and the next direction in one pass
+    for_particles(pool, n, [&](std::int64_t i) {
       v.sigma[i] += alpha * v.p[i];
       v.r[i] -= alpha * v.Ap[i];
       v.z[i] = v.r[i] * v.inverse_diagonal[i];
-      return v.r[i] * v.z[i];
-    }, ThreadPool::kTrivialGrain);
-    const double beta = rz_next / rz;
-    rz = rz_next;
-    pool.parallel_for(n, [&](std::int64_t b0, std::int64_t b1) {
-      for (std::int64_t i = b0; i < b1; ++i) v.p[i] = v.z[i] + beta * v.p[i], v.p_f[i] = static_cast<float>(v.p[i]);
+      v.p[i] = v.z[i] + beta * v.p[i];
+      v.p_f[i] = static_cast<float>(v.p[i]);
     });
   }
   v.iterations_last_tick += it;
@@ -245,12 +249,14 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   // v = v* + dt M^-1 f_vol(sigma), with the true inverse mass: a particle the solve held (grasped, or
   // pushed by an instrument) takes its pressure force too, so the impulse with which the grasp or the
   // contact then holds it, the instrument's reaction, includes it (constraints zero the fixed axes)
+  s.pressure_increment.resize(static_cast<std::size_t>(n), 0.0);
   for_particles(pool, n, [&](std::int64_t k) {
     Vec4 change = v.force_change[k].cast<double>();
     if (pending_alpha != 0.0) change += pending_alpha * v.direction_force[k].cast<double>();
     v.solved_force[k] = v.start_force[k] + e.volume[k] * change;
     s.velocity[k] += (dt * m.inverse_mass[k]) * v.solved_force[k].head<3>();
     if (fused) s.position[k] += dt * s.velocity[k];  // the drift
+    s.pressure_increment[k] = v.sigma[k] - v.pressure[k];  // the next solve's start
   });
 }
 

@@ -97,13 +97,14 @@ struct VolumeSolveScratch {
   std::vector<double> diagonal_mass; // (n) V_i^2 sum_k |dt_i/dx_k|^2 / m_k: the dt^2 part of the Jacobi diagonal
   std::vector<double> inverse_diagonal;  // (n) Jacobi preconditioner: 1 / A_ii
   std::vector<double> sigma, r, z, p, Ap;  // (n) conjugate gradients
-  std::vector<Vec4f> y, velocity;    // (n) the velocity with sigma0's force; the velocity after the kick (float, padded)
+  std::vector<Vec4f> y, velocity;    // (n) the velocity with the start's force; the velocity after the kick (float, padded)
   std::vector<Vec4f> direction_velocity;  // (n) M^-1 f_vol of the search direction p (float, see volume_solve.cpp)
   std::vector<Vec4f> direction_force;     // (n) f_vol of p over V (float): p_k q_k + sum_i p_i e_ki
-  std::vector<Vec4> start_force;     // (n) f_vol(sigma0), from the force pass
-  std::vector<Vec4f> force_change;   // (n) f_vol(sigma) - f_vol(sigma0) over V, summed over the CG steps (float, as its terms)
+  std::vector<double> start_pressure;  // (n) where the solve starts: sigma0 plus State::pressure_increment
+  std::vector<Vec4> start_force;     // (n) f_vol(start_pressure), from the force pass
+  std::vector<Vec4f> force_change;   // (n) f_vol(sigma) - f_vol(start_pressure) over V, summed over the CG steps (float, as its terms)
   std::vector<Vec4> solved_force;    // (n) f_vol(sigma): the pressure force the solve applied, N, padded
-  std::vector<double> partial, partial2;  // per reduction block
+  std::vector<double> partial;       // per reduction block, its sums side by side
   int iterations_last_tick = 0;      // over the tick's substeps
   int max_iterations = 0;            // most in one substep, this run
   std::int64_t iterations_total = 0;

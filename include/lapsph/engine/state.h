@@ -43,6 +43,11 @@ struct State {
   // that the instrument feels.
   std::vector<std::int32_t> tool_contact;
   std::vector<Vec3> tool_contact_normal;
+  // Split integrator only (empty: zeros): per particle, the pressure its last solve added to the
+  // one the state implied (sigma - sigma0, Pa). The next solve starts from sigma0 plus it: the
+  // pressure changes smoothly from one substep to the next, so it starts closer (README Physics
+  // notes 7). It sets where the iterations start, so a resumed run needs it.
+  std::vector<double> pressure_increment;
 };
 
 // The rest state: x = X, v = each body's initial velocity (zero for clamped particles).
@@ -50,7 +55,7 @@ State initial_state(const Model& model);
 
 // Stable 64-bit hash: FNV-1a over tick, then every position and velocity component as the
 // IEEE-754 bytes of a double, in particle order, then the instruments, the grasped particles and
-// (when there are any) the particles in instrument contact. Equal states give equal hashes on any run of the
+// (when there are any) the particles in instrument contact and the pressure increments. Equal states give equal hashes on any run of the
 // same build; this is what determinism tests and replay checks compare.
 std::uint64_t state_hash(const State& state);
 
