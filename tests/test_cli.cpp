@@ -49,6 +49,9 @@ TEST(Cli, UsageErrorsExitTwo) {
   EXPECT_NE(t.output.find("--threads: expected an integer from 1 to 256, found 'zero'"), std::string::npos) << t.output;
   EXPECT_EQ(run_lapsph("run " + kDefault + " --duration -1").code, 2);
   EXPECT_EQ(run_lapsph("validate " + kDefault + " --realtime").code, 2) << "validate takes no run options";
+  Result c = run_lapsph("run " + kDefault + " --catch-up");
+  EXPECT_EQ(c.code, 2);
+  EXPECT_NE(c.output.find("--catch-up: it sets how --realtime paces; give --realtime too"), std::string::npos) << c.output;
 }
 
 TEST(Cli, MissingSceneFile) {

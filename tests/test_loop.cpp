@@ -2,6 +2,8 @@
 // nothing here measures wall time), and the stop on non-finite numbers.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #if defined(__linux__)
 #include <sys/prctl.h>
 #endif
@@ -105,26 +107,32 @@ TEST(Loop, RealtimeFastEnoughMissesNothing) {
   EXPECT_NEAR(r.pacing.achieved_frame_rate, 21 / 0.1, 1e-6) << "frames at ticks 0, 5, ..., 100";
 }
 
-TEST(Loop, RealtimeTooSlowCountsEveryMissedDeadline) {
+TEST(Loop, RealtimeTooSlowCatchingUpCountsEveryMissedDeadline) {
   Sim s = make(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.02"));
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t) { return 1.5e-3; });  // each tick takes 1.5 ms for 1 ms
   ThreadPool pool(1);
-  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
+  LoopOptions catching_up{s.built.config.ticks_total, true};
+  catching_up.realtime_catch_up = true;
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, catching_up, clock, {&obs});
   EXPECT_EQ(r.pacing.deadlines_missed, 20);
+  EXPECT_EQ(r.pacing.periods_skipped, 0) << "catching up skips nothing";
   EXPECT_NEAR(r.pacing.worst_lateness, 20 * 0.5e-3, 1e-9) << "0.5 ms later each tick";
   EXPECT_NEAR(r.pacing.achieved_tick_rate, 1.0 / 1.5e-3, 1e-6);
 }
 
-TEST(Loop, RealtimeCatchesUpAfterASlowTick) {
+TEST(Loop, RealtimeCatchingUpAfterASlowTick) {
   // every 10th tick costs 2.5 ms, the others 0.4 ms: a slow tick ends 1.5 ms late, the next two
   // 0.9 and 0.3 ms late, the one after that is on time again; the slow tick 100 is the last tick
   Sim s = make(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.1"));
   FakeClock clock;
   CostObserver obs(clock, [](std::int64_t tick) { return tick % 10 == 0 ? 2.5e-3 : 0.4e-3; });
   ThreadPool pool(1);
-  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
+  LoopOptions catching_up{s.built.config.ticks_total, true};
+  catching_up.realtime_catch_up = true;
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, catching_up, clock, {&obs});
   EXPECT_EQ(r.pacing.deadlines_missed, 9 * 3 + 1);
+  EXPECT_NEAR(r.pacing.wall_seconds, 0.1 + 1.5e-3, 1e-9) << "the ticks keep the wall clock's time";
   EXPECT_NEAR(r.pacing.worst_lateness, 1.5e-3, 1e-9);
   // how long the ticks were busy (not their waits): 90 of 0.4 ms and 10 of 2.5 ms, so the median is
   // a fast one and the 99th percentile a slow one, each to the histogram's bin (10 us, rounded up)
@@ -133,6 +141,45 @@ TEST(Loop, RealtimeCatchesUpAfterASlowTick) {
   EXPECT_GE(r.pacing.tick_busy_p99, 2.5e-3 - 1e-9);
   EXPECT_LE(r.pacing.tick_busy_p99, 2.5e-3 + TickTimes::kBin);
   EXPECT_NEAR(r.pacing.tick_busy_max, 2.5e-3, 1e-9);
+}
+
+// Skipping, the default: the same slow ticks (2.5 ms every 10th, 0.4 ms the others). A slow tick
+// that began at the start of its period ends 1.5 ms late, in the period after the next: its own
+// deadline is missed, and so is the next period's, which ended during it and gets no tick (skipped).
+// The tick after it is due at the end of the period under way, 0.5 ms away, and is on time, as
+// are the rest. So each slow tick misses 2 deadlines where catching up missed 3 (4 for an overrun
+// of 2.5 periods), and the simulation ends 10 ticks behind the wall clock.
+TEST(Loop, RealtimeSkipsThePeriodsASlowTickOverran) {
+  Sim s = make(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.1"));
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t tick) { return tick % 10 == 0 ? 2.5e-3 : 0.4e-3; });
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
+  EXPECT_FALSE(r.pacing.catch_up);
+  EXPECT_EQ(r.ticks, 100);
+  EXPECT_EQ(r.pacing.periods_skipped, 10);
+  EXPECT_EQ(r.pacing.deadlines_missed, 10 * 2);
+  EXPECT_NEAR(r.pacing.worst_lateness, 1.5e-3, 1e-9) << "as catching up: the slow tick itself";
+  // tick 100 begins at the end of period 108 (99 ticks and 9 skipped) and takes 2.5 ms
+  EXPECT_NEAR(r.pacing.wall_seconds, 0.108 + 2.5e-3, 1e-9);
+}
+
+// Skipping when every tick is too slow (1.37 ms for a 1 ms period): every tick is late, and the
+// periods that ended during a tick besides its own are skipped; every period that ended in the run
+// is one deadline, a tick's or a skipped one, and none is met.
+TEST(Loop, RealtimeTooSlowSkippingCountsEveryPeriod) {
+  Sim s = make(edit(kBeamScene, "\"duration\": 0.01", "\"duration\": 0.02"));
+  FakeClock clock;
+  CostObserver obs(clock, [](std::int64_t) { return 1.37e-3; });
+  ThreadPool pool(1);
+  RunReport r = run_loop(s.built, s.state, s.scratch, pool, {s.built.config.ticks_total, true}, clock, {&obs});
+  EXPECT_EQ(r.ticks, 20);
+  EXPECT_NEAR(r.pacing.wall_seconds, 20 * 1.37e-3, 1e-9) << "never waits";
+  EXPECT_EQ(r.pacing.deadlines_missed, r.ticks + r.pacing.periods_skipped) << "every deadline missed";
+  EXPECT_EQ(r.ticks + r.pacing.periods_skipped, static_cast<std::int64_t>(std::floor(r.pacing.wall_seconds / 1e-3)))
+      << "one deadline for each period that ended";
+  EXPECT_GT(r.pacing.periods_skipped, 0);
+  EXPECT_LT(r.pacing.worst_lateness, 1.37e-3) << "each tick is due at the end of the period under way when it starts: late by less than itself";
 }
 
 // The busy-time histogram: quantiles to the bin above, the largest exact, and a tick longer than

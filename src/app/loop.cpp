@@ -154,6 +154,8 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
   if (options.realtime && output_thread && r.failure.empty())
     if (Status st = output_thread->drain(); !st) r.failure = st.error().what();
   const double t_start = clock.now();
+  // real time: the wall-clock period the next tick is due at the end of (t_start + (slot + 1) tick_dt)
+  std::int64_t slot = 0;
   TickTimes busy;
   double tick_start = t_start;  // the clock is read once a tick, after its outputs are posted
   for (std::int64_t k = 0; k < options.ticks && r.failure.empty(); ++k) {
@@ -198,11 +200,21 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
     busy.add(now - tick_start);
     tick_start = now;
     if (options.realtime) {
-      // tick k is due at t_start + (k + 1) * tick_dt of wall time
-      const double deadline = t_start + static_cast<double>(state.tick - first_tick) * model.tick_dt;
+      // this tick is due at the end of period `slot`; catching up, slot k is tick k
+      const double deadline = t_start + static_cast<double>(slot + 1) * model.tick_dt;
+      ++slot;
       if (now > deadline) {
         ++r.pacing.deadlines_missed;
         r.pacing.worst_lateness = std::max(r.pacing.worst_lateness, now - deadline);
+        if (!options.realtime_catch_up) {
+          // skipping: the next tick is due at the end of the period under way; the periods that ended
+          // during the overrun had no tick, so their deadlines are missed too
+          const auto under_way = static_cast<std::int64_t>(std::floor((now - t_start) / model.tick_dt));
+          const std::int64_t skipped = std::max<std::int64_t>(0, under_way - slot);
+          r.pacing.periods_skipped += skipped;
+          r.pacing.deadlines_missed += skipped;
+          slot += skipped;
+        }
       } else {
         clock.sleep_until(deadline);
         tick_start = deadline;  // the next tick starts as the wait ends (SteadyClock's to within its spin)
@@ -218,6 +230,7 @@ RunReport run_loop(const BuiltScene& scene, State& state, Scratch& scratch, Thre
     r.pacing.frames_dropped = output_thread->frames_dropped();
     r.pacing.output_waits = output_thread->waits();
   }
+  r.pacing.catch_up = options.realtime_catch_up;
   r.pacing.tick_busy_median = busy.quantile(0.5);
   r.pacing.tick_busy_p99 = busy.quantile(0.99);
   r.pacing.tick_busy_max = busy.largest();

@@ -35,14 +35,18 @@ constexpr int kExitOk = 0, kExitInternal = 1, kExitBadInput = 2;
 const char* kUsage = R"(lapsph - point-based laparoscopy simulator (SPH soft tissue, particle instruments)
 
 usage:
-  lapsph run SCENE [--out DIR] [--duration S] [--threads N] [--realtime]
+  lapsph run SCENE [--out DIR] [--duration S] [--threads N] [--realtime [--catch-up]]
       Run a scene. Outputs go to DIR (default out/<scene name>): probes.csv, particles.pvd with
       particles_NNNNNN.vtu, and summary.json, which is written last.
         --duration S   simulated seconds, overriding the scene's simulation.duration
         --threads N    worker threads (default: the number of cores); results are bit-identical
                        for every N
         --realtime     pace ticks against the wall clock and report missed deadlines
-                       (default: as fast as possible)
+                       (default: as fast as possible). A tick that overruns its period makes the
+                       next due at the end of the period under way: the periods it overran are
+                       skipped (missed, and the simulation falls behind the wall clock by them)
+        --catch-up     with --realtime: after an overrun, run the ticks back to back until the
+                       schedule is caught up instead (each of them late until then)
         --resolution WxH   rendered frame size, overriding render.width and render.height
         --replay FILE  drive the instruments from a recording (a run's instruments.csv) instead of
                        the scene's keyframes; a recording cut off mid-row replays to its last whole tick
@@ -127,6 +131,7 @@ struct RunArgs {
   std::optional<double> duration;
   int threads = 0;
   bool realtime = false;
+  bool catch_up = false;
   int width = 0, height = 0;  // --resolution overrides render.width/height
   std::string replay;         // --replay FILE: instruments from a recording
   std::string device;         // --device igtl:PORT: a live instrument
@@ -211,6 +216,8 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
       }
     } else if (allow_options && s == "--realtime") {
       r.realtime = true;
+    } else if (allow_options && s == "--catch-up") {
+      r.catch_up = true;
     } else if (!s.empty() && s[0] == '-') {
       error = "unknown option '" + s + "'";
       return std::nullopt;
@@ -222,6 +229,7 @@ std::optional<RunArgs> parse_run_args(const std::vector<std::string>& a, bool al
     }
   }
   if (r.scene.empty()) { error = "expected a scene file"; return std::nullopt; }
+  if (r.catch_up && !r.realtime && r.device.empty()) { error = "--catch-up: it sets how --realtime paces; give --realtime too"; return std::nullopt; }
   return r;
 }
 
@@ -235,6 +243,7 @@ int cmd_validate(const RunArgs& args) {
 int cmd_run(const RunArgs& args) {
   SessionOptions o;
   o.scene = args.scene, o.out = args.out, o.duration = args.duration, o.threads = args.threads, o.realtime = args.realtime;
+  o.catch_up = args.catch_up;
   o.width = args.width, o.height = args.height, o.replay = args.replay, o.camera = args.camera;
   o.device = args.device;
   auto session = run_session(o, std::cout, std::cerr);
@@ -246,9 +255,10 @@ int cmd_run(const RunArgs& args) {
               report.completed ? "completed" : "FAILED", static_cast<long long>(report.ticks),
               static_cast<long long>(report.frames), p.wall_seconds, p.achieved_tick_rate, p.target_tick_rate);
   if (p.realtime)
-    std::printf("real time: %lld of %lld deadlines missed, worst %.3f ms late; frames %.1f/s (target %.1f); "
+    std::printf("real time: %lld of %lld deadlines missed (%s: %lld periods skipped), worst %.3f ms late; frames %.1f/s (target %.1f); "
                 "a tick busy %.2f ms (median), %.2f ms (99th percentile), %.2f ms at most\n",
-                static_cast<long long>(p.deadlines_missed), static_cast<long long>(report.ticks), 1e3 * p.worst_lateness,
+                static_cast<long long>(p.deadlines_missed), static_cast<long long>(report.ticks + p.periods_skipped),
+                p.catch_up ? "catching up" : "skipping", static_cast<long long>(p.periods_skipped), 1e3 * p.worst_lateness,
                 p.achieved_frame_rate, p.target_frame_rate, 1e3 * p.tick_busy_median, 1e3 * p.tick_busy_p99, 1e3 * p.tick_busy_max);
   if (const auto& score = session->score)
     std::printf("task %s: %s%s%s: %s\n", score->task.c_str(), score->passed ? "passed" : "FAILED", score->passed ? "" : " - ",

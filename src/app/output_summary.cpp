@@ -58,7 +58,9 @@ Status write_summary(const std::string& path, const BuiltScene& scene, const Run
        ", \"wall_seconds\": " + number(p.wall_seconds) + ", \"target_tick_rate\": " + number(p.target_tick_rate) +
        ", \"achieved_tick_rate\": " + number(p.achieved_tick_rate) + ", \"target_frame_rate\": " + number(p.target_frame_rate) +
        ", \"achieved_frame_rate\": " + number(p.achieved_frame_rate) + ", \"deadlines_missed\": " +
-       std::to_string(p.deadlines_missed) + ", \"worst_lateness\": " + number(p.worst_lateness) +
+       std::to_string(p.deadlines_missed) + ", \"deadlines\": " + std::to_string(r.ticks + p.periods_skipped) +
+       ", \"overrun\": " + quote(p.catch_up ? "catch_up" : "skip") + ", \"periods_skipped\": " + std::to_string(p.periods_skipped) +
+       ", \"worst_lateness\": " + number(p.worst_lateness) +
        ", \"outputs_on_thread\": " + (p.outputs_on_thread ? "true" : "false") + ", \"frames_dropped\": " +
        std::to_string(p.frames_dropped) + ", \"output_waits\": " + std::to_string(p.output_waits) +
        ", \"stalls\": " + std::to_string(p.stalls) + ", \"lowest_device_gain\": " + number(p.lowest_gain) + ", \"tick_busy\": {\"median\": " + number(p.tick_busy_median) +

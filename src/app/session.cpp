@@ -208,6 +208,7 @@ Expected<SessionResult> run_session(const SessionOptions& options, std::ostream&
     return e;
   }
   LoopOptions loop{config.ticks_total, realtime, driver, realtime};
+  loop.realtime_catch_up = options.catch_up;
   if (task && config.task->desc.end_run) loop.stop = task->decided_flag();
   result.report = run_loop(scene, state, scratch, pool, loop, clock, observers);
   const RunReport& report = result.report;

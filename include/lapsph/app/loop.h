@@ -58,8 +58,14 @@ struct PacingReport {
   double achieved_tick_rate = 0.0;    // ticks / wall second
   double target_frame_rate = 0.0;     // Hz
   double achieved_frame_rate = 0.0;   // frames / wall second
-  std::int64_t deadlines_missed = 0;  // realtime: ticks that ended after their wall-clock deadline
+  // realtime: wall-clock period ends without a tick ending on time: ticks that ended after their
+  // deadline, and (skipping) the periods skipped; the run's deadlines are its ticks plus those
+  std::int64_t deadlines_missed = 0;
   double worst_lateness = 0.0;        // s, largest amount a tick ended past its deadline
+  bool catch_up = false;              // realtime: the overrun policy (LoopOptions::realtime_catch_up)
+  // realtime, skipping (the default): the wall-clock periods that ended during an overrun and took no
+  // tick; the simulation ends this many ticks behind the wall clock
+  std::int64_t periods_skipped = 0;
   bool outputs_on_thread = false;     // the outputs ran on their own thread, from snapshots
   std::int64_t frames_dropped = 0;    // ... frames skipped because the previous one was still being written
   std::int64_t output_waits = 0;      // ... ticks that waited for the output thread (its queue was full)
@@ -123,6 +129,15 @@ struct LoopOptions {
   // after the tick in which the loop sees it (RunReport::ended_early says why). With the outputs on
   // their own thread that may be a few ticks after the observer saw the deciding tick.
   const std::atomic<bool>* stop = nullptr;
+  // What a real-time tick that ends past its deadline does to the ticks after it (README "Real time
+  // in --realtime"). Skipping (false, the default), as a periodic servo loop does: the next tick is
+  // due at the end of the wall-clock period under way, so the periods that ended during the overrun
+  // get no tick (their deadlines count as missed, PacingReport::periods_skipped) and the simulation
+  // falls behind the wall clock by them; the ticks after it are on time again. Catching up (true):
+  // tick k stays due at (k + 1) ticks from the start, so the ticks after an overrun run back to
+  // back, late, until the ticks' margin has made up the time, and the simulation keeps the wall
+  // clock's time.
+  bool realtime_catch_up = false;
 };
 
 // Runs `options.ticks` ticks from `state`, with the Bullet world built from the model. An observer

@@ -22,6 +22,7 @@ struct SessionOptions {
   std::optional<double> duration;               // s, overriding simulation.duration
   int threads = 0;                              // 0 = the number of cores
   bool realtime = false;                        // pace ticks against the wall clock
+  bool catch_up = false;                        // ... and after an overrun catch up instead of skipping (LoopOptions::realtime_catch_up)
   int width = 0, height = 0;                    // overriding render.width/height (0 = the scene's)
   std::string replay;                           // an instruments.csv to drive the instruments ("" = haptics.replay)
   std::string device;                           // a live device, "igtl:PORT" ("" = haptics.device); runs in real time
