@@ -12,7 +12,7 @@
 // solved by Jacobi-preconditioned conjugate gradients. They start from sigma0 (the pressure the
 // State implies) plus the increment the last solve added to its own sigma0
 // (State::pressure_increment): the pressure changes smoothly between substeps, and on the default
-// scene that start needs 4.5 iterations a substep against 5.0 from sigma0. Both are in the State,
+// scene that start needs 4.57 iterations a substep against 5.05 from sigma0. Both are in the State,
 // so a resumed run repeats the same iterations. Held particles (clamped, fixed axes, grasped) have
 // M^-1 = 0 along their held axes in the system, and the particles an instrument pushed in the last
 // substep (State::tool_contact) along its normal: they move with the instrument there. Every
