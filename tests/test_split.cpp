@@ -177,8 +177,8 @@ TEST(Split, DeterministicAcrossThreadsAndResumable) {
 // Each solve starts from sigma0 plus the increment the last one added to its own sigma0
 // (State::pressure_increment): the pressure changes smoothly from substep to substep, so that
 // start is closer. The loaded beam of the paper's liver law at 5 mm (split, 3 substeps a tick), as
-// run, against the same run with the increment dropped before every tick (a start from
-// sigma0): the increment is the last solve's sigma - sigma0 bit for bit; the runs agree to the
+// run, against the same run with the increment dropped before every tick (so each tick's first
+// solve starts from sigma0): the increment is the last solve's sigma - sigma0 bit for bit; the runs agree to the
 // solve's tolerance, and the carried start takes fewer iterations. And it is part of the State: a
 // run resumed without it takes other iterations and ends elsewhere.
 TEST(Split, EachSolveStartsFromTheLastOnesIncrement) {
