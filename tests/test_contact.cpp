@@ -612,6 +612,71 @@ TEST(Contact, AThinPartsRimPushesABeadAsideNotThroughIt) {
   EXPECT_GT(lowest, -0.005) << "the rim pushed the bead aside, not down ahead of the blade";
 }
 
+// A particle found inside an instrument is pushed out at most contact.depenetration_speed faster
+// than the instrument's surface comes towards it. A loose bead (r = 2 mm) starts with its centre
+// 1 mm from a still blade's face, 1 mm inside its contact distance. At 0.25 m/s it moves out
+// 0.25 mm in each 1 ms tick and is out after the fourth, then stays at r from the face; at the
+// default 1 m/s, and "unlimited" (all the way in one substep), it is out after the first tick.
+// The surface's own motion is always followed: the blade descending onto a bead at 0.5 m/s, with
+// a depenetration speed of 0.01 m/s, pushes it ahead at r from its face from the first tick it
+// touches (the bead never more than 1 um closer; it would stay 0.24 mm inside if the push were
+// held to 0.01 m/s).
+TEST(Contact, AParticleInsideAnInstrumentIsPushedOutAtTheDepenetrationSpeed) {
+  const std::string blade = (std::filesystem::temp_directory_path() / "lapsph_still_blade.obj").string();
+  std::ofstream(blade) << box_obj_text({-1, -10, 0}, {1, 10, 10});  // instrument frame, mm: face at x = 1 mm
+  auto run = [&](const std::string& speed) {
+    Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+      "simulation": {"duration": 0.005, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+      "elasticity": {"enabled": false},
+      "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
+      "bodies": [{"name": "bead", "material": "m", "spacing": 0.004,
+                  "shape": {"type": "box", "center": [0.002, 0, 0], "size": [0.004, 0.004, 0.004]}}],
+      "contact": {"pressure_mask": false)" + (speed.empty() ? "" : ", \"depenetration_speed\": " + speed) + R"(},
+      "instruments": [{"name": "blade", "parts": [{"mesh": ")" + blade + R"("}], "spacing": 0.001, "friction": 0,
+                       "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+                       "keyframes": [{"time": 0, "insertion": 0.095}]}]})");
+    EXPECT_EQ(s.model.particle_count(), 1);
+    EXPECT_NEAR(s.state.position[0].x(), 0.002, 1e-12);
+    ThreadPool pool(1);
+    std::vector<double> x;
+    while (s.state.tick < s.config.ticks_total) {
+      EXPECT_TRUE(tick(s, pool));
+      x.push_back(s.state.position[0].x());
+    }
+    return x;
+  };
+  const double out = 0.003;  // the face (1 mm) plus r
+  const std::vector<double> slow = run("0.25");
+  ASSERT_EQ(slow.size(), 5u);
+  for (std::size_t k = 0; k < slow.size(); ++k)
+    EXPECT_NEAR(slow[k], std::min(0.002 + 0.00025 * static_cast<double>(k + 1), out), 1e-9) << "0.25 m/s, tick " << k;
+  for (const std::string speed : {"", "\"unlimited\""})
+    for (double x : run(speed)) EXPECT_NEAR(x, out, 1e-9) << "out in the first tick at " << (speed.empty() ? "the default" : speed);
+
+  // the blade's bottom face (world z = 0.1 - insertion - 0.01) descends from 2.25 mm above the
+  // bead's centre, so that the first tick ends with the face 0.25 mm inside the contact distance
+  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": 0.02, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"enabled": false},
+    "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
+    "bodies": [{"name": "bead", "material": "m", "spacing": 0.004,
+                "shape": {"type": "box", "center": [0, 0, 0], "size": [0.004, 0.004, 0.004]}}],
+    "contact": {"pressure_mask": false, "depenetration_speed": 0.01},
+    "instruments": [{"name": "blade", "parts": [{"mesh": ")" + blade + R"("}], "spacing": 0.001, "friction": 0,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
+                     "keyframes": [{"time": 0, "insertion": 0.08775}, {"time": 0.02, "insertion": 0.09775}]}]})");
+  ThreadPool pool(1);
+  const double r = s.model.contact.radius[0];
+  int touching = 0;
+  while (s.state.tick < s.config.ticks_total) {
+    ASSERT_TRUE(tick(s, pool));
+    const double face = 0.1 - s.state.tools[0].controls.insertion - 0.01;
+    EXPECT_LT(s.state.position[0].z(), face - r + 1e-6) << "tick " << s.state.tick << ": the bead is inside the blade";
+    touching += s.state.position[0].z() < -1e-9;
+  }
+  EXPECT_GT(touching, 10) << "the blade pushed the bead down";
+}
+
 // Slip: a 4 cm strip of the flap's tissue, held at its far end, is grasped at its near edge and
 // pulled along its length by retracting the grasper 1 cm (0.05 m/s: a tenth of a percent of the
 // shear wave speed, so quasi-static). The grasp holds while the pull is below the instrument's

@@ -349,30 +349,29 @@ TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithThePaperLawClamped) {
 TEST(Grasp, TheCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLawClamped) {
   grasp_and_lift_the_ct_liver("organ_hyperelastic", kDefaultSpacingLiver, R"({"damping": 5})", 0.06, 0.4, NoInversion::kAll);
 }
-// At 2.5 mm (the fine tip above) with "stiffening_cap": 10 (README Physics notes 8) and the
-// grasper's "held_tissue_clearance": 0.75. As written, the hyperelastic law stops at tick 220 (a
-// particle stiffened to a stable step of 7.6e-10 s). Capped, both laws complete, the grasp holds
-// and the tip rises 2 cm. With the paper law no particle inverts, held or free (det F >= 0.13
-// measured, at tick 76, before the grasp, as the open jaws press into the tip: the thinnest
-// margin of the run; built by clang, as the sanitizer build is, a particle reached det F = -0.011
-// at tick 71, so the approach is near the edge for this law at this spacing). The hyperelastic law
-// runs with the grasper's "held_tissue": "rigid" (the held tissue keeps its F at the grasp, turned
-// with the jaws, and exerts no elastic force: elasticity.cpp), and no particle inverts, held or free
-// (det F >= 0.37 measured, held >= 0.83). With held tissue "elastic" (the default) its held particles
-// at the grasp's rim invert (det F down to -1.24), their F read from free neighbours drawn past the
-// jaws; with "rigid" the paper law inverts one free particle for one tick (-0.044 at tick 276, 8 mm
-// from the nearest held particle and flattened: singular values 1.27, 0.78, 0.04), so each law runs
-// with the mode it survives. The clearance keeps the free tissue beside the
-// grasp out of the held tissue (contact.cpp, step 4). Without it the free tissue flowed in between
-// held particles: the paper law inverted free particles (det F -0.29) and held ones (-0.04), the
-// hyperelastic law held ones to -1.67. With 0.85, 0.9 or 1 the hyperelastic law's free tissue
-// inverted in pockets between held particles. Tissue over 5 cm from the grasp moves at most
-// 3.2 mm (paper law) and 3.4 mm (hyperelastic), asserted 0.25 of the lift, about 1.5x the most
-// measured.
+// At 2.5 mm (the fine tip above) with "stiffening_cap": 10 (README Physics notes 8), the grasper's
+// "held_tissue_clearance": 0.75 and "held_tissue": "rigid" (the held tissue keeps its F at the
+// grasp, turned with the jaws, and exerts no elastic force: elasticity.cpp), and the default limit
+// on an instrument's push-out speed (contact.depenetration_speed, 1 m/s). As written, the
+// hyperelastic law stops at tick 220 (a particle stiffened to a stable step of 7.6e-10 s). Capped,
+// both laws complete, the grasp holds and the tip rises 2 cm, and no particle inverts, held or
+// free: det F >= 0.189 (paper law) and 0.270 (hyperelastic) measured built by gcc, 0.159 and 0.239
+// built by clang; held particles >= 0.458 and 0.86. With the push-out unlimited, the paper law's
+// open jaws pushed a particle 1.1 mm out in one substep as they pressed into the tip, its neighbour
+// was kicked to 9 m/s, and built by clang a particle inverted at tick 71 (det F -0.011; built by
+// gcc it reached 0.126, with held tissue "elastic", then its test's mode). With held tissue
+// "elastic" the hyperelastic law's held particles at the grasp's rim invert (det F down to -1.24),
+// their F read from free neighbours drawn past the jaws. The clearance keeps the free tissue beside
+// the grasp out of the held tissue (contact.cpp, step 4). Without it the free tissue flowed in
+// between held particles: the paper law inverted free particles (det F -0.29) and held ones
+// (-0.04), the hyperelastic law held ones to -1.67. With 0.85, 0.9 or 1 the hyperelastic law's free
+// tissue inverted in pockets between held particles. Tissue over 5 cm from the grasp moves at most
+// 2.7-3.2 mm (paper law) and 3.2 mm (hyperelastic), asserted 0.25 of the lift, about 1.6x the
+// most measured.
 constexpr double kClearance = 0.75;
 constexpr const char* kCapped = R"({"damping": 5, "stiffening_cap": 10})";
 TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithThePaperLaw) {
-  grasp_and_lift_the_ct_liver("organ_paper", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kAll, kClearance);
+  grasp_and_lift_the_ct_liver("organ_paper", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kAll, kClearance, true);
 }
 TEST(Grasp, TheFineCtLiverTipLiftedTwoCentimetresWithTheHyperelasticLaw) {
   grasp_and_lift_the_ct_liver("organ_hyperelastic", kFineTipOfTheLiver, kCapped, 0.05, 0.25, NoInversion::kAll, kClearance, true);

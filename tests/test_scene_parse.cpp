@@ -1,6 +1,8 @@
 // Scene parsing: valid scenes, and bad input checked for its message (file, JSON path, reason).
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include "lapsph/build/scene.h"
 #include "test_scenes.h"
 
@@ -249,6 +251,22 @@ TEST(SceneParse, OrganStiffness) {
   EXPECT_EQ(given->contact.organ_stiffness, 250.0);
   expect_error(with("\"soft\""), "contact.organ_stiffness", "\"rigid\", \"tissue\" or a stiffness in N/m per particle pair");
   expect_error(with("-3"), "contact.organ_stiffness", "\"rigid\", \"tissue\" or a stiffness in N/m per particle pair");
+}
+
+// contact.depenetration_speed: m/s or "unlimited", 1 when absent
+TEST(SceneParse, DepenetrationSpeed) {
+  auto with = [](const std::string& v) { return edit(kBeamScene, "\"materials\"", "\"contact\": {\"depenetration_speed\": " + v + "}, \"materials\""); };
+  auto absent = parse_scene(kBeamScene, "beam.json");
+  ASSERT_TRUE(absent) << absent.error().what();
+  EXPECT_EQ(absent->contact.depenetration_speed, 1.0);
+  auto given = parse_scene(with("0.2"), "beam.json");
+  ASSERT_TRUE(given) << given.error().what();
+  EXPECT_EQ(given->contact.depenetration_speed, 0.2);
+  auto unlimited = parse_scene(with("\"unlimited\""), "beam.json");
+  ASSERT_TRUE(unlimited) << unlimited.error().what();
+  EXPECT_EQ(unlimited->contact.depenetration_speed, std::numeric_limits<double>::infinity());
+  expect_error(with("\"fast\""), "contact.depenetration_speed", "a speed in m/s or \"unlimited\"");
+  expect_error(with("0"), "contact.depenetration_speed", "a speed in m/s or \"unlimited\"");
 }
 
 TEST(SceneParse, VectorOfWrongLength) {

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -681,6 +682,12 @@ ContactDesc read_contact(const std::string& file, const json* j) {
     else d.organ_stiffness = o.positive("organ_stiffness", what);
   }
   d.pressure_mask = o.boolean("pressure_mask", d.pressure_mask);
+  if (const json* v = o.get("depenetration_speed")) {
+    const std::string what = "a speed in m/s or \"unlimited\"";
+    if (v->is_string() && v->get<std::string>() == "unlimited") d.depenetration_speed = std::numeric_limits<double>::infinity();
+    else if (v->is_string()) fail(file, o.at("depenetration_speed"), "expected " + what + ", found " + found(*v));
+    else d.depenetration_speed = o.positive("depenetration_speed", what);
+  }
   o.done();
   return d;
 }

@@ -68,6 +68,7 @@ Status build_contact(const SceneDesc& scene, Model& m, RunConfig& cfg) {
   c.organ_organ = scene.contact.enabled && m.bodies.size() >= 2 && movable > 0;
   c.enabled = scene.contact.enabled && (c.organ_organ || (!m.instruments.empty() && movable > 0));
   c.organ_friction = scene.contact.organ_friction;
+  c.depenetration_speed = scene.contact.depenetration_speed;
   c.organ_compliance.assign(m.bodies.size(), 0.0);
   for (std::size_t b = 0; b < m.bodies.size(); ++b) {
     if (scene.contact.organ_stiffness > 0.0) {

@@ -8,13 +8,14 @@
 //   3. instrument-organ: each organ particle within the search radius of an instrument particle k
 //      takes the nearest such k; the tool surface there is the facet through x_k with normal n_k
 //      (a disc of one instrument spacing: beyond its rim, the rim), and an organ particle of
-//      radius r = spacing/2 closer than r is pushed out onto it. With the
+//      radius r = spacing/2 closer than r is pushed out onto it, by at most the surface's own
+//      motion towards it plus contact.depenetration_speed dt in one substep (push_out). With the
 //      pressure mask (eq. 11) the contact is shared by the instrument particles around j with
 //      normalised kernel weights W(x_j - x_q) / sum W: the plane is their weighted plane, which
 //      moves continuously as the instrument slides (the nearest particle's plane jumps facet to facet)
 //   4. held tissue (opt-in: InstrumentModel::held_tissue_clearance): while jaws hold tissue, the
 //      held particles are part of the instrument: a free particle of the same body closer to a
-//      held one than the clearance (in lattice spacings) is pushed back out to it
+//      held one than the clearance (in lattice spacings) is pushed back out to it (push_out too)
 //   5. organ-organ: surface particles of different bodies closer than r_i + r_j (or than they were
 //      at rest, for organs that touch at rest) are pushed apart in inverse proportion to mass: all
 //      the way (rigid), or through a pair compliance (contact.organ_stiffness) as XPBD does
@@ -93,7 +94,18 @@ void place_tools(const Model& m, const Controls& c, const State& s, double f0, d
   }
 }
 
-void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) {
+// How far a particle that an instrument surface (normal n, velocity v_tool) has found `depth` inside
+// it is pushed out in one substep: all of what the surface's own motion towards it explains, and
+// at most depenetration_speed dt more. A particle can be found deep inside at once, when the
+// nearest facet changes (an edge, a jaw's tip, a thin part's far side); pushed out all the way, one
+// moved 1.1 mm in a 23 us substep at 2.5 mm (48 m/s, 25x the liver's shear wave speed), and its
+// neighbour, strained past what the step could take, was kicked to 9 m/s and inverted. The rest of
+// the depth goes in the next substeps (README "Instruments, contact and haptics").
+double push_out(const ContactModel& c, double depth, const Vec3& n, const Vec3& v_tool, double dt) {
+  return std::min(depth, (std::max(0.0, v_tool.dot(n)) + c.depenetration_speed) * dt);
+}
+
+void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep, double dt) {
   const bool record_contacts = m.integrator == IntegratorKind::kSplit;
   const SpatialGrid& grid = w.grid;
   const bool mask = m.contact.pressure_mask;
@@ -180,7 +192,7 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
       if (phi >= r) continue;
       ++touching;
       if (record_contacts) w.pushed.emplace_back(j, n);
-      s.position[j] += (r - phi) * n;
+      s.position[j] += push_out(m.contact, r - phi, n, v_tool, dt) * n;
       const Vec3 J = impulse(s.velocity[j] - v_tool, n, m.mass[j], tool.friction);
       s.velocity[j] += J * m.inverse_mass[j];
       w.tool_impulse[t] += J;
@@ -200,7 +212,7 @@ void tool_organ(const Model& m, State& s, ContactScratch& w, bool last_substep) 
 // flows in between held particles and inverts them. The impulse is a frictionless inelastic contact
 // against the held particle, which moves with the jaws; the jaws apply it through the grasp, so it
 // counts towards the holding force (grasp_impulse) as well as the instrument's contact force.
-void held_tissue(const Model& m, State& s, ContactScratch& w) {
+void held_tissue(const Model& m, State& s, ContactScratch& w, double dt) {
   const bool record_contacts = m.integrator == IntegratorKind::kSplit;
   for (const GraspedParticle& g : s.grasped) {
     const double spacings = m.instruments[static_cast<std::size_t>(g.tool)].held_tissue_clearance;
@@ -215,7 +227,7 @@ void held_tissue(const Model& m, State& s, ContactScratch& w) {
       const double dist = d.norm();
       if (dist >= clearance || dist == 0.0) return;
       const Vec3 n = d / dist;
-      s.position[j] += (clearance - dist) * n;
+      s.position[j] += push_out(m.contact, clearance - dist, n, s.velocity[i], dt) * n;
       const Vec3 J = impulse(s.velocity[j] - s.velocity[i], n, m.mass[j], 0.0);
       s.velocity[j] += J * m.inverse_mass[j];
       w.tool_impulse[g.tool] += J;
@@ -337,8 +349,8 @@ void resolve_contacts(const Model& m, const Controls& c, double f0, double f1, d
     for (const InstrumentModel& t : m.instruments) reach = std::max(reach, reach + 2.0 * t.spacing);
     place_tools(m, c, s, f0, f1, dt, reach, w);
     w.pushed.clear();
-    tool_organ(m, s, w, last);
-    if (!s.grasped.empty()) held_tissue(m, s, w);
+    tool_organ(m, s, w, last, dt);
+    if (!s.grasped.empty()) held_tissue(m, s, w, dt);
     if (m.integrator == IntegratorKind::kSplit) {  // by particle; the first instrument's normal where two push
       std::stable_sort(w.pushed.begin(), w.pushed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
       s.tool_contact.clear(), s.tool_contact_normal.clear();

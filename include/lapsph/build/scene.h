@@ -220,6 +220,9 @@ struct ContactDesc {
   static constexpr double kTissue = -1.0;
   double organ_stiffness = 0.0;
   bool pressure_mask = true;            // eq. 11: share each instrument contact among the instrument particles around it
+  // m/s: an instrument pushes a particle out of itself at most this much faster than its own surface
+  // moves towards the particle (infinity: all the way in one substep)
+  double depenetration_speed = 1.0;
 };
 
 // The force sent to the haptic device, one per instrument per tick, after the safety filter.

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -118,6 +119,9 @@ struct ContactModel {
   // the sum of its two particles' (springs in series); all zero: rigid projection
   std::vector<double> organ_compliance;
   bool pressure_mask = false;
+  // m/s: the push-out of a particle found inside an instrument (or inside its held tissue) is at
+  // most (v_tool.n + depenetration_speed) dt in a substep; what is left, the next substeps remove
+  double depenetration_speed = std::numeric_limits<double>::infinity();
   double environment_stiffness = 0.0;  // N/m, the wall force per metre an instrument is inside rigid geometry
   std::vector<double> radius;           // (bodies) contact radius of a particle: half its spacing, m
   std::vector<std::uint8_t> surface;    // (n) 1 for particles on a body's surface (organ-organ pairs)
