@@ -108,6 +108,9 @@ TEST(ContactInput, TheGrasperSceneBuildsWithParticlesOnEveryPart) {
   EXPECT_GT(shaft, 100);
   EXPECT_EQ(outward, shaft);
   EXPECT_TRUE(s.config.stage_built("contact"));
+  EXPECT_EQ(s.model.contact.depenetration_speed, 1.0) << "the scene's default reaches the model";
+  for (const Stage& st : s.config.stages)
+    if (st.name == "contact") EXPECT_NE(st.reason.find("push-out of instruments at most 1 m/s"), std::string::npos) << st.reason;
 }
 
 TEST(ContactInput, BadInstrumentsAreRefusedByField) {

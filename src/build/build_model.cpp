@@ -196,6 +196,10 @@ void plan_stages(const SceneDesc& scene, const Model& m, RunConfig& cfg) {
     }
     r << ", impulses with Coulomb friction"
       << (m.contact.pressure_mask && m.elastic.enabled ? ", pressure mask (eq. 11)" : "");
+    if (!m.instruments.empty())
+      r << (std::isfinite(m.contact.depenetration_speed)
+                ? ", push-out of instruments at most " + num(m.contact.depenetration_speed) + " m/s past their own motion"
+                : ", push-out of instruments unlimited");
     add(stage_name(StageId::kContact), true, r.str());
   }
   if (!m.instruments.empty())
