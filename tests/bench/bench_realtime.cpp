@@ -86,12 +86,14 @@ void BM_DefaultScene(benchmark::State& st) {
   if (st.range(2) > 0)
     for (BodyDesc& b : scene.bodies)
       if (b.name == "liver") b.particles = b.organ->particles = st.range(2);
-  // The finer variant runs as shipped, at CFL 0.9: 10 s run clean there since the organ-organ
-  // corrections change the pairs' velocities too (README "Benchmarks"; before, the kidney's surface
-  // rang under the finer liver and blew up, and the variant ran at 0.8)
+  // The finer variant's split runs at CFL 0.8, not the shipped 0.9: at 0.9 the kidney's surface
+  // under the finer liver rings near its step's limit, and whether it runs away within 10 s moves
+  // with small changes (README "Benchmarks"; at 0.8 it runs clean, at about 2 substeps a tick)
+  const bool finer = st.range(2) > 0 && st.range(0) == 2;
+  if (finer) scene.simulation.cfl = 0.8;
   Model m = build_model(scene).value();
   auto rigid = RigidWorld::create(m);
-  st.SetLabel(variant_name(static_cast<int>(st.range(0))));
+  st.SetLabel(finer ? "split cfl 0.8" : variant_name(static_cast<int>(st.range(0))));
   step_and_report(st, m, rigid.get(), static_cast<int>(st.range(1)));
 }
 
