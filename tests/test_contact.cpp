@@ -109,8 +109,11 @@ TEST(ContactInput, TheGrasperSceneBuildsWithParticlesOnEveryPart) {
   EXPECT_EQ(outward, shaft);
   EXPECT_TRUE(s.config.stage_built("contact"));
   EXPECT_EQ(s.model.contact.depenetration_speed, 1.0) << "the scene's default reaches the model";
-  for (const Stage& st : s.config.stages)
-    if (st.name == "contact") EXPECT_NE(st.reason.find("push-out of instruments at most 1 m/s"), std::string::npos) << st.reason;
+  for (const Stage& st : s.config.stages) {
+    if (st.name == "contact") {
+      EXPECT_NE(st.reason.find("push-out of instruments at most 1 m/s"), std::string::npos) << st.reason;
+    }
+  }
 }
 
 TEST(ContactInput, BadInstrumentsAreRefusedByField) {
@@ -575,6 +578,22 @@ TEST(Contact, FrictionTakesAtMostMuTimesTheNormalImpulse) {
   }
 }
 
+// A loose bead (one particle, r = 2 mm, centre at x = bead_x) and a blade 2 mm thick (the mesh
+// `blade`, its faces at x = +-1 mm) on a shaft along -z from (0, 0, 0.1), for the rim and push-out
+// tests; `contact` is the contact section's extra keys, `keyframes` the blade's.
+std::string bead_and_blade_scene(const std::string& blade, double duration, double bead_x, const std::string& contact,
+                                 const std::string& keyframes) {
+  return R"({"format": "lapsph-scene", "version": 1,
+    "simulation": {"duration": )" + std::to_string(duration) + R"(, "haptic_rate": 1000, "gravity": [0, 0, 0]},
+    "elasticity": {"enabled": false},
+    "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
+    "bodies": [{"name": "bead", "material": "m", "spacing": 0.004,
+                "shape": {"type": "box", "center": [)" + std::to_string(bead_x) + R"(, 0, 0], "size": [0.004, 0.004, 0.004]}}],
+    "contact": {"pressure_mask": false)" + contact + R"(},
+    "instruments": [{"name": "blade", "parts": [{"mesh": ")" + blade + R"("}], "spacing": 0.001, "friction": 0,
+                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1], "keyframes": )" + keyframes + R"(}]})";
+}
+
 // The rim of a thin part (a jaw's tip or side): a blade 2 mm thick descends 10 mm at 0.5 m/s past a
 // loose bead (r = 2 mm) whose centre is 1.5 mm beside the blade's face, so that the bead overlaps
 // the blade's footprint by 0.5 mm. The nearest instrument particle's plane (the bottom face's,
@@ -588,16 +607,8 @@ TEST(Contact, AThinPartsRimPushesABeadAsideNotThroughIt) {
   std::ofstream(blade) << box_obj_text({-1, -10, 0}, {1, 10, 10});  // instrument frame, mm: z along the shaft
   // the blade spans world z from origin - 10 mm to origin, origin = 0.1 - insertion: from 5..15 mm
   // above the bead's centre to -5..5 mm
-  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
-    "simulation": {"duration": 0.03, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-    "elasticity": {"enabled": false},
-    "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
-    "bodies": [{"name": "bead", "material": "m", "spacing": 0.004,
-                "shape": {"type": "box", "center": [0.0025, 0, 0], "size": [0.004, 0.004, 0.004]}}],
-    "contact": {"pressure_mask": false},
-    "instruments": [{"name": "blade", "parts": [{"mesh": ")" + blade + R"("}], "spacing": 0.001, "friction": 0,
-                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
-                     "keyframes": [{"time": 0, "insertion": 0.085}, {"time": 0.02, "insertion": 0.095}]}]})");
+  Sim s = make_sim(bead_and_blade_scene(blade, 0.03, 0.0025, "",
+                                       R"([{"time": 0, "insertion": 0.085}, {"time": 0.02, "insertion": 0.095}])"));
   ASSERT_EQ(s.model.particle_count(), 1);
   const double r = s.model.contact.radius[0];
   ThreadPool pool(1);
@@ -628,16 +639,8 @@ TEST(Contact, AParticleInsideAnInstrumentIsPushedOutAtTheDepenetrationSpeed) {
   const std::string blade = (std::filesystem::temp_directory_path() / "lapsph_still_blade.obj").string();
   std::ofstream(blade) << box_obj_text({-1, -10, 0}, {1, 10, 10});  // instrument frame, mm: face at x = 1 mm
   auto run = [&](const std::string& speed) {
-    Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
-      "simulation": {"duration": 0.005, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-      "elasticity": {"enabled": false},
-      "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
-      "bodies": [{"name": "bead", "material": "m", "spacing": 0.004,
-                  "shape": {"type": "box", "center": [0.002, 0, 0], "size": [0.004, 0.004, 0.004]}}],
-      "contact": {"pressure_mask": false)" + (speed.empty() ? "" : ", \"depenetration_speed\": " + speed) + R"(},
-      "instruments": [{"name": "blade", "parts": [{"mesh": ")" + blade + R"("}], "spacing": 0.001, "friction": 0,
-                       "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
-                       "keyframes": [{"time": 0, "insertion": 0.095}]}]})");
+    Sim s = make_sim(bead_and_blade_scene(blade, 0.005, 0.002, speed.empty() ? "" : ", \"depenetration_speed\": " + speed,
+                                         R"([{"time": 0, "insertion": 0.095}])"));
     EXPECT_EQ(s.model.particle_count(), 1);
     EXPECT_NEAR(s.state.position[0].x(), 0.002, 1e-12);
     ThreadPool pool(1);
@@ -658,16 +661,8 @@ TEST(Contact, AParticleInsideAnInstrumentIsPushedOutAtTheDepenetrationSpeed) {
 
   // the blade's bottom face (world z = 0.1 - insertion - 0.01) descends from 2.25 mm above the
   // bead's centre, so that the first tick ends with the face 0.25 mm inside the contact distance
-  Sim s = make_sim(R"({"format": "lapsph-scene", "version": 1,
-    "simulation": {"duration": 0.02, "haptic_rate": 1000, "gravity": [0, 0, 0]},
-    "elasticity": {"enabled": false},
-    "materials": {"m": {"youngs_modulus": 5000, "poisson_ratio": 0.3, "density": 1000}},
-    "bodies": [{"name": "bead", "material": "m", "spacing": 0.004,
-                "shape": {"type": "box", "center": [0, 0, 0], "size": [0.004, 0.004, 0.004]}}],
-    "contact": {"pressure_mask": false, "depenetration_speed": 0.01},
-    "instruments": [{"name": "blade", "parts": [{"mesh": ")" + blade + R"("}], "spacing": 0.001, "friction": 0,
-                     "trocar": [0, 0, 0.1], "direction": [0, 0, -1],
-                     "keyframes": [{"time": 0, "insertion": 0.08775}, {"time": 0.02, "insertion": 0.09775}]}]})");
+  Sim s = make_sim(bead_and_blade_scene(blade, 0.02, 0.0, ", \"depenetration_speed\": 0.01",
+                                       R"([{"time": 0, "insertion": 0.08775}, {"time": 0.02, "insertion": 0.09775}])"));
   ThreadPool pool(1);
   const double r = s.model.contact.radius[0];
   int touching = 0;
