@@ -518,3 +518,49 @@ TEST(StiffeningCap, LeavesTheLawsAloneBelowTheCapAndStopsTheStiffeningAboveIt) {
     EXPECT_NEAR(S(0, 0), expected, 1e-9 * expected) << "tr E = " << t;
   }
 }
+
+// The force pass evaluates the organ_paper law's split stress eight particles at a time
+// (organ_paper_split_lanes). Lane by lane it is split_stress with Green's strain, summed in another
+// order: 1e-13 relative bounds the rounding of its ~50 operations (measured below 1e-15) and its
+// exp's 2 ulp; a wrong term (the rest stress's 2 mu, the tangent's slope) is off by 1e-3 or more.
+TEST(Materials, PaperLanesMatchSplitStress) {
+  const MaterialLaw law = organ(MaterialModel::kOrganPaper, kLiverPreset);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  PaperSplitLanes x;
+  Mat3 F[PaperSplitLanes::kWidth];
+  for (int k = 0; k < PaperSplitLanes::kWidth; ++k) {
+    F[k] = Mat3::Identity();
+    for (int a = 0; a < 9; ++a) F[k](a / 3, a % 3) += (k == 0 ? 0.0 : u(rng));  // lane 0 at rest
+    x.set(k, law, F[k]);
+  }
+  organ_paper_split_lanes(x);
+  auto close = [](double lane, double scalar, double scale) { return std::abs(lane - scalar) <= 1e-13 * scale; };
+  for (int k = 0; k < PaperSplitLanes::kWidth; ++k) {
+    const SplitStress s = split_stress(law, F[k], StrainMeasure::kGreen);
+    const Mat3 P = F[k] * s.rest;
+    const double scale = std::max(1.0, P.norm() + std::abs(s.pressure));
+    EXPECT_TRUE(close(x.pressure[k], s.pressure, scale)) << k << ": " << x.pressure[k] << " vs " << s.pressure;
+    EXPECT_TRUE(close(x.tangent[k], s.tangent, s.tangent)) << k << ": " << x.tangent[k] << " vs " << s.tangent;
+    EXPECT_TRUE(close(x.rest_wave_modulus[k], s.rest_wave_modulus, s.rest_wave_modulus)) << k;
+    for (int a = 0; a < 9; ++a) EXPECT_TRUE(close(x.P[a][k], P(a / 3, a % 3), scale)) << k << " P" << a;
+    EXPECT_TRUE(close(x.det[k], F[k].determinant(), 1.0)) << k;
+    EXPECT_TRUE(close(x.F_squared[k], F[k].squaredNorm(), F[k].squaredNorm())) << k;
+    const Mat3 E = 0.5 * (F[k].transpose() * F[k] - Mat3::Identity());
+    EXPECT_TRUE(close(x.strain_squared[k], E.squaredNorm(), std::max(1e-3, E.squaredNorm()))) << k;
+  }
+}
+
+// The lanes' exp against std::exp over the law's range and past it: within 2 ulp (about 4.4e-16
+// relative); a coefficient of the polynomial off by one factorial misses by 1e-6 or more.
+TEST(Materials, ExpLanesMatchesStdExp) {
+  double worst = 0.0;
+  for (double x = -700.0; x <= 700.0; x += 0.37) {
+    Lanes8 v;
+    for (int k = 0; k < 8; ++k) v[k] = x + 0.04 * k;
+    const Lanes8 e = exp_lanes(v);
+    for (int k = 0; k < 8; ++k) worst = std::max(worst, std::abs(e[k] / std::exp(v[k]) - 1.0));
+  }
+  std::printf("  largest relative difference from std::exp: %.2e\n", worst);
+  EXPECT_LT(worst, 4.5e-16);
+}

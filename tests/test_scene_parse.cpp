@@ -269,6 +269,17 @@ TEST(SceneParse, DepenetrationSpeed) {
   expect_error(with("0"), "contact.depenetration_speed", "a speed in m/s or \"unlimited\"");
 }
 
+// The pressure solve's operator is float: a tolerance below its resolution (kFinestTolerance) is
+// refused rather than iterated on rounding; 1e-6 itself is accepted.
+TEST(SceneParse, ImplicitToleranceWithinTheSolvesResolution) {
+  auto with = [](const std::string& v) { return edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, 0, -9.81], \"implicit_tolerance\": " + v); };
+  auto finest = parse_scene(with("1e-6"), "beam.json");
+  ASSERT_TRUE(finest) << finest.error().what();
+  EXPECT_EQ(finest->simulation.implicit_tolerance, 1e-6);
+  expect_error(with("1e-9"), "simulation.implicit_tolerance", "from 1e-6 (the float operator's resolution) to below 1");
+  expect_error(with("1"), "simulation.implicit_tolerance", "from 1e-6 (the float operator's resolution) to below 1");
+}
+
 TEST(SceneParse, VectorOfWrongLength) {
   expect_error(edit(kBeamScene, "\"gravity\": [0, 0, -9.81]", "\"gravity\": [0, -9.81]"), "simulation.gravity",
                "expected an array of 3 numbers");

@@ -72,12 +72,14 @@ TEST(Split, ExplicitPartPlusPressureForceIsTheWholeElasticForce) {
 
 // One substep from rest under a prescribed deformation: the implicit volumetric update differs from
 // the explicit kick only by the pressure's change over the step (k dt J v, itself O(dt^2) from
-// rest), so the relative difference of the velocities is O(dt^2) (solved here to 1e-12 so that the
-// tolerance does not hide it): halving dt must quarter it (measured ratio 4.0; bound 3).
+// rest), so the relative difference of the velocities is O(dt^2) (solved to the finest tolerance,
+// 1e-6, so that it does not hide it): halving dt must quarter it (measured ratio 4.0; bound 3). The
+// Model asks for 1e-12, past what the float operator resolves: before the solve stopped at
+// kFinestTolerance, steps taken on the rounding there ran the pressure to infinity.
 TEST(Split, OneSubstepAgreesWithTheExplicitKickToFirstOrder) {
   Block b = split_block(R"({"model": "organ_paper", "preset": "liver"})");
   Model sm = with_integrator(b.model, IntegratorKind::kSplit);
-  sm.implicit_tolerance = 1e-12;
+  sm.implicit_tolerance = 1e-12;  // asks for more than the float operator resolves: solved to kFinestTolerance
   sm.implicit_max_iterations = 1000;
   const Model em = with_integrator(b.model, IntegratorKind::kSymplecticEuler);
   const std::vector<Vec3> x = deformed(b.model);

@@ -13,6 +13,7 @@
 #include <set>
 #include <sstream>
 
+#include "lapsph/engine/elastic.h"
 #include "lapsph/engine/materials.h"
 #include "lapsph/app/scene_json.h"
 #include "lapsph/app/instructor_report.h"
@@ -213,8 +214,9 @@ SimulationDesc read_simulation(const std::string& file, const json* j) {
   d.integrator = static_cast<IntegratorKind>(o.choice("integrator", {"velocity_verlet", "symplectic_euler", "rk2", "split"}, 0));
   if (o.get("implicit_tolerance")) {
     d.implicit_tolerance = o.positive("implicit_tolerance", "relative residual");
-    if (d.implicit_tolerance >= 1.0)
-      fail(file, o.at("implicit_tolerance"), "expected a relative residual below 1, found " + fmt(d.implicit_tolerance));
+    if (d.implicit_tolerance >= 1.0 || d.implicit_tolerance < kFinestTolerance)
+      fail(file, o.at("implicit_tolerance"),
+           "expected a relative residual from 1e-6 (the float operator's resolution) to below 1, found " + fmt(d.implicit_tolerance));
   }
   if (o.get("implicit_max_iterations")) {
     const double it = o.positive("implicit_max_iterations", "iteration count");

@@ -134,47 +134,94 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
     w.is_held[static_cast<std::size_t>(g.particle)] = 1;
     w.held_deformation[static_cast<std::size_t>(g.particle)] = w.contact.grasp_rotation[static_cast<std::size_t>(g.tool)] * g.deformation;
   }
+  const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
+  const auto law_of = [&](std::int64_t i) -> const MaterialLaw& {
+    return e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
+  };
+  // The organ_paper law with Green's strain, split, takes its stress in lanes of eight particles
+  // (organ_paper_split_lanes); a particle that the clamp may change, and any other law, the path below.
+  const bool lanes_path = split && measure == StrainMeasure::kGreen;
+  // the per-particle path: everything from F on
+  auto finish_particle = [&](std::int64_t i, const Mat43& F4, bool held) {
+    const Mat3& B = e.correction[i];
+    const Mat3 F = F4.topRows<3>();
+    const Mat3 C = F.transpose() * F;  // formed once: the law, the step's modulus and the check read it
+    const MaterialLaw& law = law_of(i);
+    // near or past inversion: the law at the clamped stretches plus the linear continuation
+    double modulus = 0.0;
+    Mat43 P;
+    if (split) {
+      const SplitStress sp = split_stress(law, F, C, measure);
+      const Mat3 gradient = volume_measure_gradient(volume_measure(law), F);
+      const ClampedDeformation clamped = clamp_deformation(F, e.settings.inversion_clamp, law.rest_wave_modulus());
+      if (!clamped.clamped) {
+        P = F4 * sp.rest;
+        modulus = sp.rest_wave_modulus;
+      } else {  // the explicit part is what the implicit pressure leaves of the clamped stress
+        P = padded(clamped.F * second_piola_stress(law, clamped.F, measure, &modulus) + clamped.extra_piola - sp.pressure * gradient);
+        modulus = std::max(modulus, law.rest_wave_modulus());
+      }
+      w.volume.pressure[i] = sp.pressure;
+      w.volume.start_pressure[i] = sp.pressure + (increment ? increment[i] : 0.0);
+      w.volume.tangent[i] = sp.tangent;
+      w.volume.gradient[i] = held ? Mat43::Zero() : padded(gradient * B);
+    } else {
+      P = padded(first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus));
+    }
+    if (quadrature && !held) P.topRows<3>() += strain_gradient_stress(m, w, F, i);
+    if (quadrature && held) {  // nor do its cell terms act
+      for (int d = 0; d < 3; ++d) w.quadrature_q[3 * i + d].setZero();
+      w.quadrature_energy[i] = 0.0;
+    }
+    w.deformation[i] = F;
+    w.piola_b[i] = held ? Mat43::Zero() : Mat43(P * B);
+    w.wave_modulus[i] = held ? 0.0 : modulus;  // a rigid held particle takes no step of its own, and pushes nothing
+    w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).squaredNorm() < kAbsurdStrain * kAbsurdStrain);
+  };
+  // the lanes' results for particle i (lane k): what finish_particle writes, for an F it leaves as it is
+  auto finish_lane = [&](std::int64_t i, const Mat43& F4, const PaperSplitLanes& x, int k) {
+    const Mat3& B = e.correction[i];
+    Mat43 P;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) P(r, c) = x.P[3 * r + c][k];
+    P.row(3).setZero();
+    const double pressure = x.pressure[k];
+    w.volume.pressure[i] = pressure;
+    w.volume.start_pressure[i] = pressure + (increment ? increment[i] : 0.0);
+    w.volume.tangent[i] = x.tangent[k];
+    w.volume.gradient[i] = F4 * B;  // dt/dF = F (Green's trace)
+    if (quadrature) P.topRows<3>() += strain_gradient_stress(m, w, F4.topRows<3>(), i);
+    w.deformation[i] = F4.topRows<3>();
+    w.piola_b[i] = P * B;
+    w.wave_modulus[i] = x.rest_wave_modulus[k];
+    w.bad[i] = !(P.allFinite() && (x.det[k] > 0.0 || !inverted_is_fatal) && x.strain_squared[k] < kAbsurdStrain * kAbsurdStrain);
+  };
+  constexpr int kWidth = PaperSplitLanes::kWidth;
   pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
-    for (std::int64_t i = begin; i < end; ++i) {
-      // 3x3 products in padded 4-row columns (one AVX register each): with 3-row columns the
-      // compiler moves them through the stack in pieces that a wider load then waits on
-      const Mat3& B = e.correction[i];
-      const bool held = w.is_held[i] != 0;
-      const Mat43 F4 = held ? padded(w.held_deformation[i]) : Mat43(padded(Mat3::Identity()) + displacement_gradient(e, w.displacement, i) * B);
-      const Mat3 F = F4.topRows<3>();
-      const Mat3 C = F.transpose() * F;  // formed once: the law, the step's modulus and the check read it
-      const MaterialLaw& law = e.laws[static_cast<std::size_t>(e.material_of_body[static_cast<std::size_t>(m.body_of[i])])];
-      // near or past inversion: the law at the clamped stretches plus the linear continuation
-      double modulus = 0.0;
-      Mat43 P;
-      if (split) {
-        const SplitStress sp = split_stress(law, F, C, measure);
-        const Mat3 gradient = volume_measure_gradient(volume_measure(law), F);
-        const ClampedDeformation clamped = clamp_deformation(F, e.settings.inversion_clamp, law.rest_wave_modulus());
-        if (!clamped.clamped) {
-          P = F4 * sp.rest;
-          modulus = sp.rest_wave_modulus;
-        } else {  // the explicit part is what the implicit pressure leaves of the clamped stress
-          P = padded(clamped.F * second_piola_stress(law, clamped.F, measure, &modulus) + clamped.extra_piola - sp.pressure * gradient);
-          modulus = std::max(modulus, law.rest_wave_modulus());
-        }
-        w.volume.pressure[i] = sp.pressure;
-        w.volume.start_pressure[i] = sp.pressure + (increment ? increment[i] : 0.0);
-        w.volume.tangent[i] = sp.tangent;
-        w.volume.gradient[i] = held ? Mat43::Zero() : padded(gradient * B);
-      } else {
-        P = padded(first_piola_stress(law, F, C, measure, e.settings.inversion_clamp, &modulus));
+    for (std::int64_t i0 = begin; i0 < end; i0 += kWidth) {
+      const int count = static_cast<int>(std::min<std::int64_t>(kWidth, end - i0));
+      Mat43 F4[kWidth];
+      bool in_lanes[kWidth] = {};
+      PaperSplitLanes x;
+      int lanes_used = 0;
+      for (int k = 0; k < count; ++k) {
+        const std::int64_t i = i0 + k;
+        // 3x3 products in padded 4-row columns (one AVX register each): with 3-row columns the
+        // compiler moves them through the stack in pieces that a wider load then waits on
+        const bool held = w.is_held[i] != 0;
+        F4[k] = held ? padded(w.held_deformation[i]) : Mat43(padded(Mat3::Identity()) + displacement_gradient(e, w.displacement, i) * e.correction[i]);
+        in_lanes[k] = lanes_path && !held && law_of(i).model == MaterialModel::kOrganPaper;
+        if (in_lanes[k]) x.set(k, law_of(i), F4[k].topRows<3>()), ++lanes_used;  // (the other lanes stay zero, unread)
       }
-      if (quadrature && !held) P.topRows<3>() += strain_gradient_stress(m, w, F, i);
-      if (quadrature && held) {  // nor do its cell terms act
-        for (int d = 0; d < 3; ++d) w.quadrature_q[3 * i + d].setZero();
-        w.quadrature_energy[i] = 0.0;
+      if (lanes_used > 0) organ_paper_split_lanes(x);
+      const double clamp = e.settings.inversion_clamp;
+      for (int k = 0; k < count; ++k) {
+        const std::int64_t i = i0 + k;
+        // clamp_deformation's quick test: no stretch below the clamp, F used as it is
+        const bool unclamped = !(clamp > 0.0) || (x.det[k] > 0.0 && 2.0 * x.det[k] >= clamp * x.F_squared[k]);
+        if (in_lanes[k] && unclamped) finish_lane(i, F4[k], x, k);
+        else finish_particle(i, F4[k], w.is_held[i] != 0);
       }
-      w.deformation[i] = F;
-      w.piola_b[i] = held ? Mat43::Zero() : Mat43(P * B);
-      w.wave_modulus[i] = held ? 0.0 : modulus;  // a rigid held particle takes no step of its own, and pushes nothing
-      const bool inverted_is_fatal = !(e.settings.inversion_clamp > 0.0);
-      w.bad[i] = !(P.allFinite() && (F.determinant() > 0.0 || !inverted_is_fatal) && (0.5 * (C - Mat3::Identity())).squaredNorm() < kAbsurdStrain * kAbsurdStrain);
     }
   }, ThreadPool::kHeavyGrain);
   for (const GraspedParticle& g : s.grasped) w.is_held[static_cast<std::size_t>(g.particle)] = 0;

@@ -7,6 +7,7 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <sstream>
 
@@ -318,6 +319,73 @@ Mat3 volume_measure_gradient(VolumeMeasure kind, const Mat3& F) {
   cof.col(1) = F.col(2).cross(F.col(0));
   cof.col(2) = F.col(0).cross(F.col(1));
   return cof;
+}
+
+Lanes8 exp_lanes(Lanes8 x) {
+  const Lanes8 lo = Lanes8{} - 708.0, hi = Lanes8{} + 708.0;
+  x = x < lo ? lo : x;  // (a NaN lane stays NaN: both comparisons are false)
+  x = x > hi ? hi : x;
+  // x = k ln 2 + r, |r| <= ln 2 / 2: k rounded to nearest by the 1.5 * 2^52 shift
+  constexpr double kShift = 6755399441055744.0, kLog2e = 1.4426950408889634, kLn2Hi = 0.6931471803691238, kLn2Lo = 1.9082149292705877e-10;
+  const Lanes8 k = (x * kLog2e + kShift) - kShift;
+  const Lanes8 r = (x - k * kLn2Hi) - k * kLn2Lo;
+  // e^r = sum_{n <= 13} r^n / n!, by Horner (the terms left out add at most |r|^14 / 14! < 5e-18)
+  Lanes8 p = Lanes8{} + 1.0 / 6227020800.0;
+  constexpr double kInverseFactorial[13] = {1.0 / 479001600.0, 1.0 / 39916800.0, 1.0 / 3628800.0, 1.0 / 362880.0, 1.0 / 40320.0,
+                                            1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0};
+  for (double c : kInverseFactorial) p = p * r + c;
+  // times 2^k, built in the exponent bits (k within [-1022, 1022] after the clamp)
+  using Int8 = std::int64_t __attribute__((vector_size(64)));
+  const Int8 bits = (__builtin_convertvector(k, Int8) + 1023) << 52;
+  Lanes8 scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+
+void PaperSplitLanes::set(int k, const MaterialLaw& law, const Mat3& Fk) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) F[3 * r + c][k] = Fk(r, c);
+  l1[k] = law.l1, l2[k] = law.l2, l3[k] = law.l3, mu[k] = law.mu, cap[k] = law.exponent_cap;
+  floor[k] = 1e-3 * law.rest_bulk_modulus();
+}
+
+// split_stress's kOrganPaper case with kGreen (c = 1), lane by lane
+void organ_paper_split_lanes(PaperSplitLanes& x) {
+  const Lanes8* F = x.F;
+  Lanes8 C[9];  // C = F^T F
+  for (int a = 0; a < 3; ++a)
+    for (int b = a; b < 3; ++b) C[3 * a + b] = C[3 * b + a] = F[a] * F[b] + F[3 + a] * F[3 + b] + F[6 + a] * F[6 + b];
+  const Lanes8 t = 0.5 * ((C[0] + C[4] + C[8]) - 3.0);  // tr E
+  // eta and its slope (organ_eta_and_slope)
+  const Lanes8 e2 = 2.0 * x.l3 * t;
+  const Lanes8 grow = 4.0 * x.l1 * x.l3 * x.l3 * exp_lanes(e2 < x.cap ? e2 : x.cap);
+  const Lanes8 eta = grow + 4.0 * x.l2;
+  const Lanes8 slope = e2 <= x.cap ? 2.0 * x.l3 * grow : Lanes8{};
+  x.pressure = eta * t;
+  const Lanes8 tangent = eta + t * slope;
+  x.tangent = tangent > x.floor ? tangent : x.floor;
+  // S_rest = 2 mu E; the wave modulus 2 mu max(1, max C_kk) + |S_rest + pressure I|
+  Lanes8 S[9], strain_squared = {}, stress_squared = {};
+  for (int k = 0; k < 9; ++k) {
+    const Lanes8 E = 0.5 * (k % 4 == 0 ? C[k] - 1.0 : C[k]);
+    S[k] = 2.0 * x.mu * E;
+    strain_squared += E * E;
+    const Lanes8 total = k % 4 == 0 ? S[k] + x.pressure : S[k];
+    stress_squared += total * total;
+  }
+  Lanes8 stretch = C[0] > C[4] ? C[0] : C[4];
+  stretch = stretch > C[8] ? stretch : C[8];
+  stretch = stretch > 1.0 ? stretch : Lanes8{} + 1.0;
+  Lanes8 norm;
+  for (int k = 0; k < PaperSplitLanes::kWidth; ++k) norm[k] = std::sqrt(stress_squared[k]);
+  x.rest_wave_modulus = 2.0 * x.mu * stretch + norm;
+  x.strain_squared = strain_squared;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) x.P[3 * r + c] = F[3 * r] * S[c] + F[3 * r + 1] * S[3 + c] + F[3 * r + 2] * S[6 + c];
+  x.det = F[0] * (F[4] * F[8] - F[5] * F[7]) - F[1] * (F[3] * F[8] - F[5] * F[6]) + F[2] * (F[3] * F[7] - F[4] * F[6]);
+  Lanes8 F_squared = {};
+  for (int k = 0; k < 9; ++k) F_squared += F[k] * F[k];
+  x.F_squared = F_squared;
 }
 
 SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure measure) {

@@ -20,6 +20,7 @@ void SpatialGrid::build(std::span<const Vec3> points, double min_cell) {
     return c;
   };
   while (cells_at(cell) > static_cast<double>(budget)) cell *= 2.0;
+  inverse_cell = 1.0 / cell;
   lo = box_lo - Vec3::Constant(cell);
   for (int a = 0; a < 3; ++a) dims[a] = static_cast<int>(std::floor((box_hi[a] - box_lo[a]) / cell)) + 3;
   const std::int64_t count = cells();
@@ -32,13 +33,12 @@ void SpatialGrid::build(std::span<const Vec3> points, double min_cell) {
     const auto c = static_cast<std::int32_t>(
         (static_cast<std::int64_t>(coord(x, 2)) * dims[1] + coord(x, 1)) * dims[0] + coord(x, 0));
     cell_of[i] = c;
-    ++start[c + 1];
+    ++start[c];
   }
-  for (std::int64_t c = 0; c < count; ++c) start[c + 1] += start[c];
-  // scatter in point order, so each cell lists its points in increasing index (deterministic)
-  for (std::int32_t i = 0; i < n; ++i) particle[start[cell_of[i]]++] = i;
-  for (std::int64_t c = count; c > 0; --c) start[c] = start[c - 1];
-  start[0] = 0;
+  for (std::int64_t c = 0; c < count; ++c) start[c + 1] += start[c];  // start[c]: the end of cell c
+  // scatter from the last point back, each into the last free slot of its cell: each cell lists
+  // its points in increasing index (deterministic), and start[c] ends at the cell's beginning
+  for (std::int32_t i = n - 1; i >= 0; --i) particle[--start[cell_of[i]]] = i;
 }
 
 }  // namespace lapsph

@@ -194,7 +194,10 @@ void solve_volumetric(const Model& m, double dt, State& s, Scratch& w, ThreadPoo
   });
   double rz = rz_start;
 
-  const double tol2 = m.implicit_tolerance * m.implicit_tolerance;
+  // no closer than the float operator resolves: past about 1e-12 the residual that the recurrence
+  // tracks is rounding, and steps taken on it can run away (measured: from 1e-12 to 1e+36 in 12)
+  const double tolerance = std::max(m.implicit_tolerance, kFinestTolerance);
+  const double tol2 = tolerance * tolerance;
   int it = 0;
   // f_vol is linear in sigma: f_vol(sigma) = f_vol(sigma_s) + sum over the steps of alpha f_vol(p).
   // Each step's f_vol(p) is summed into force_change by the next gather pass, as it overwrites

@@ -44,6 +44,9 @@ void accumulate_hourglass_forces(const Model& model, const State& state, Scratch
 // whose drift reads the neighbours' velocities (split_fuses_kick_and_drift).
 // The model's held axes in the solve's inverse masses (make_scratch, once).
 enum class SplitPasses { kSolveOnly, kKickSolveDrift };
+// The finest relative residual the solve goes to, whatever Model::implicit_tolerance asks: its
+// operator is stored in float (rounding 6e-8), and a scene asking for less is refused at load.
+inline constexpr double kFinestTolerance = 1e-6;
 inline bool split_fuses_kick_and_drift(const Model& m) { return m.elastic.enabled && m.elastic.settings.xsph == 0.0; }
 void init_volumetric(const Model& model, Scratch& scratch);
 void prepare_volumetric(const Model& model, const State& state, Scratch& scratch);

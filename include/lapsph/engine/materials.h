@@ -145,6 +145,26 @@ SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
 // ... with C = F^T F already formed (the force pass forms it once per particle)
 SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure);
 
+// split_stress of the organ_paper law with Green's strain for eight particles at once, one per lane
+// of a vector (the real-time force pass: README "Performance"). Lane k reads F[3r + c] = F(r, c) and
+// its law's constants, and gets the first Piola stress of the explicit part P = F S_rest, the
+// pressure, tangent and rest_wave_modulus of split_stress, and what the force pass checks: det F,
+// |F|^2 and |E|^2. Lanes are independent, so a particle's result does not depend on its neighbours
+// in the block; it equals split_stress to rounding (Materials.PaperLanesMatchSplitStress).
+using Lanes8 = double __attribute__((vector_size(64)));
+struct PaperSplitLanes {
+  static constexpr int kWidth = 8;
+  Lanes8 F[9] = {};
+  Lanes8 l1 = {}, l2 = {}, l3 = {}, mu = {}, cap = {}, floor = {};  // the law's constants; floor of the tangent
+  Lanes8 P[9] = {}, pressure = {}, tangent = {}, rest_wave_modulus = {}, det = {}, F_squared = {}, strain_squared = {};
+  // lane k's inputs from a law and F
+  void set(int k, const MaterialLaw& law, const Mat3& F);
+};
+void organ_paper_split_lanes(PaperSplitLanes& lanes);
+// e^x in lanes: Cody-Waite reduction and a degree-13 Taylor polynomial, within 2 ulp of std::exp
+// for |x| < 708 (Materials.ExpLanesMatchesStdExp); beyond, the clamped argument's value
+Lanes8 exp_lanes(Lanes8 x);
+
 // The volume measure t of F and dt/dF.
 double volume_measure_value(VolumeMeasure kind, const Mat3& F);
 Mat3 volume_measure_gradient(VolumeMeasure kind, const Mat3& F);

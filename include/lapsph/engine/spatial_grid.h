@@ -31,6 +31,7 @@ void for_each_cell_around(std::int64_t cx, std::int64_t cy, std::int64_t cz, con
 struct SpatialGrid {
   Vec3 lo = Vec3::Zero();  // m, the corner of cell (0, 0, 0)
   double cell = 0.0;       // m, cell edge
+  double inverse_cell = 0.0;  // 1 / cell: a cell coordinate is a multiply (a division is the sort's cost)
   std::array<int, 3> dims{0, 0, 0};
   std::vector<std::int32_t> start;     // (cells + 1)
   std::vector<std::int32_t> particle;  // (n) point indices sorted by cell
@@ -47,7 +48,7 @@ struct SpatialGrid {
 
   // The cell coordinate of x along `axis`, clamped into the grid (a non-finite x gives cell 0).
   int coord(const Vec3& x, int axis) const {
-    const double q = (x[axis] - lo[axis]) / cell;
+    const double q = (x[axis] - lo[axis]) * inverse_cell;
     if (!(q >= 0.0)) return 0;
     return q >= dims[axis] ? dims[axis] - 1 : static_cast<int>(q);
   }
