@@ -8,6 +8,7 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
 
 #include "lapsph/engine/elastic.h"
 
@@ -245,14 +246,17 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
     return;
   }
   VolumeSolveScratch& v = w.volume;
-  pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+  // (the linear mode's d' is d itself: one set of loads for both)
+  const bool one_coefficient = force_coefficient == e.vgrad.data();
+  auto operator_pass = [&](auto one_tag, std::int64_t begin, std::int64_t end) {
+    constexpr bool kOne = decltype(one_tag)::value;
     for (std::int64_t i = begin; i < end; ++i) {
       const Mat43& Hi = v.gradient[i];
       const std::int32_t shift = v.padded_begin[i] - e.neighbor_begin[i];  // pair a's place in the solve's lists
       Vec4 fx = Vec4::Zero(), fy = Vec4::Zero(), fz = Vec4::Zero(), diag = Vec4::Zero(), fp = Vec4::Zero();
       for (std::int32_t a = e.neighbor_begin[i]; a < e.neighbor_begin[i + 1]; ++a) {
         const std::int32_t j = e.neighbor[a];
-        const Vec3 &d = e.vgrad[a], &df = force_coefficient[a];
+        const Vec3 &d = e.vgrad[a], &df = kOne ? d : force_coefficient[a];
         const Mat43& PBj = w.piola_b[j];
         fx += PBj.col(0) * df.x(), fy += PBj.col(1) * df.y(), fz += PBj.col(2) * df.z();
         const Vec4 c = Hi * d;
@@ -272,6 +276,10 @@ void accumulate_elastic_forces(const Model& m, const State& s, Scratch& w, Threa
       const Vec4 f = w.piola_b[i] * e.vgrad_sum[i] + fx + fy + fz;
       w.force[i] += e.volume[i] * f.head<3>();
     }
+  };
+  pool.parallel_for(m.particle_count(), [&](std::int64_t begin, std::int64_t end) {
+    if (one_coefficient) operator_pass(std::true_type{}, begin, end);
+    else operator_pass(std::false_type{}, begin, end);
   }, ThreadPool::kHeavyGrain);
   // A neighbour j that an instrument pushes is held along its normal n_j: the diagonal loses
   // M_j^-1 (c_ij . n_j)^2. Few particles are pushed, so this runs over them (in order: the same bits
