@@ -22,7 +22,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(LAPSPH_ENGINE_ONLY "Build only the physics engine and its tests (Eigen and Bullet; no EGL, GDCM, assimp or OpenCV)" OFF)
 
 add_compile_options(-Wall -Wextra)
-# The SPH loops are written for SIMD (padded 4-vectors, README "Performance"): compile for the
+# The SPH loops are written for SIMD (padded 4-vectors, README "Benchmarks"): compile for the
 # machine that runs them. Results are bit-identical for a build, not across builds for different CPUs.
 option(LAPSPH_NATIVE "Compile for this machine's CPU (-march=native)" ON)
 if(LAPSPH_NATIVE)

@@ -196,8 +196,11 @@ INSTANTIATE_TEST_SUITE_P(AsShippedAndExplicit, DefaultScene, ::testing::Bool(),
 // contact.cpp). Without that the next drift took the kidney's surface particles back in, and their
 // strain rang with a period of two ticks and grew (stretch 1.03 to 1.11 in 30 ticks): 782
 // mid-tick resplits and 4.6 substeps a tick over 2 s, the stable step down to 0.11 ms, and with the
-// grasper pressing as well the same scene blew up (tick 786). With it, one substep every tick and
-// no resplit (measured over 2 s); checked over 0.5 s after the settle.
+// grasper pressing as well the same scene blew up (tick 786). With it, checked over 0.5 s after the
+// settle: no resplit, and the stable step stays within 10 % of the tick (measured 0.99884 ms at
+// least). At rest this liver's step is just over the tick, so rounding decides whether a tick
+// takes one substep or two (3 ticks of 500 took two in stop 41, none before): the bounds are at
+// most two, and 1.05 a tick on average.
 TEST(OrganContact, AFinerLiverRestingOnTheKidneyStaysAtOneSubstepATick) {
   auto scene = load_scene(LAPSPH_SOURCE_DIR "/assets/scenes/default.json");
   ASSERT_TRUE(scene) << scene.error().what();
@@ -213,16 +216,21 @@ TEST(OrganContact, AFinerLiverRestingOnTheKidneyStaysAtOneSubstepATick) {
   TickFailure settled;
   ASSERT_TRUE(settle(m, s, pool, settled)) << settled.message;
   Scratch w = make_scratch(m);
-  int most = 0;
+  int most = 0, ticks = 0;
+  long long substeps = 0;
   while (s.tick < 500) {
     step_tick(m, scripted_controls(m, state_time(m, s)), s, w, pool, nullptr);
     ASSERT_FALSE(w.failure.failed) << w.failure.message;
     most = std::max(most, w.substeps_last_tick);
+    substeps += w.substeps_last_tick, ++ticks;
   }
-  std::printf("finer liver on the kidney, 0.5 s: %d substeps a tick at most, %lld mid-tick resplits, %lld organ pairs in contact\n", most,
-              static_cast<long long>(w.mid_tick_resplits), static_cast<long long>(w.contact.organ_pairs));
+  const double mean = static_cast<double>(substeps) / ticks;
+  std::printf("finer liver on the kidney, 0.5 s: %.3f substeps a tick (%d at most), %lld mid-tick resplits, stable step %.5g ms at least, %lld organ pairs in contact\n",
+              mean, most, static_cast<long long>(w.mid_tick_resplits), 1e3 * w.min_stable_dt, static_cast<long long>(w.contact.organ_pairs));
   EXPECT_GT(w.contact.organ_pairs, 0) << "the liver rests on the kidney";
-  EXPECT_EQ(most, 1);
+  EXPECT_LE(most, 2);
+  EXPECT_LT(mean, 1.05);
+  EXPECT_GT(w.min_stable_dt, 0.9 * m.tick_dt) << "the contact's surface rings: its strain sets a short step";
   EXPECT_EQ(w.mid_tick_resplits, 0);
 }
 

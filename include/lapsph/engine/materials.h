@@ -146,7 +146,7 @@ SplitStress split_stress(const MaterialLaw& law, const Mat3& F, StrainMeasure me
 SplitStress split_stress(const MaterialLaw& law, const Mat3& F, const Mat3& C, StrainMeasure measure);
 
 // split_stress of the organ_paper law with Green's strain for eight particles at once, one per lane
-// of a vector (the real-time force pass: README "Performance"). Lane k reads F[3r + c] = F(r, c) and
+// of a vector (the real-time force pass: README "Benchmarks", stop 41). Lane k reads F[3r + c] = F(r, c) and
 // its law's constants, and gets the first Piola stress of the explicit part P = F S_rest, the
 // pressure, tangent and rest_wave_modulus of split_stress, and what the force pass checks: det F,
 // |F|^2 and |E|^2. Lanes are independent, so a particle's result does not depend on its neighbours
